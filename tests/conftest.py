@@ -1,0 +1,54 @@
+"""Shared fixtures: the two shipped arms, as SrsArm and as Drake plants."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+from srs_drake.kinematics import SrsArm
+from srs_drake.models import ARM, ARM_ELBOW_OFFSET, add_model_package, model_path
+
+MODEL_FILES = [ARM, ARM_ELBOW_OFFSET]
+
+
+class ParsedArm:
+    """A Drake plant of one shipped model, with its SrsArm."""
+
+    def __init__(self, filename):
+        self.filename = filename
+        self.plant = MultibodyPlant(0.0)
+        parser = Parser(self.plant)
+        add_model_package(parser)
+        (self.instance,) = parser.AddModels(str(model_path(filename)))
+        self.plant.Finalize()
+        self.context = self.plant.CreateDefaultContext()
+        self.arm = SrsArm.from_plant(self.plant, self.instance)
+
+    def frame(self, name):
+        return self.plant.GetFrameByName(name, self.instance)
+
+    def set_q(self, q):
+        self.plant.SetPositions(self.context, self.instance, np.asarray(q, float))
+
+    def pose(self, name, q=None):
+        """X_W<name> from Drake's own kinematics."""
+        if q is not None:
+            self.set_q(q)
+        return self.plant.CalcRelativeTransform(
+            self.context, self.plant.world_frame(), self.frame(name)
+        )
+
+
+@pytest.fixture(scope="session", params=MODEL_FILES)
+def parsed(request):
+    return ParsedArm(request.param)
+
+
+@pytest.fixture(scope="session")
+def arm():
+    return ParsedArm(ARM).arm
+
+
+def random_q(arm, rng, n, margin=0.0):
+    """n random configurations inside the joint limits (shrunk by margin rad)."""
+    return rng.uniform(arm.q_lower + margin, arm.q_upper - margin, (n, 7))

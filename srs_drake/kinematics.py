@@ -464,21 +464,22 @@ class SrsArm:
     def ik_nearest(self, X_WT, psi: float, q_hint, branch=None) -> np.ndarray:
         """The solution on q_hint's branch (or `branch`) nearest to q_hint.
 
-        Each angle is taken modulo 2 pi nearest to its hint unless only another
-        representative is within the joint limits. The result may be outside the joint
-        limits: check with within_limits().
+        Every angle is the representative within its joint limits when there is one
+        (for a range beyond (-pi, pi], the one nearest to the hint). The result may be
+        outside the joint limits: check with within_limits().
         """
         Rb, pb = self._target(X_WT)
         psi = self._check_psi(psi)
         hint = self._check_q(q_hint, "q_hint")
         flags = self._flags(hint) if branch is None else self._check_branch(branch)
         q = self._solve(Rb, pb, psi, flags, hint)[0][0]
-        pi, lo, hi = math.pi, self._lo, self._hi
-        for i, (h, x) in enumerate(zip(hint, q)):
-            if h - x > pi or x - h > pi:
-                c = x + TWO_PI * round((h - x) / TWO_PI)
-                if lo[i] <= c <= hi[i] or not lo[i] <= x <= hi[i]:
-                    q[i] = c
+        if self._any_shift:  # a range beyond (-pi, pi]: take the representative near the hint
+            pi, lo, hi = math.pi, self._lo, self._hi
+            for i, (h, x) in enumerate(zip(hint, q)):
+                if h - x > pi or x - h > pi:
+                    c = x + TWO_PI * round((h - x) / TWO_PI)
+                    if lo[i] <= c <= hi[i] or not lo[i] <= x <= hi[i]:
+                        q[i] = c
         return np.array(q)
 
     @staticmethod
@@ -745,21 +746,17 @@ class SrsArm:
                     np.arctan2(s_4, c_4),
                     _zyz_batch(a02, a12, a22, a20, a21),
                     _zyz_batch(b02, b12, b22, b20, b21),
-                )
-            t4, (ta, tb, tc), (tx, ty, tz) = cache[g4]
-            th = np.stack(
-                [
-                    _flip_batch(ta, g2),
-                    g2 * tb,
-                    _flip_batch(tc, g2),
-                    t4,
-                    _flip_batch(tx, g6),
-                    g6 * ty,
-                    _flip_batch(tz, g6),
-                ],
-                axis=1,
-            )
-            q[:, k, :] = th * np.asarray(sig, float)
+                )  # each ZYZ entry: {+1: angles, -1: angles} for the middle-angle sign
+            t4, shoulder, wrist = cache[g4]
+            (t1, t2, t3), (t5, t6, t7) = shoulder[g2], wrist[g6]
+            qk = q[:, k, :]
+            qk[:, 0] = sig[0] * t1
+            qk[:, 1] = sig[1] * t2
+            qk[:, 2] = sig[2] * t3
+            qk[:, 3] = sig[3] * t4
+            qk[:, 4] = sig[4] * t5
+            qk[:, 5] = sig[5] * t6
+            qk[:, 6] = sig[6] * t7
         for i in range(7):
             if self._needs_shift[i]:
                 qi = q[:, :, i]
@@ -950,25 +947,22 @@ def _trig_roots(a: float, b: float, c: float) -> list[float]:
 
 
 def _zyz_batch(x02, x12, x22, x20, x21):
-    """Vectorised ZYZ extraction for the +1 middle-angle branch.
+    """Vectorised ZYZ extraction, both signs of the middle angle: {+1: (a, b, c), -1: ...}.
 
     Rows at the singularity (sin theta_b ~ 0) come out NaN; ik_batch redoes them with the
     scalar solver, which resolves them exactly.
     """
     s2 = x02 * x02 + x12 * x12
     tb = np.arctan2(np.sqrt(s2), x22)
-    sing = s2 <= SINGULAR_JOINT_TOLERANCE**2
     ta = np.arctan2(x12, x02)
     tc = np.arctan2(x21, -x20)
+    sing = s2 <= SINGULAR_JOINT_TOLERANCE**2
     if np.any(sing):
         ta = np.where(sing, np.nan, ta)
-    return ta, tb, tc
-
-
-def _flip_batch(t, g):
-    if g > 0:
-        return t
-    return np.where(t > 0.0, t - np.pi, t + np.pi)
+    # The other sign: (theta_a + pi, -theta_b, theta_c + pi), wrapped into (-pi, pi].
+    ta2 = np.where(ta > 0.0, ta - np.pi, ta + np.pi)
+    tc2 = np.where(tc > 0.0, tc - np.pi, tc + np.pi)
+    return {1: (ta, tb, tc), -1: (ta2, -tb, tc2)}
 
 
 def _rz(c: float, s: float) -> np.ndarray:

@@ -260,9 +260,34 @@ def bench_votg(quick: bool = False) -> dict[str, float]:
     return out
 
 
+def bench_rvg(quick: bool = False) -> dict[str, float]:
+    """One RVG update (points, reaction, eq. (9), feasibility step) through the system's
+    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle."""
+    from .kinematics import SrsArm
+    from .reaction import RvgParams
+    from .systems.reaction_vector_generator import ReactionVectorGenerator
+
+    arm = SrsArm()
+    q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+    rvg = ReactionVectorGenerator(arm, q, RvgParams())
+    ctx = rvg.CreateDefaultContext()
+    rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q, np.zeros(7)]))
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, arm.points(q)["E"] + [0.0, 0.12, 0.0])
+    found = rvg.GetInputPort("obstacle_found")
+    repeats, calls = (5, 20) if quick else (9, 50)
+    # Call the update callback itself: EvalUniquePeriodicDiscreteUpdate is cached.
+    xd = rvg.AllocateDiscreteVariables()
+    found.FixValue(ctx, [1.0])
+    t_obstacle = _median_time_per_call(lambda: rvg._update(ctx, xd), calls, repeats)
+    found.FixValue(ctx, [0.0])
+    t_free = _median_time_per_call(lambda: rvg._update(ctx, xd), calls, repeats)
+    return {"rvg_update_us": 1e6 * t_obstacle, "rvg_update_no_obstacle_us": 1e6 * t_free}
+
+
 SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
     "ik": bench_ik,
     "votg": bench_votg,
+    "rvg": bench_rvg,
 }
 
 

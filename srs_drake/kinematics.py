@@ -482,6 +482,17 @@ class SrsArm:
                         q[i] = c
         return np.array(q)
 
+    def ik_on_branch(self, R_WT, p_WT, psi: float, branch, q_hint) -> list[float]:
+        """ik_nearest for hot loops: R_WT (3x3 array), p_WT (3,), finite psi, a valid
+        branch and hint, all trusted (no validation). Returns a list of 7 angles in
+        (-pi, pi] (shifted into the limits where needed); raises IkError."""
+        if self._base_identity:
+            Rb, pb = R_WT.ravel().tolist(), p_WT.tolist()
+        else:
+            Rb = (self.R_WB.T @ R_WT).ravel().tolist()
+            pb = (self.R_WB.T @ (p_WT - self.p_WB)).tolist()
+        return self._solve(Rb, pb, psi, branch, q_hint)[0][0]
+
     @staticmethod
     def _check_psi(psi) -> float:
         psi = float(psi)

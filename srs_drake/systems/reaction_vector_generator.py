@@ -1,0 +1,222 @@
+"""ReactionVectorGenerator: the RVG as a periodic (120 ms) Drake system."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ..pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
+from ..reaction import (
+    Reaction,
+    RvgParams,
+    RvgState,
+    combine_reactions,
+    feasible_target,
+    reaction,
+    update_target,
+)
+
+_POINT_NAMES = ("P", "E", "A", "W")
+
+
+class ReactionVectorGenerator(LeafSystem):
+    """Turns the closest obstacle point(s) into a new pose target, every 120 ms.
+
+    On each update it computes the arm's representative points S, P, E, A, W, T from the
+    measured joint positions, the reaction (RV_T, R_theta, delta psi; reaction.md) to each
+    obstacle point reported as found, combines them with the weights K, applies eq. (9)
+    with the attraction lambda toward the task pose, and makes the result IK-feasible on
+    the task configuration's branch along the vOTG's path from its current command. The
+    initial target is the task pose. A found point with NaN is dropped and counted.
+
+    .. pydrake_system::
+
+        name: ReactionVectorGenerator
+        input_ports:
+        - obstacle_points
+        - obstacle_found
+        - arm_state
+        - task_pose
+        - pose_command
+        output_ports:
+        - pose_target
+        - reaction
+        - nearest_point
+        - active_modes
+        - status
+
+    Ports: obstacle_points (3 K, world frame) and obstacle_found (K; > 0.5 means found);
+    arm_state (14: q, v; only q is used); task_pose and pose_command are 13-vectors
+    (srs_drake.pose), both optional (the task pose given at construction; the previous
+    target). Outputs: pose_target (13); reaction [RV_T (3), omega, axis (3), delta psi];
+    nearest_point [p_WX (3), index of X in (P, E, A, W) or -1]; active_modes [tip, wrist,
+    arm] (1 where the last update moved that part); status [updates, updates with an
+    obstacle, rejected points, feasibility adjustments].
+    """
+
+    def __init__(
+        self,
+        arm,
+        q_task,
+        params: RvgParams | None = None,
+        period: float = 0.12,
+        num_points: int = 1,
+    ):
+        super().__init__()
+        self._arm = arm
+        self._params = params or RvgParams()
+        self._period = float(period)
+        if not self._period > 0.0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self._K = int(num_points)
+        if self._K < 1:
+            raise ValueError(f"num_points must be >= 1, got {num_points}")
+        self._weights = self._params.weights_for(self._K)
+        q_task = np.asarray(q_task, float)
+        self._branch = arm.branch(q_task)
+        R, p = arm.tip_pose_matrix(q_task)
+        self._task = pack_pose(p, R, arm.arm_angle(q_task))
+        K = self._K
+        # State layout.
+        self._sl = {}
+        sizes = [
+            ("target", POSE_SIZE),
+            ("reaction", 8),
+            ("nearest", 4),
+            ("modes", 3),
+            ("psi_sign", K),
+            ("latched", K),
+            ("tip_dir", 3 * K),
+            ("status", 4),
+        ]
+        start = 0
+        for name, n in sizes:
+            self._sl[name] = slice(start, start + n)
+            start += n
+        x0 = np.zeros(start)
+        x0[self._sl["target"]] = self._task
+        x0[self._sl["nearest"]] = [0.0, 0.0, 0.0, -1.0]
+        x0[self._sl["tip_dir"]] = np.nan  # no previous tip direction
+        self._state = self.DeclareDiscreteState(BasicVector(x0))
+        self._points = self.DeclareVectorInputPort("obstacle_points", 3 * K)
+        self._found = self.DeclareVectorInputPort("obstacle_found", K)
+        self._arm_state = self.DeclareVectorInputPort("arm_state", 14)
+        self._task_in = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
+        self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        xd = {self.xd_ticket()}
+        for name, n in (
+            ("pose_target", POSE_SIZE),
+            ("reaction", 8),
+            ("nearest_point", 4),
+            ("active_modes", 3),
+            ("status", 4),
+        ):
+            key = {
+                "pose_target": "target",
+                "nearest_point": "nearest",
+                "active_modes": "modes",
+            }.get(name, name)
+            self.DeclareVectorOutputPort(name, n, self._slice_output(key), xd)
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    @property
+    def params(self) -> RvgParams:
+        return self._params
+
+    @property
+    def branch(self):
+        return self._branch
+
+    def _slice_output(self, key):
+        sl = self._sl[key]
+
+        def calc(context, output):
+            output.SetFromVector(context.get_discrete_state(self._state).value()[sl])
+
+        return calc
+
+    def _rvg_state(self, x) -> RvgState:
+        K = self._K
+        st = RvgState()
+        st.psi_sign = [int(v) for v in x[self._sl["psi_sign"]]]
+        st.latched = [bool(v) for v in x[self._sl["latched"]]]
+        dirs = np.asarray(x[self._sl["tip_dir"]]).reshape(K, 3)
+        st.tip_direction = [None if np.isnan(d).any() else d.copy() for d in dirs]
+        return st
+
+    def _update(self, context, discrete_state):
+        x = np.array(context.get_discrete_state(self._state).value())
+        sl = self._sl
+        status = x[sl["status"]]
+        status[0] += 1
+        q = np.asarray(self._arm_state.Eval(context))[:7]
+        previous = unpack_pose(x[sl["target"]])
+        task = self._task
+        if self._task_in.HasValue(context):
+            t = self._task_in.Eval(context)
+            if pose_problem(t) is None:
+                task = t
+        task_pose = unpack_pose(task)
+        command = previous
+        if self._command.HasValue(context):
+            c = self._command.Eval(context)
+            if pose_problem(c) is None:
+                command = unpack_pose(c)
+        if not np.all(np.isfinite(q)):
+            discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+            return
+        pts = self._arm.points(q)
+        R_meas, _ = self._arm.tip_pose_matrix(q)
+        st = self._rvg_state(x)
+        st.ensure(self._K)
+        points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
+        found = np.asarray(self._found.Eval(context))
+        reactions, weights = [], []
+        for k in range(self._K):
+            if not found[k] > 0.5:
+                continue
+            if not np.all(np.isfinite(points[k])):
+                status[2] += 1  # a NaN from the sensor is "no obstacle", counted
+                continue
+            reactions.append(reaction(pts, R_meas, points[k], self._params, st, index=k))
+            weights.append(self._weights[k])
+        if reactions:
+            status[1] += 1
+            combined = combine_reactions(reactions, weights, self._params)
+        else:
+            combined = Reaction.none()
+            for k in range(self._K):  # no obstacle: release the psi sign latches
+                st.latched[k] = False
+        candidate = update_target(previous, combined, task_pose, self._params.attraction)
+        moved = not (
+            np.array_equal(candidate[0], previous[0])
+            and np.array_equal(candidate[1], previous[1])
+            and candidate[2] == previous[2]
+        )
+        new = previous
+        if moved:
+            new, factor = feasible_target(
+                self._arm, self._branch, q, command, previous, candidate, self._params
+            )
+            if factor != 1.0 or new[2] != candidate[2]:
+                status[3] += 1
+        x[sl["target"]] = pack_pose(*new)
+        x[sl["reaction"]] = [*combined.dp_WT, combined.omega, *combined.axis, combined.dpsi]
+        idx = _POINT_NAMES.index(combined.nearest) if combined.nearest else -1
+        x[sl["nearest"]] = [*combined.p_WX, float(idx)]
+        x[sl["modes"]] = [
+            float(np.any(combined.dp_WT != 0.0)) if "tip" in self._params.modes else 0.0,
+            float(combined.omega > 0.0),
+            float(combined.dpsi != 0.0),
+        ]
+        x[sl["psi_sign"]] = st.psi_sign[: self._K]
+        x[sl["latched"]] = [float(v) for v in st.latched[: self._K]]
+        x[sl["tip_dir"]] = np.concatenate(
+            [d if d is not None else np.full(3, np.nan) for d in st.tip_direction[: self._K]]
+        )
+        x[sl["status"]] = status
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)

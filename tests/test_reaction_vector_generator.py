@@ -1,0 +1,100 @@
+"""ReactionVectorGenerator alone: FixValue + EvalUniquePeriodicDiscreteUpdate."""
+
+import numpy as np
+import pytest
+
+from srs_drake.kinematics import SrsArm
+from srs_drake.pose import pack_pose, unpack_pose
+from srs_drake.reaction import RvgParams, RvgState, reaction, update_target
+from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
+
+ARM = SrsArm()
+Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+
+
+def make(params=None, num_points=1, q_meas=Q_TASK):
+    rvg = ReactionVectorGenerator(ARM, Q_TASK, params or RvgParams(), num_points=num_points)
+    ctx = rvg.CreateDefaultContext()
+    rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q_meas, np.zeros(7)]))
+    return rvg, ctx
+
+
+def tick(rvg, ctx):
+    nxt = rvg.EvalUniquePeriodicDiscreteUpdate(ctx)
+    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+
+
+def test_period_and_initial_target_is_the_task_pose():
+    rvg, ctx = make()
+    assert rvg.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == pytest.approx(0.12)
+    R, p = ARM.tip_pose_matrix(Q_TASK)
+    np.testing.assert_array_equal(
+        rvg.GetOutputPort("pose_target").Eval(ctx), pack_pose(p, R, ARM.arm_angle(Q_TASK))
+    )
+
+
+def test_one_tick_reproduces_the_reaction_function_exactly():
+    q_meas = Q_TASK + 0.01  # the measured arm, slightly off the task
+    rvg, ctx = make(q_meas=q_meas)
+    O = ARM.points(q_meas)["W"] + np.array([0.1, 0.15, 0.0])
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, O)
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
+    tick(rvg, ctx)
+    pts = ARM.points(q_meas)
+    R_meas, _ = ARM.tip_pose_matrix(q_meas)
+    r = reaction(pts, R_meas, O, RvgParams(), RvgState())
+    out = rvg.GetOutputPort("reaction").Eval(ctx)
+    np.testing.assert_array_equal(out, [*r.dp_WT, r.omega, *r.axis, r.dpsi])
+    R, p = ARM.tip_pose_matrix(Q_TASK)
+    expected = update_target((p, R, ARM.arm_angle(Q_TASK)), r, (p, R, 0.0), 0.0)
+    got = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))
+    # The feasibility step left this moderate step unchanged.
+    assert rvg.GetOutputPort("status").Eval(ctx)[3] == 0
+    np.testing.assert_array_equal(got[0], expected[0])
+    np.testing.assert_array_equal(got[1], expected[1])
+    assert got[2] == expected[2]
+    nearest = rvg.GetOutputPort("nearest_point").Eval(ctx)
+    np.testing.assert_array_equal(nearest[:3], r.p_WX)
+    assert nearest[3] == ["P", "E", "A", "W"].index(r.nearest)
+    assert list(rvg.GetOutputPort("active_modes").Eval(ctx)) == [1.0, 1.0, 1.0]
+
+
+def test_no_obstacle_keeps_the_target_and_nan_points_are_counted_not_used():
+    rvg, ctx = make()
+    before = rvg.GetOutputPort("pose_target").Eval(ctx).copy()
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, [np.nan, 0.0, 1.0])
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
+    tick(rvg, ctx)
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [0.0])
+    tick(rvg, ctx)
+    np.testing.assert_array_equal(rvg.GetOutputPort("pose_target").Eval(ctx), before)
+    status = rvg.GetOutputPort("status").Eval(ctx)
+    assert list(status) == [2.0, 0.0, 1.0, 0.0]
+
+
+def test_arm_only_mode_moves_only_the_arm_angle():
+    rvg, ctx = make(RvgParams(modes=("arm",)))
+    before = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, ARM.points(Q_TASK)["E"] + [0, 0.15, 0])
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
+    for _ in range(5):
+        tick(rvg, ctx)
+    after = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))
+    np.testing.assert_array_equal(after[0], before[0])
+    np.testing.assert_array_equal(after[1], before[1])
+    assert after[2] != before[2]
+
+
+def test_two_points_and_bad_construction():
+    rvg, ctx = make(RvgParams(weights=(1.0, 0.5)), num_points=2)
+    pts = ARM.points(Q_TASK)
+    rvg.GetInputPort("obstacle_points").FixValue(
+        ctx, np.concatenate([pts["T"] + [0.1, 0, 0], pts["E"] + [0, 0.1, 0]])
+    )
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0, 1.0])
+    tick(rvg, ctx)
+    assert rvg.GetOutputPort("status").Eval(ctx)[1] == 1
+    with pytest.raises(ValueError, match="weights has 2 entries for 1"):
+        ReactionVectorGenerator(ARM, Q_TASK, RvgParams(weights=(1.0, 0.5)))
+    with pytest.raises(ValueError, match="period"):
+        ReactionVectorGenerator(ARM, Q_TASK, period=0.0)

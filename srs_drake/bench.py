@@ -284,10 +284,122 @@ def bench_rvg(quick: bool = False) -> dict[str, float]:
     return {"rvg_update_us": 1e6 * t_obstacle, "rvg_update_no_obstacle_us": 1e6 * t_free}
 
 
+def bench_control(quick: bool = False) -> dict[str, float]:
+    """The impedance controller step next to Drake's InverseDynamicsController step, the
+    AnalyticIk step, and the 1 kHz loop (vOTG + IK + controller + plant) per simulated
+    millisecond next to the plant with Drake's controller alone."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import InverseDynamicsController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from .arm_plant import add_arm_plant, make_controller_plant
+    from .kinematics import SrsArm
+    from .models import ARM, model_path
+    from .pose import pack_pose
+    from .systems.analytic_ik import AnalyticIk
+    from .systems.impedance_controller import ImpedanceController, impedance_gains
+    from .systems.vector_otg import VectorOtg
+
+    repeats, calls = (5, 200) if quick else (9, 1000)
+    arm = SrsArm.from_model_file(model_path(ARM))
+    q0 = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+    robot = make_controller_plant()
+    K, D = impedance_gains(np.full(7, 400.0), 1.0)
+    rng = np.random.default_rng(5)
+    states = [np.r_[q0 + rng.normal(0, 0.1, 7), rng.normal(0, 0.5, 7)] for _ in range(calls)]
+    xd = np.r_[q0, np.zeros(7)]
+
+    def time_controller(system, x_port, xd_port, a_port, out_port):
+        ctx = system.CreateDefaultContext()
+        xd_port.FixValue(ctx, xd)
+        a_port.FixValue(ctx, np.zeros(7))
+        fixed = x_port.FixValue(ctx, states[0])
+
+        def run():
+            for x in states:  # a new measured state every call, as in the loop
+                fixed.GetMutableData().set_value(x)
+                out_port.Eval(ctx)
+
+        return _median_time_per_call(run, 1, repeats) / calls
+
+    ours = ImpedanceController(robot, 400.0, 1.0)
+    idc = InverseDynamicsController(robot, K, np.zeros(7), D, True)
+    out = {
+        "controller_step_us": 1e6
+        * time_controller(
+            ours,
+            ours.GetInputPort("estimated_state"),
+            ours.GetInputPort("desired_state"),
+            ours.GetInputPort("desired_acceleration"),
+            ours.GetOutputPort("actuation"),
+        ),
+        "drake_idc_step_us": 1e6
+        * time_controller(
+            idc,
+            idc.get_input_port_estimated_state(),
+            idc.get_input_port_desired_state(),
+            idc.get_input_port_desired_acceleration(),
+            idc.get_output_port_control(),
+        ),
+    }
+    out["controller_vs_drake_idc"] = out["controller_step_us"] / out["drake_idc_step_us"]
+    ik = AnalyticIk(arm, q0)
+    ctx = ik.CreateDefaultContext()
+    R, p = arm.tip_pose_matrix(q0)
+    psi0 = arm.arm_angle(q0)
+    commands = [pack_pose(p, R, psi0 + 1e-4 * k) for k in range(calls)]
+    fixed = ik.GetInputPort("pose_command").FixValue(ctx, commands[0])
+
+    def run_ik():
+        for c in commands:
+            fixed.GetMutableData().set_value(c)
+            ik.GetOutputPort("desired_state").Eval(ctx)
+
+    out["ik_step_us"] = 1e6 * _median_time_per_call(run_ik, 1, repeats) / calls
+
+    def loop(python: bool) -> float:
+        builder = DiagramBuilder()
+        plant, _, inst = add_arm_plant(builder, q0=q0)
+        if python:
+            otg = builder.AddSystem(VectorOtg.from_configuration(arm, q0))
+            aik = builder.AddSystem(AnalyticIk(arm, q0))
+            ctrl = builder.AddSystem(ImpedanceController(robot, 400.0, 1.0))
+            src = builder.AddSystem(ConstantVectorSource(pack_pose(p, R, psi0 + 0.8)))
+            builder.Connect(src.get_output_port(), otg.GetInputPort("pose_target"))
+            builder.Connect(otg.GetOutputPort("pose_command"), aik.GetInputPort("pose_command"))
+            builder.Connect(aik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+            builder.Connect(aik.GetOutputPort("desired_state"), ctrl.GetInputPort("desired_state"))
+            builder.Connect(
+                aik.GetOutputPort("desired_acceleration"), ctrl.GetInputPort("desired_acceleration")
+            )
+            builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
+            builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(inst))
+        else:
+            ctrl = builder.AddSystem(InverseDynamicsController(robot, K, np.zeros(7), D, False))
+            src = builder.AddSystem(ConstantVectorSource(xd))
+            builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
+            builder.Connect(
+                plant.get_state_output_port(inst), ctrl.get_input_port_estimated_state()
+            )
+            builder.Connect(ctrl.get_output_port_control(), plant.get_actuation_input_port(inst))
+        sim = Simulator(builder.Build())
+        sim.Initialize()
+        duration = 1.0 if quick else 2.0
+        t0 = time.perf_counter()
+        sim.AdvanceTo(duration)
+        return (time.perf_counter() - t0) / (duration * 1e3)
+
+    out["loop_us_per_ms"] = 1e6 * statistics.median(loop(True) for _ in range(3))
+    out["drake_idc_loop_us_per_ms"] = 1e6 * statistics.median(loop(False) for _ in range(3))
+    return out
+
+
 SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
     "ik": bench_ik,
     "votg": bench_votg,
     "rvg": bench_rvg,
+    "control": bench_control,
 }
 
 

@@ -541,7 +541,8 @@ class PoseOtg:
     its own limits.
 
     step(speed_scale) applies the joint-speed governor (votg.md section 4a): v_max and the
-    current velocity of every group are scaled by speed_scale in (0, 1] before the update.
+    current velocity of every group are scaled by speed_scale in [0, 1] before the update;
+    0 (the IK is holding) stops the command where it is.
     """
 
     def __init__(
@@ -582,8 +583,8 @@ class PoseOtg:
     def step(self, speed_scale: float = 1.0):
         """One tick. Returns (p, R (9 floats), psi)."""
         s = float(speed_scale)
-        if not 0.0 < s <= 1.0:  # also refuses NaN
-            s = 1.0 if not s > 0.0 else min(s, 1.0)
+        if not 0.0 <= s <= 1.0:  # NaN or out of range: no scaling beyond [0, 1]
+            s = 0.0 if s < 0.0 else 1.0
         if s < 1.0 and self.moving:
             self.scaled_ticks += 1
         if self.synchronized:
@@ -654,7 +655,7 @@ class PoseOtg:
 
     def load_state_vector(self, x) -> None:
         """Inverse of state_vector (no validation: the vector came from state_vector)."""
-        x = [float(v) for v in x]
+        x = x.tolist() if hasattr(x, "tolist") else list(x)
         p, o, q = self.position, self.orientation, self.arm_angle
         p.P, o.R, q.P = x[0:3], tuple(x[3:12]), [x[12]]
         p.V, o.V, q.V = x[13:16], x[16:19], [x[19]]

@@ -79,21 +79,27 @@ class VectorOtg(LeafSystem):
         context.SetDiscreteState(self._state, np.array(otg.state_vector() + [0.0]))
 
     def _update(self, context, discrete_state):
-        x = context.get_discrete_state(self._state).value()
+        x = context.get_discrete_state(self._state).value().tolist()
         otg = self._otg
-        otg.load_state_vector(x[:-1])
+        otg.load_state_vector(x)
         rejected = x[-1]
-        if self._target.HasValue(context):
-            target = self._target.Eval(context)
+        try:
+            target = self._target.Eval(context).tolist()
+        except RuntimeError:  # unconnected: keep the target
+            target = None
+        if target is not None and target != x[20:33]:  # a new target (the same is a no-op)
             if pose_problem(target) is None:
-                otg.set_target(target[0:3], target[3:12], target[12])
+                otg.set_target(target[0:3], tuple(target[3:12]), target[12])
             else:
                 rejected += 1.0
-        scale = self._scale.Eval(context)[0] if self._scale.HasValue(context) else 1.0
+        try:
+            scale = self._scale.Eval(context)[0]
+        except RuntimeError:  # unconnected: no governor
+            scale = 1.0
         otg.step(scale)
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.array(otg.state_vector() + [rejected])
-        )
+        state = otg.state_vector()
+        state.append(rejected)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(state)
 
     def _calc_command(self, context, output):
         x = context.get_discrete_state(self._state).value()

@@ -1,0 +1,268 @@
+"""ImpedanceController with the 1 ms plant, and AnalyticIk with VectorOtg."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import DiagramBuilder, InputPortSelection, OutputPortSelection
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    Linearize,
+    LogVectorOutput,
+    TrajectorySource,
+)
+from pydrake.trajectories import PiecewisePolynomial
+
+from srs_drake.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.kinematics import SrsArm, rotation_angle_between
+from srs_drake.models import ARM, model_path
+from srs_drake.pose import pack_pose
+from srs_drake.systems.analytic_ik import HOLD_LIMITS, HOLD_NO_SOLUTION, AnalyticIk
+from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
+from srs_drake.systems.vector_otg import VectorOtg
+from srs_drake.votg import PoseOtgLimits
+
+Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+STIFFNESS, ZETA = 400.0, 1.0
+IIWA = SrsArm.from_model_file(model_path(ARM))  # the model's limits (SrsArm() has none)
+
+
+def closed_loop(desired_source, accel_source=None, q0=Q_TASK):
+    builder = DiagramBuilder()
+    plant, _, inst = add_arm_plant(builder, q0=q0)
+    ctrl = builder.AddNamedSystem(
+        "controller", ImpedanceController(make_controller_plant(), STIFFNESS, ZETA)
+    )
+    src = builder.AddSystem(desired_source)
+    builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
+    builder.Connect(src.get_output_port(), ctrl.GetInputPort("desired_state"))
+    if accel_source is not None:
+        acc = builder.AddSystem(accel_source)
+        builder.Connect(acc.get_output_port(), ctrl.GetInputPort("desired_acceleration"))
+    builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(inst))
+    log = LogVectorOutput(plant.get_state_output_port(inst), builder, publish_period=1e-3)
+    return builder.Build(), plant, inst, log
+
+
+def test_holds_the_task_pose_under_gravity():
+    diagram, plant, inst, _ = closed_loop(ConstantVectorSource(np.r_[Q_TASK, np.zeros(7)]))
+    sim = Simulator(diagram)
+    ctx = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+    plant.SetPositions(ctx, inst, Q_TASK + 0.02)  # start off the pose
+    sim.AdvanceTo(2.0)
+    q = plant.GetPositions(plant.GetMyContextFromRoot(sim.get_context()), inst)
+    assert np.abs(q - Q_TASK).max() < 1e-4
+
+
+def test_tracks_a_smooth_joint_trajectory():
+    t = np.linspace(0.0, 4.0, 201)
+    amp = np.array([0.3, 0.2, 0.3, 0.25, 0.4, 0.3, 0.5])
+    w = 2 * np.pi * 0.5
+    q = Q_TASK[:, None] + amp[:, None] * np.sin(w * t)[None, :]
+    traj = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        t, q, (amp * w)[:, None], (amp * w * np.cos(w * 4.0))[:, None]
+    )
+    qd = traj.derivative(1)
+    diagram, plant, inst, log = closed_loop(
+        TrajectorySource(traj, output_derivative_order=1),
+        TrajectorySource(traj.derivative(2)),
+        q0=q[:, 0],
+    )
+    sim = Simulator(diagram)
+    ctx = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+    plant.SetVelocities(ctx, inst, qd.value(0.0).ravel())
+    sim.AdvanceTo(4.0)
+    data = log.FindLog(sim.get_context())
+    ts = data.sample_times()
+    err = data.data()[:7] - traj.vector_values(ts)
+    rms, worst = float(np.sqrt(np.mean(err**2))), float(np.abs(err).max())
+    print(f"tracking error: RMS {rms:.2e} rad, max {worst:.2e} rad")
+    assert worst < 2e-3 and rms < 5e-4
+
+
+def test_linearized_closed_loop_matches_the_gains():
+    """Discrete eigenvalues inside the unit circle, equal to the roots of the
+    semi-implicit-Euler error dynamics z^2 - (2 - D h - K h^2) z + (1 - D h) (the exact
+    inverse dynamics decouple the joints), and the natural frequency and damping they
+    imply equal sqrt(K) and zeta to within the discretisation (2 %)."""
+    diagram, plant, inst, _ = closed_loop(ConstantVectorSource(np.r_[Q_TASK, np.zeros(7)]))
+    assert diagram.IsDifferenceEquationSystem() == (True, 1e-3)
+    ctx = diagram.CreateDefaultContext()
+    lin = Linearize(
+        diagram,
+        ctx,
+        input_port_index=InputPortSelection.kNoInput,
+        output_port_index=OutputPortSelection.kNoOutput,
+        equilibrium_check_tolerance=1e-6,
+    )
+    ev = np.linalg.eigvals(lin.A())
+    assert np.abs(ev).max() < 1.0
+    K, D = impedance_gains(np.full(7, STIFFNESS), ZETA)
+    h = 1e-3
+    roots = np.roots([1.0, -(2 - D[0] * h - K[0] * h * h), 1 - D[0] * h])
+    expected = np.sort(np.tile(roots, 7).real)
+    np.testing.assert_allclose(np.sort(ev.real), expected, atol=1e-6)
+    s = np.log(roots.astype(complex)) / h
+    omega = math.sqrt((s[0] * s[1]).real)
+    zeta = -(s[0] + s[1]).real / (2 * omega)
+    assert omega == pytest.approx(math.sqrt(STIFFNESS), rel=0.02)
+    assert zeta == pytest.approx(ZETA, rel=0.02)
+
+
+def test_same_torques_as_drakes_inverse_dynamics_controller():
+    robot = make_controller_plant()
+    K, D = impedance_gains(np.full(7, STIFFNESS), ZETA)
+    idc = InverseDynamicsController(robot, K, np.zeros(7), D, True)
+    ours = ImpedanceController(robot, STIFFNESS, ZETA, clamp=False)
+    ci, co = idc.CreateDefaultContext(), ours.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    arm = IIWA
+    for _ in range(200):
+        x = np.r_[rng.uniform(arm.q_lower, arm.q_upper), rng.normal(0, 1, 7)]
+        xd = np.r_[rng.uniform(arm.q_lower, arm.q_upper), rng.normal(0, 1, 7)]
+        ad = rng.normal(0, 2, 7)
+        idc.get_input_port_estimated_state().FixValue(ci, x)
+        idc.get_input_port_desired_state().FixValue(ci, xd)
+        idc.get_input_port_desired_acceleration().FixValue(ci, ad)
+        ours.GetInputPort("estimated_state").FixValue(co, x)
+        ours.GetInputPort("desired_state").FixValue(co, xd)
+        ours.GetInputPort("desired_acceleration").FixValue(co, ad)
+        a = idc.get_output_port_control().Eval(ci)
+        b = ours.GetOutputPort("actuation").Eval(co)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+
+
+def test_torque_is_clamped_and_saturation_flagged():
+    ctrl = ImpedanceController(make_controller_plant(), STIFFNESS, ZETA)
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.GetInputPort("estimated_state").FixValue(ctx, np.r_[Q_TASK, np.zeros(7)])
+    ctrl.GetInputPort("desired_state").FixValue(ctx, np.r_[Q_TASK + 2.0, np.zeros(7)])
+    tau = ctrl.GetOutputPort("actuation").Eval(ctx)
+    limits = np.array([320, 320, 176, 176, 110, 40, 40])
+    assert np.all(np.abs(tau) <= limits + 1e-12)
+    assert ctrl.GetOutputPort("saturation").Eval(ctx).sum() >= 1
+
+
+# ---------------------------------------------------------------- AnalyticIk
+
+
+def ik_context(arm, q0, command):
+    ik = AnalyticIk(arm, q0)
+    ctx = ik.CreateDefaultContext()
+    ik.GetInputPort("pose_command").FixValue(ctx, command)
+    return ik, ctx
+
+
+def step(system, ctx):
+    nxt = system.EvalUniquePeriodicDiscreteUpdate(ctx)
+    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+
+
+def test_psi_sweep_keeps_the_tip_pose_in_drakes_fk():
+    arm = IIWA
+    plant = MultibodyPlant(0.0)
+    from pydrake.multibody.parsing import Parser
+
+    Parser(plant).AddModels(str(model_path(ARM)))
+    plant.Finalize()
+    pctx = plant.CreateDefaultContext()
+    tip = plant.GetFrameByName("tip")
+    R, p = arm.tip_pose_matrix(Q_TASK)
+    psi0 = arm.arm_angle(Q_TASK)
+    ik, ctx = ik_context(arm, Q_TASK, pack_pose(p, R, psi0))
+    for k in range(400):
+        ik.GetInputPort("pose_command").FixValue(ctx, pack_pose(p, R, psi0 + 0.001 * k))
+        step(ik, ctx)
+        q = ik.GetOutputPort("desired_state").Eval(ctx)[:7]
+        plant.SetPositions(pctx, q)
+        X = tip.CalcPoseInWorld(pctx)
+        assert np.abs(X.translation() - p).max() < 1e-9
+        assert rotation_angle_between(X.rotation().matrix(), R) < 1e-9
+    assert ik.GetOutputPort("status").Eval(ctx)[0] == 0
+
+
+def test_unreachable_or_beyond_limits_holds_the_last_safe_command():
+    arm = IIWA
+    R, p = arm.tip_pose_matrix(Q_TASK)
+    ik, ctx = ik_context(arm, Q_TASK, pack_pose(p, R, arm.arm_angle(Q_TASK)))
+    step(ik, ctx)
+    safe = ik.GetOutputPort("desired_state").Eval(ctx)[:7].copy()
+    cases = [
+        (pack_pose(p + [2.0, 0, 0], R, 0.0), HOLD_NO_SOLUTION),  # out of reach
+        (pack_pose(p, R, arm.arm_angle(Q_TASK) + 3.0), None),  # a big jump or limits
+        (np.full(13, np.nan), 1),  # NaN
+        (pack_pose(p, R * 1.3, 0.0), 1),  # not a rotation
+    ]
+    for k, (command, code) in enumerate(cases, start=1):
+        ik.GetInputPort("pose_command").FixValue(ctx, command)
+        xd = ik.GetOutputPort("desired_state").Eval(ctx)
+        np.testing.assert_array_equal(xd[:7], safe)
+        assert not xd[7:].any() and np.all(np.isfinite(xd))
+        status = ik.GetOutputPort("status").Eval(ctx)
+        assert status[0] == k and (code is None or status[1] == code)
+        assert ik.GetOutputPort("speed_scale").Eval(ctx)[0] == 0.0
+        step(ik, ctx)  # the periodic update stores the held command
+    # A reachable target whose solution breaks a joint limit.
+    q_lim = Q_TASK.copy()
+    q_lim[0] = arm.q_upper[0] + 0.05
+    R2, p2 = arm.tip_pose_matrix(q_lim)
+    q_near = Q_TASK.copy()
+    q_near[0] = arm.q_upper[0] - 0.1
+    ik, ctx = ik_context(arm, q_near, pack_pose(p2, R2, arm.arm_angle(q_lim)))
+    assert ik.GetOutputPort("status").Eval(ctx)[1] == HOLD_LIMITS
+
+
+def test_bad_construction():
+    arm = IIWA
+    with pytest.raises(ValueError, match="q0"):
+        AnalyticIk(arm, np.zeros(6))
+    with pytest.raises(ValueError, match="q0"):
+        AnalyticIk(arm, [np.nan] * 7)
+    with pytest.raises(ValueError, match="limits"):
+        AnalyticIk(arm, np.full(7, 3.1))
+
+
+def _governed_loop(arm, q0, target, limits, governed=True):
+    """VectorOtg -> AnalyticIk with the speed scale fed back (or not); logs q_d."""
+    builder = DiagramBuilder()
+    otg = builder.AddSystem(VectorOtg.from_configuration(arm, q0, limits=limits))
+    ik = builder.AddSystem(AnalyticIk(arm, q0))
+    src = builder.AddSystem(ConstantVectorSource(target))
+    builder.Connect(src.get_output_port(), otg.GetInputPort("pose_target"))
+    builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
+    if governed:
+        builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+    log = LogVectorOutput(ik.GetOutputPort("desired_state"), builder, publish_period=1e-3)
+    status = LogVectorOutput(ik.GetOutputPort("status"), builder, publish_period=1e-3)
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(3.0)
+    return log.FindLog(sim.get_context()).data(), status.FindLog(sim.get_context()).data()
+
+
+@pytest.mark.parametrize("case", ["psi", "orientation"])
+def test_governor_keeps_joint_speeds_within_limits(case):
+    """A fast arm-angle sweep and a fast tool turn (10x the default accelerations):
+    without the feedback a joint exceeds its speed limit; with it, every joint speed stays
+    within its limit (1 + 1e-9) on every tick, the first governed one included."""
+    arm = IIWA
+    q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.6, 0.0])
+    R, p = arm.tip_pose_matrix(q0)
+    psi = arm.arm_angle(q0)
+    fast = PoseOtgLimits(2.0, 0.5, 40.0, 6.0, 40.0, 6.0)
+    if case == "psi":
+        target = pack_pose(p, R, psi + 1.2)
+    else:
+        from srs_drake.votg import rotation_exp
+
+        target = pack_pose(p, np.array(rotation_exp([0.0, 0.9, 0.4])).reshape(3, 3) @ R, psi)
+    free, _ = _governed_loop(arm, q0, target, fast, governed=False)
+    assert (np.abs(free[7:]) / arm.velocity_limits[:, None]).max() > 1.2
+    data, status = _governed_loop(arm, q0, target, fast)
+    ratio = np.abs(data[7:]) / arm.velocity_limits[:, None]
+    assert status[3].max() > 0, "the governor never acted: the test is too gentle"
+    assert ratio.max() <= 1 + 1e-9, ratio.max()
+    assert status[0].max() == 0  # no IK failure
+    np.testing.assert_allclose(data[:7, -1], free[:7, -1], atol=1e-9)  # the same end

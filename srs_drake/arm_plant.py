@@ -10,13 +10,14 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, Multibody
 from .models import ARM, add_model_package, model_path
 
 
-def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None):
+def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, floor: bool = False):
     """Adds the arm (discrete, gravity on, no contact needed) with a SceneGraph.
 
     Sampled output ports are off so that the closed loop is a difference equation
     (Linearize needs it), and the arm's self-collisions are filtered (AutoDiffXd has no
     cylinder-cylinder queries, and an S-R-S arm's links touch only through their joints).
-    Returns (plant, scene_graph, instance).
+    floor adds a floor for the camera to see (visual only). Returns (plant, scene_graph,
+    instance).
     """
     config = MultibodyPlantConfig(
         time_step=time_step, discrete_contact_approximation="sap", use_sampled_output_ports=False
@@ -25,6 +26,10 @@ def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None):
     parser = Parser(plant)
     add_model_package(parser)
     (instance,) = parser.AddModels(str(model_path(model)))
+    if floor:
+        from .scene import add_floor
+
+        add_floor(plant)
     plant.Finalize()
     if q0 is not None:
         plant.SetDefaultPositions(instance, q0)

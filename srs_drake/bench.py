@@ -395,7 +395,54 @@ def bench_control(quick: bool = False) -> dict[str, float]:
     return out
 
 
+def bench_perception(quick: bool = False) -> dict[str, float]:
+    """Obstacle extraction per 640x480 frame next to the depth render per frame (Drake's
+    RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from .arm_plant import add_arm_plant
+    from .kinematics import SrsArm
+    from .models import ARM, model_path
+    from .scene import add_depth_camera
+    from .systems.obstacle_extractor import ObstacleExtractor
+    from .systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+
+    arm = SrsArm.from_model_file(model_path(ARM))
+    q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+    O = arm.points(q)["E"] + [0.0, 0.25, 0.0]
+    builder = DiagramBuilder()
+    plant, sg, inst = add_arm_plant(builder, q0=q, floor=True)
+    obstacle = builder.AddSystem(ScriptedObstacle(sg, [ObstacleSpec(((0.0, *O),))]))
+    builder.Connect(
+        obstacle.GetOutputPort("geometry_pose"), sg.get_source_pose_port(obstacle.source_id)
+    )
+    camera, intr, R_WC, p_WC = add_depth_camera(builder, sg)
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    cam_ctx = camera.GetMyContextFromRoot(ctx)
+    plant_ctx = plant.GetMyMutableContextFromRoot(ctx)
+    repeats, calls = (5, 10) if quick else (9, 20)
+    qs = [q + 0.01 * k for k in range(calls)]
+
+    def render():
+        for qk in qs:  # a new arm pose per frame, so nothing is cached
+            plant.SetPositions(plant_ctx, inst, qk)
+            camera.depth_image_32F_output_port().Eval(cam_ctx)
+
+    t_render = _median_time_per_call(render, 1, repeats) / calls
+    depth = np.asarray(camera.depth_image_32F_output_port().Eval(cam_ctx).data)[:, :, 0].copy()
+    depth[(depth < 0.8) | (depth > 4.0)] = 0.0
+    extractor = ObstacleExtractor(arm, intr, R_WC, p_WC)
+    t_extract = _median_time_per_call(lambda: extractor.extract(depth, q), calls, repeats)
+    return {
+        "render_depth_frame_ms": 1e3 * t_render,
+        "extractor_frame_ms": 1e3 * t_extract,
+        "extractor_vs_render": t_extract / t_render,
+    }
+
+
 SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
+    "perception": bench_perception,
     "ik": bench_ik,
     "votg": bench_votg,
     "rvg": bench_rvg,

@@ -1,0 +1,270 @@
+"""Depth image to obstacle points, pure numpy: back-projection, static-scene and
+self-filtering, the point nearest to the arm, k nearest clusters, the Kinect v1 noise
+model, and exact primitive distances for the ground-truth clearance.
+
+The self-filter is geometric: points within each arm segment's radius plus a margin of
+the segment (a capsule around S-E, E-W, W-T and the base column), computed from the
+measured joint state. Unlike a label image this works on a real sensor too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ArmCapsules",
+    "CameraIntrinsics",
+    "ExtractorParams",
+    "cylinder_signed_distance",
+    "extract_obstacles",
+    "kinect_axial_sigma",
+    "look_at",
+    "segment_distance",
+]
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def from_fov_y(cls, width: int, height: int, fov_y: float) -> CameraIntrinsics:
+        """Square pixels, principal point at the centre (Drake's CameraInfo(w, h, fov_y))."""
+        f = 0.5 * height / math.tan(0.5 * fov_y)
+        return cls(width, height, f, f, 0.5 * width - 0.5, 0.5 * height - 0.5)
+
+    @classmethod
+    def from_camera_info(cls, info) -> CameraIntrinsics:
+        return cls(
+            info.width(),
+            info.height(),
+            info.focal_x(),
+            info.focal_y(),
+            info.center_x(),
+            info.center_y(),
+        )
+
+
+def look_at(p_WC, p_WTarget, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """R_WC of a camera at p_WC looking at p_WTarget (+z forward, +x right, +y down)."""
+    z = np.asarray(p_WTarget, float) - np.asarray(p_WC, float)
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("the camera looks along its up vector")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def kinect_axial_sigma(z):
+    """Kinect v1 axial noise, sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 m (Nguyen et al.)."""
+    z = np.asarray(z, float)
+    return 0.0012 + 0.0019 * (z - 0.4) ** 2
+
+
+# ---------------------------------------------------------------- arm capsules
+
+
+@dataclass(frozen=True)
+class ArmCapsules:
+    """The arm as capsules (a_i, b_i, r_i) in the world frame, from its points."""
+
+    a: np.ndarray  # (n, 3)
+    b: np.ndarray  # (n, 3)
+    r: np.ndarray  # (n,)
+
+    # Radii that cover the shipped models' cylinders and spheres (m).
+    BASE_RADIUS = 0.085
+    UPPER_RADIUS = 0.075
+    FORE_RADIUS = 0.07
+    HAND_RADIUS = 0.065
+
+    @classmethod
+    def from_points(cls, pts, p_W_base=(0.0, 0.0, 0.0)) -> ArmCapsules:
+        S, E, W, T = (np.asarray(pts[k], float) for k in ("S", "E", "W", "T"))
+        base = np.asarray(p_W_base, float)
+        a = np.array([base, S, E, W])
+        b = np.array([S, E, W, T])
+        r = np.array([cls.BASE_RADIUS, cls.UPPER_RADIUS, cls.FORE_RADIUS, cls.HAND_RADIUS])
+        return cls(a, b, r)
+
+    def surface_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance of each point (N, 3) to the nearest capsule surface (< 0 inside)."""
+        d = np.full(points.shape[0], np.inf)
+        for a, b, r in zip(self.a, self.b, self.r):
+            d = np.minimum(d, segment_distance(points, a, b) - r)
+        return d
+
+
+def segment_distance(points: np.ndarray, a, b) -> np.ndarray:
+    """Distance of each point (N, 3) to the segment a-b."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    ap = points - a
+    if L2 < 1e-18:
+        return np.sqrt(np.einsum("ij,ij->i", ap, ap))
+    t = np.clip(ap @ ab / L2, 0.0, 1.0)
+    d = ap - t[:, None] * ab
+    return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+
+# ---------------------------------------------------------------- extraction
+
+
+@dataclass(frozen=True)
+class ExtractorParams:
+    """Obstacle extraction settings."""
+
+    z_min: float = 0.8  # valid depth range of the sensor (m)
+    z_max: float = 4.0
+    box_min: tuple[float, float, float] = (-1.5, -1.5, 0.03)  # workspace box, world (m);
+    box_max: tuple[float, float, float] = (1.5, 1.5, 2.0)  # z_min above the floor
+    self_margin: float = 0.03  # points this close to an arm capsule are the arm's (m)
+    stride: int = 1  # use every stride-th pixel in both directions
+    num_clusters: int = 1  # k nearest clusters reported
+    cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
+    min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
+
+    def __post_init__(self):
+        if not 0.0 < self.z_min < self.z_max:
+            raise ValueError("ExtractorParams: need 0 < z_min < z_max")
+        if int(self.stride) != self.stride or self.stride < 1:
+            raise ValueError("ExtractorParams.stride must be a whole number >= 1")
+        if self.num_clusters < 1 or self.min_points < 1:
+            raise ValueError("ExtractorParams: num_clusters and min_points must be >= 1")
+        if self.self_margin < 0.0 or self.cluster_radius <= 0.0:
+            raise ValueError("ExtractorParams: self_margin >= 0 and cluster_radius > 0")
+
+
+class _RayCache:
+    """World-frame rays R_WC [(u - cx) / fx, (v - cy) / fy, 1] of every used pixel, for
+    one camera and stride: a point is then p_W = z ray + p_WC."""
+
+    def __init__(self):
+        self._key = None
+        self._rays = None
+
+    def rays(self, intr: CameraIntrinsics, stride: int, R_WC: np.ndarray):
+        key = (intr, stride, R_WC.tobytes())
+        if key != self._key:
+            v, u = np.mgrid[0 : intr.height : stride, 0 : intr.width : stride]
+            ray_C = np.stack(
+                [(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(u.shape)], axis=-1
+            )
+            ray_W = ray_C @ R_WC.T
+            self._rays = tuple(np.ascontiguousarray(ray_W[..., i]) for i in range(3))
+            self._key = key
+        return self._rays
+
+
+_RAYS = _RayCache()
+
+
+def extract_obstacles(
+    depth: np.ndarray,
+    intr: CameraIntrinsics,
+    R_WC,
+    p_WC,
+    arm: ArmCapsules,
+    params: ExtractorParams = ExtractorParams(),
+):
+    """Obstacle points closest to the arm from one depth image (h, w) in metres.
+
+    Drops invalid pixels (0, NaN, inf, outside [z_min, z_max]), the static scene (outside
+    the workspace box), and the arm's own pixels (within its capsules plus the margin);
+    then reports the k nearest clusters: for each, its point nearest to the arm and that
+    point's distance to the arm's surface. Returns (points (k', 3), distances (k',)),
+    nearest first; empty when nothing survives.
+    """
+    s = params.stride
+    R_WC = np.asarray(R_WC, float)
+    p_WC = np.asarray(p_WC, float)
+    rx, ry, rz = _RAYS.rays(intr, s, R_WC)
+    d = depth[::s, ::s]
+    lo, hi = params.box_min, params.box_max
+    with np.errstate(invalid="ignore"):
+        # The world height first: it removes the floor (most valid pixels) cheaply.
+        z_W = d * rz + p_WC[2]
+        keep = (d >= params.z_min) & (d <= params.z_max) & (z_W >= lo[2]) & (z_W <= hi[2])
+    z = d[keep].astype(np.float64)
+    if z.size < params.min_points:
+        return np.zeros((0, 3)), np.zeros(0)
+    p_W = np.stack([z * rx[keep] + p_WC[0], z * ry[keep] + p_WC[1], z_W[keep]], axis=1)
+    inside = (
+        (p_W[:, 0] >= lo[0]) & (p_W[:, 0] <= hi[0]) & (p_W[:, 1] >= lo[1]) & (p_W[:, 1] <= hi[1])
+    )
+    p_W = p_W[inside]
+    if p_W.shape[0] < params.min_points:
+        return np.zeros((0, 3)), np.zeros(0)
+    dist = arm.surface_distance(p_W)
+    keep = dist > params.self_margin
+    p_W, dist = p_W[keep], dist[keep]
+    if p_W.shape[0] < params.min_points:
+        return np.zeros((0, 3)), np.zeros(0)
+    points, distances = [], []
+    r2 = params.cluster_radius**2
+    for _ in range(params.num_clusters):
+        if p_W.shape[0] < params.min_points:
+            break
+        i = int(np.argmin(dist))
+        c = p_W[i]
+        member = np.einsum("ij,ij->i", p_W - c, p_W - c) <= r2
+        if np.count_nonzero(member) >= params.min_points:
+            points.append(c.copy())
+            distances.append(float(dist[i]))
+        p_W, dist = p_W[~member], dist[~member]
+    return np.array(points).reshape(-1, 3), np.array(distances)
+
+
+# ---------------------------------------------------------------- exact distances
+
+
+def cylinder_signed_distance(
+    points: np.ndarray, X_WG: np.ndarray, radius: float, length: float
+) -> np.ndarray:
+    """Signed distance of points (N, 3) to a solid cylinder (axis z of its pose X_WG,
+    4x4, centred, Drake's convention): negative inside."""
+    R, t = X_WG[:3, :3], X_WG[:3, 3]
+    p = (points - t) @ R
+    h = np.abs(p[:, 2]) - 0.5 * length
+    rho = np.hypot(p[:, 0], p[:, 1]) - radius
+    outside = np.hypot(np.maximum(h, 0.0), np.maximum(rho, 0.0))
+    inside = np.minimum(np.maximum(h, rho), 0.0)
+    return outside + inside
+
+
+def sphere_signed_distance(points: np.ndarray, center, radius: float) -> np.ndarray:
+    return np.linalg.norm(points - np.asarray(center, float), axis=1) - radius
+
+
+def segment_to_convex_min(fn, a, b, tol: float = 1e-10) -> float:
+    """min over the segment a-b of a convex function of a point (golden-section search):
+    the signed distance of a capsule's axis to a convex shape."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    lo, hi = 0.0, 1.0
+
+    def f(t):
+        return float(fn((a + t * (b - a))[None, :])[0])
+
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    while hi - lo > tol:
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = f(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = f(x2)
+    return min(f1, f2, f(0.0), f(1.0))

@@ -1,0 +1,92 @@
+"""ClearanceMonitor: the ground-truth distance between the arm and the obstacles."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Cylinder, QueryObject, Role, Sphere
+from pydrake.systems.framework import LeafSystem
+
+from ..perception import (
+    cylinder_signed_distance,
+    segment_to_convex_min,
+    sphere_signed_distance,
+)
+
+
+class ClearanceMonitor(LeafSystem):
+    """Minimum signed distance between the arm's collision geometry (its cylinders and
+    spheres) and every scripted obstacle, from SceneGraph's geometry poses and exact
+    primitive distances (negative: penetration). Not from the camera: this is the ground
+    truth the metrics judge the method by. Evaluated whenever its output is (every plant
+    step when logged).
+
+    .. pydrake_system::
+
+        name: ClearanceMonitor
+        input_ports:
+        - geometry_query
+        output_ports:
+        - clearance
+        - clearance_per_obstacle
+    """
+
+    def __init__(self, scene_graph, plant, arm_instance, obstacle):
+        super().__init__()
+        inspector = scene_graph.model_inspector()
+        self._arm = []  # (geometry id, kind, dims)
+        for b in plant.GetBodyIndices(arm_instance):
+            frame = plant.GetBodyFrameIdOrThrow(b)
+            for g in inspector.GetGeometries(frame, Role.kProximity):
+                shape = inspector.GetShape(g)
+                if isinstance(shape, Cylinder):
+                    self._arm.append((g, "cylinder", (shape.radius(), shape.length())))
+                elif isinstance(shape, Sphere):
+                    self._arm.append((g, "sphere", (shape.radius(),)))
+                else:
+                    raise ValueError(
+                        f"ClearanceMonitor handles cylinders and spheres; the arm has a "
+                        f"{type(shape).__name__} ({inspector.GetName(g)})"
+                    )
+        self._obstacles = list(zip(obstacle.geometry_ids, obstacle.specs))
+        n = len(self._obstacles)
+        self._query = self.DeclareAbstractInputPort(
+            "geometry_query", AbstractValue.Make(QueryObject())
+        )
+        deps = {self._query.ticket()}
+        self.DeclareVectorOutputPort("clearance", 1, self._calc_min, deps)
+        self.DeclareVectorOutputPort("clearance_per_obstacle", n, self._calc_all, deps)
+
+    def _shape_functions(self, query):
+        """One signed-distance function per arm shape (each convex), points (N, 3)."""
+        fns = []
+        for g, kind, dims in self._arm:
+            X = query.GetPoseInWorld(g).GetAsMatrix4()
+            if kind == "cylinder":
+                fns.append(lambda p, X=X, d=dims: cylinder_signed_distance(p, X, *d))
+            else:
+                fns.append(lambda p, c=X[:3, 3], r=dims[0]: sphere_signed_distance(p, c, r))
+        return fns
+
+    def distances(self, query) -> np.ndarray:
+        """Clearance to each obstacle (m): the minimum over the arm's shapes of the exact
+        signed distance (sphere: at its centre, minus its radius; capsule: the minimum
+        along its axis, a convex problem per shape, minus its radius)."""
+        fns = self._shape_functions(query)
+        out = []
+        for g, spec in self._obstacles:
+            X = query.GetPoseInWorld(g)
+            c = X.translation()
+            if spec.shape == "sphere":
+                d = min(float(fn(c[None, :])[0]) for fn in fns)
+            else:
+                axis = X.rotation().matrix()[:, 2] * (0.5 * spec.length)
+                d = min(segment_to_convex_min(fn, c - axis, c + axis) for fn in fns)
+            out.append(d - spec.radius)
+        return np.array(out)
+
+    def _calc_all(self, context, output):
+        output.SetFromVector(self.distances(self._query.Eval(context)))
+
+    def _calc_min(self, context, output):
+        output.SetFromVector([self.distances(self._query.Eval(context)).min()])

@@ -1,0 +1,138 @@
+"""DepthSensor: a Kinect-like 30 Hz sample-and-hold of a rendered depth image."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F
+
+from ..perception import kinect_axial_sigma
+
+
+@dataclass(frozen=True)
+class DepthSensorConfig:
+    """Kinect v1 characteristics; every fault is off by default and seeded when on."""
+
+    period: float = 1.0 / 30.0  # frame period (s)
+    z_min: float = 0.8  # valid range (m); outside it a pixel reads 0 (no return)
+    z_max: float = 4.0
+    noise: bool = False  # axial noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2
+    pixel_dropout: float = 0.0  # probability that a pixel reads 0
+    frame_drop: float = 0.0  # probability that a frame is lost (the output holds)
+    latency_frames: int = 0  # the output is the frame captured k periods earlier
+    seed: int = 0
+
+    def __post_init__(self):
+        if not self.period > 0.0:
+            raise ValueError(f"DepthSensorConfig.period must be > 0, got {self.period}")
+        if not 0.0 < self.z_min < self.z_max:
+            raise ValueError("DepthSensorConfig: need 0 < z_min < z_max")
+        for name in ("pixel_dropout", "frame_drop"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"DepthSensorConfig.{name} must be in [0, 1)")
+        if int(self.latency_frames) != self.latency_frames or self.latency_frames < 0:
+            raise ValueError("DepthSensorConfig.latency_frames must be a whole number >= 0")
+
+
+class DepthSensor(LeafSystem):
+    """Samples the rendered depth image every period (30 Hz) and holds it, with the
+    Kinect v1's valid range (0.8-4.0 m; outside it, or where the renderer saw nothing, a
+    pixel reads 0 = no return) and optional axial noise, pixel dropouts, dropped frames
+    and a latency of k frames (all seeded). It outputs the image and the time it was
+    captured, so downstream systems and the timing analysis know how old a frame is.
+    Rendering happens only when this system samples its input.
+
+    .. pydrake_system::
+
+        name: DepthSensor
+        input_ports:
+        - depth_image_in
+        output_ports:
+        - depth_image
+        - capture_time
+        - status
+
+    status is [frames captured, frames dropped, frames delivered].
+    """
+
+    def __init__(self, width: int, height: int, config: DepthSensorConfig | None = None):
+        super().__init__()
+        self._cfg = config or DepthSensorConfig()
+        self._w, self._h = int(width), int(height)
+        self._in = self.DeclareAbstractInputPort(
+            "depth_image_in", AbstractValue.Make(ImageDepth32F(self._w, self._h))
+        )
+        rng = np.random.Generator(np.random.PCG64(self._cfg.seed))
+        initial = {
+            "image": np.zeros((self._h, self._w), np.float32),
+            "time": -math.inf,
+            "buffer": (),
+            "rng": rng.bit_generator.state,
+            "captured": 0,
+            "dropped": 0,
+            "delivered": 0,
+        }
+        self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._cfg.period, 0.0, self._update)
+        deps = {self.abstract_state_ticket(self._state)}
+        self.DeclareAbstractOutputPort(
+            "depth_image",
+            lambda: AbstractValue.Make(ImageDepth32F(self._w, self._h)),
+            self._calc_image,
+            deps,
+        )
+        self.DeclareVectorOutputPort("capture_time", 1, self._calc_time, deps)
+        self.DeclareVectorOutputPort("status", 3, self._calc_status, deps)
+
+    @property
+    def config(self) -> DepthSensorConfig:
+        return self._cfg
+
+    def _update(self, context, state):
+        old = context.get_abstract_state(int(self._state)).get_value()
+        cfg = self._cfg
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = old["rng"]
+        img = self._in.Eval(context)
+        raw = np.array(img.data, dtype=np.float32, copy=True)
+        if raw.shape[:2] != (self._h, self._w):
+            raw = np.zeros((self._h, self._w), np.float32)  # wrong size: a blank frame
+        z = raw.reshape(self._h, self._w)
+        with np.errstate(invalid="ignore"):
+            invalid = ~((z >= cfg.z_min) & (z <= cfg.z_max))
+        if cfg.noise:
+            z = z + (rng.standard_normal(z.shape) * kinect_axial_sigma(z)).astype(np.float32)
+            with np.errstate(invalid="ignore"):
+                invalid |= ~((z >= cfg.z_min) & (z <= cfg.z_max))
+        if cfg.pixel_dropout > 0.0:
+            invalid |= rng.random(z.shape) < cfg.pixel_dropout
+        z = np.where(invalid, np.float32(0.0), z).astype(np.float32)
+        new = dict(old)
+        new["captured"] = old["captured"] + 1
+        if cfg.frame_drop > 0.0 and rng.random() < cfg.frame_drop:
+            new["dropped"] = old["dropped"] + 1  # lost: never delivered, the output holds
+        else:
+            buffer = (old["buffer"] + ((context.get_time(), z),))[-(cfg.latency_frames + 1) :]
+            new["buffer"] = buffer
+            if len(buffer) == cfg.latency_frames + 1:
+                new["time"], new["image"] = buffer[0]
+                new["delivered"] = old["delivered"] + 1
+        new["rng"] = rng.bit_generator.state
+        state.get_mutable_abstract_state(int(self._state)).set_value(new)
+
+    def _calc_image(self, context, output):
+        s = context.get_abstract_state(int(self._state)).get_value()
+        image = output.get_mutable_value()
+        np.asarray(image.mutable_data)[:, :, 0] = s["image"]
+
+    def _calc_time(self, context, output):
+        s = context.get_abstract_state(int(self._state)).get_value()
+        output.SetFromVector([s["time"]])
+
+    def _calc_status(self, context, output):
+        s = context.get_abstract_state(int(self._state)).get_value()
+        output.SetFromVector([s["captured"], s["dropped"], s["delivered"]])

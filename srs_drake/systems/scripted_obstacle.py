@@ -1,0 +1,127 @@
+"""ScriptedObstacle: obstacles moved along timed waypoints, as a SceneGraph source."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    Capsule,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    PerceptionProperties,
+    RenderLabel,
+    Rgba,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.framework import LeafSystem
+
+OBSTACLE_LABEL_BASE = 100  # render label of obstacle k: 100 + k (the arm's are body indices)
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One scripted obstacle: a sphere (a hand) or a capsule (a forearm, axis along z of
+    its rpy), its centre moved piecewise linearly through [t, x, y, z] waypoints (world
+    frame, times increasing) and held after the last one."""
+
+    waypoints: tuple[tuple[float, float, float, float], ...]
+    radius: float = 0.05
+    shape: str = "sphere"
+    length: float = 0.0
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        w = np.asarray(self.waypoints, float)
+        if w.ndim != 2 or w.shape[1] != 4 or w.shape[0] < 1:
+            raise ValueError(f"waypoints must be rows [t, x, y, z], got shape {w.shape}")
+        if not np.all(np.isfinite(w)) or np.any(np.diff(w[:, 0]) <= 0.0):
+            raise ValueError("waypoint times must be finite and strictly increasing")
+        if not self.radius > 0.0:
+            raise ValueError(f"obstacle radius must be > 0, got {self.radius}")
+        if self.shape not in ("sphere", "capsule"):
+            raise ValueError(f"obstacle shape must be 'sphere' or 'capsule', got {self.shape!r}")
+        if self.shape == "capsule" and not self.length > 0.0:
+            raise ValueError("a capsule obstacle needs length > 0")
+
+    def position(self, t: float) -> np.ndarray:
+        w = np.asarray(self.waypoints, float)
+        return np.array([np.interp(t, w[:, 0], w[:, i]) for i in (1, 2, 3)])
+
+    def rotation(self):
+        return RollPitchYaw(*self.rpy).ToRotationMatrix()
+
+
+class ScriptedObstacle(LeafSystem):
+    """Moves obstacles along timed waypoints; SceneGraph renders them (perception role,
+    label 100 + k) and Meshcat shows them (illustration role). They have no proximity
+    role, so they never touch the arm's dynamics; ClearanceMonitor measures the true
+    clearance from their shapes.
+
+    .. pydrake_system::
+
+        name: ScriptedObstacle
+        output_ports:
+        - geometry_pose
+        - p_WO
+
+    p_WO is the centre of every obstacle (3 n), for logging and metrics.
+    """
+
+    def __init__(self, scene_graph, obstacles, color=(0.9, 0.25, 0.2, 1.0)):
+        super().__init__()
+        self._specs = tuple(obstacles)
+        if not self._specs:
+            raise ValueError("ScriptedObstacle needs at least one obstacle")
+        self._source_id = scene_graph.RegisterSource("scripted_obstacle")
+        self._frame_ids, self._geometry_ids = [], []
+        for k, spec in enumerate(self._specs):
+            frame_id = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"obstacle_{k}"))
+            shape = (
+                Sphere(spec.radius) if spec.shape == "sphere" else Capsule(spec.radius, spec.length)
+            )
+            geometry = GeometryInstance(RigidTransform(), shape, f"obstacle_{k}")
+            geometry.set_illustration_properties(MakePhongIllustrationProperties(color))
+            perception = PerceptionProperties()
+            perception.AddProperty("phong", "diffuse", Rgba(*color))
+            perception.AddProperty("label", "id", RenderLabel(OBSTACLE_LABEL_BASE + k))
+            geometry.set_perception_properties(perception)
+            self._geometry_ids.append(
+                scene_graph.RegisterGeometry(self._source_id, frame_id, geometry)
+            )
+            self._frame_ids.append(frame_id)
+        self.DeclareAbstractOutputPort(
+            "geometry_pose",
+            lambda: AbstractValue.Make(FramePoseVector()),
+            self._calc_poses,
+            {self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "p_WO", 3 * len(self._specs), self._calc_centres, {self.time_ticket()}
+        )
+
+    @property
+    def source_id(self):
+        return self._source_id
+
+    @property
+    def geometry_ids(self):
+        return tuple(self._geometry_ids)
+
+    @property
+    def specs(self):
+        return self._specs
+
+    def _calc_poses(self, context, output):
+        t = context.get_time()
+        poses = output.get_mutable_value()
+        for spec, frame_id in zip(self._specs, self._frame_ids):
+            poses.set_value(frame_id, RigidTransform(spec.rotation(), spec.position(t)))
+
+    def _calc_centres(self, context, output):
+        t = context.get_time()
+        output.SetFromVector(np.concatenate([s.position(t) for s in self._specs]))

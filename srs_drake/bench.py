@@ -441,7 +441,59 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
     }
 
 
+def bench_loop(quick: bool = False) -> dict[str, float]:
+    """Closed-loop real-time factors in one run: the whole diagram (camera 640x480 at
+    30 Hz), the same without perception and reaction, and a camera-only diagram (plant,
+    SceneGraph, RgbdSensor, DepthSensor: the render bound)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from .arm_plant import add_arm_plant
+    from .diagram import build_diagram
+    from .scenario import load_scenario
+    from .scene import add_depth_camera
+    from .systems.depth_sensor import DepthSensor
+
+    duration = 1.0 if quick else 3.0
+    scenario = load_scenario("elbow")
+    scenario.duration = duration
+
+    def rtf(diagram) -> float:
+        sim = Simulator(diagram)
+        sim.Initialize()
+        t0 = time.perf_counter()
+        sim.AdvanceTo(duration)
+        return duration / (time.perf_counter() - t0)
+
+    def camera_only():
+        builder = DiagramBuilder()
+        plant, sg, inst = add_arm_plant(builder, q0=scenario.arm.q_task, floor=True)
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
+        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(inst))
+        camera, intr, _, _ = add_depth_camera(builder, sg)
+        sensor = builder.AddSystem(DepthSensor(intr.width, intr.height))
+        builder.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+        return builder.Build()
+
+    reps = 1 if quick else 3
+    out = {
+        "realtime_factor": statistics.median(
+            rtf(build_diagram(scenario).diagram) for _ in range(reps)
+        ),
+        "realtime_factor_no_camera": statistics.median(
+            rtf(build_diagram(scenario, avoidance=False).diagram) for _ in range(reps)
+        ),
+        "realtime_factor_camera_only": statistics.median(rtf(camera_only()) for _ in range(reps)),
+    }
+    out["realtime_factor_vs_camera_only"] = (
+        out["realtime_factor"] / out["realtime_factor_camera_only"]
+    )
+    return out
+
+
 SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
+    "loop": bench_loop,
     "perception": bench_perception,
     "ik": bench_ik,
     "votg": bench_votg,

@@ -27,6 +27,83 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_list(args) -> int:
+    from .scenario import ScenarioError, load_scenarios, paper_scenarios_path
+
+    path = args.scenarios or paper_scenarios_path()
+    try:
+        scenarios = load_scenarios(path)
+    except ScenarioError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return 2
+    for name, s in scenarios.items():
+        print(f"{name:<16} {s.duration:5.1f} s  {s.description}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from pathlib import Path
+
+    from . import report
+    from .scenario import ScenarioError, load_scenarios, paper_scenarios_path
+    from .simulate import run_scenario
+
+    path = args.scenarios or paper_scenarios_path()
+    try:
+        scenarios = load_scenarios(path)
+        names = args.names or list(scenarios)
+        missing = [n for n in names if n not in scenarios]
+        if missing:
+            raise ScenarioError(f"{path}: no scenario named {missing}; it has {sorted(scenarios)}")
+    except ScenarioError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    results = []
+    for name in names:
+        s = scenarios[name]
+        if args.duration is not None:
+            if not args.duration > 0:
+                print("srs-drake: --duration must be > 0", file=sys.stderr)
+                return 2
+            s.duration = args.duration
+        meshcat = None
+        if not args.no_replay:
+            from pydrake.geometry import Meshcat, MeshcatParams
+
+            params = MeshcatParams()
+            params.host = "localhost"
+            meshcat = Meshcat(params)
+        result = run_scenario(s, baseline=not args.no_baseline, meshcat=meshcat)
+        folder = out / name
+        folder.mkdir(parents=True, exist_ok=True)
+        report.write_metrics(result, folder)
+        report.write_log(result, folder)
+        report.plot_trajectories(result, folder / "trajectories.png")
+        report.plot_clearance(result, folder / "clearance.png")
+        if meshcat is not None:
+            (folder / "replay.html").write_text(meshcat.StaticHtml())
+        results.append(result)
+        _stderr(f"{name}: wrote {folder}")
+    table = report.summary_table(results)
+    (out / "summary.md").write_text("# srs-drake run\n\n" + table)
+    print(table)
+    return 0
+
+
+def _cmd_diagram(args) -> int:
+    from pathlib import Path
+
+    from . import report
+    from .diagram import build_diagram
+    from .scenario import load_scenario
+
+    built = build_diagram(load_scenario("tip"))
+    for path in report.export_diagram(built.diagram, Path(args.out)):
+        print(path)
+    return 0
+
+
 def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
@@ -50,6 +127,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--section", action="append", metavar="NAME", help="run only this section (repeatable)"
     )
     b.set_defaults(func=_cmd_bench)
+    r = sub.add_parser(
+        "run",
+        help="run scenarios (default: the paper's four experiments) with their baselines",
+        description="Simulates each scenario with avoidance and without (the baseline), "
+        "writes OUT/NAME/{metrics.json, trajectories.png, clearance.png, replay.html, "
+        "log.npz} and OUT/summary.md, and prints the summary table.",
+    )
+    r.add_argument("names", nargs="*", metavar="NAME", help="scenario names (default: all)")
+    r.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    r.add_argument("--out", default="results", metavar="DIR", help="output folder")
+    r.add_argument("--duration", type=float, metavar="S", help="override the duration (s)")
+    r.add_argument("--no-baseline", action="store_true", help="skip the baseline runs")
+    r.add_argument("--no-replay", action="store_true", help="skip the Meshcat replay.html")
+    r.set_defaults(func=_cmd_run)
+    li = sub.add_parser("list", help="list the scenarios of a file")
+    li.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    li.set_defaults(func=_cmd_list)
+    d = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
+    d.add_argument("--out", default="diagrams", metavar="DIR", help="output folder")
+    d.set_defaults(func=_cmd_diagram)
     return parser
 
 

@@ -1,0 +1,241 @@
+"""build_diagram(scenario): the whole RVG pipeline around the arm plant (ARCHITECTURE.md 1).
+
+ScriptedObstacle -> SceneGraph -> RgbdSensor (depth) -> DepthSensor (30 Hz) ->
+ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> VectorOtg (1 ms) ->
+AnalyticIk (1 ms) -> ImpedanceController -> MultibodyPlant (1 ms), with the speed scale
+fed back from AnalyticIk to VectorOtg, ClearanceMonitor on SceneGraph, and loggers for
+every signal a metric or a plot needs. With avoidance off (the baseline) the perception
+and reaction systems are left out: the arm holds the task pose while the same obstacle
+moves, and its clearance is measured the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from .arm_plant import add_arm_plant, make_controller_plant
+from .kinematics import SrsArm
+from .perception import ExtractorParams
+from .pose import pack_pose
+from .reaction import RvgParams
+from .scenario import Scenario
+from .scene import add_depth_camera
+from .systems.analytic_ik import AnalyticIk
+from .systems.clearance_monitor import ClearanceMonitor
+from .systems.depth_sensor import DepthSensor, DepthSensorConfig
+from .systems.impedance_controller import ImpedanceController
+from .systems.obstacle_extractor import ObstacleExtractor
+from .systems.reaction_vector_generator import ReactionVectorGenerator
+from .systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+from .systems.vector_otg import VectorOtg
+from .votg import PoseOtgLimits
+
+
+@dataclass
+class BuiltDiagram:
+    diagram: object
+    scenario: Scenario
+    avoidance: bool
+    arm: SrsArm
+    plant: object
+    instance: object
+    scene_graph: object
+    systems: dict = field(default_factory=dict)
+    loggers: dict = field(default_factory=dict)
+    visualizer: object = None
+
+
+def rvg_params(s: Scenario) -> RvgParams:
+    r = s.reaction
+    return RvgParams(
+        d_max=r.d_max,
+        rho=r.rho,
+        k_theta=r.k_theta,
+        k_psi=r.k_psi,
+        shape=r.shape,
+        tip_point=r.tip_point,
+        modes=tuple(r.modes),
+        attraction=r.attraction,
+        omega_max=r.omega_max,
+        psi_step_max=r.psi_step_max,
+        signs=r.signs,
+        weights=tuple(r.weights),
+    )
+
+
+def obstacle_spec(s: Scenario) -> ObstacleSpec:
+    o = s.obstacle
+    return ObstacleSpec(
+        waypoints=tuple(tuple(float(x) for x in w) for w in o.waypoints),
+        radius=o.radius,
+        shape=o.shape,
+        length=o.length,
+        rpy=tuple(math.radians(a) for a in o.rpy_deg),
+    )
+
+
+def build_diagram(
+    scenario: Scenario, avoidance: bool = True, meshcat=None, log_period: float = 1e-3
+) -> BuiltDiagram:
+    """The diagram of one scenario. meshcat: a pydrake Meshcat to visualise in (or None)."""
+    s = scenario
+    q_task = np.asarray(s.arm.q_task, float)
+    builder = DiagramBuilder()
+    plant, scene_graph, instance = add_arm_plant(
+        builder, time_step=s.arm.time_step, model=s.arm.model, q0=q_task, floor=True
+    )
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    arm = SrsArm.from_plant(plant, instance)
+    if not arm.within_limits(q_task):
+        raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
+    systems = {}
+
+    def add(name, system):
+        systems[name] = builder.AddNamedSystem(name, system)
+        return systems[name]
+
+    obstacle = add("scripted_obstacle", ScriptedObstacle(scene_graph, [obstacle_spec(s)]))
+    builder.Connect(
+        obstacle.GetOutputPort("geometry_pose"),
+        scene_graph.get_source_pose_port(obstacle.source_id),
+    )
+    v = s.votg
+    limits = PoseOtgLimits(
+        v.position_a_max,
+        v.position_v_max,
+        v.orientation_a_max,
+        v.orientation_v_max,
+        v.arm_angle_a_max,
+        v.arm_angle_v_max,
+    )
+    otg = add(
+        "vector_otg",
+        VectorOtg.from_configuration(
+            arm, q_task, limits=limits, period=v.period, synchronized=v.synchronized
+        ),
+    )
+    ik = add("analytic_ik", AnalyticIk(arm, q_task, period=v.period))
+    controller = add(
+        "impedance_controller",
+        ImpedanceController(
+            make_controller_plant(s.arm.model), s.arm.stiffness, s.arm.damping_ratio
+        ),
+    )
+    monitor = add("clearance_monitor", ClearanceMonitor(scene_graph, plant, instance, obstacle))
+    builder.Connect(scene_graph.get_query_output_port(), monitor.GetInputPort("geometry_query"))
+    state = plant.get_state_output_port(instance)
+
+    if avoidance:
+        c = s.camera
+        camera, intr, R_WC, p_WC = add_depth_camera(
+            builder,
+            scene_graph,
+            c.position,
+            c.target,
+            c.width,
+            c.height,
+            math.radians(c.fov_y_deg),
+            name="rgbd_sensor",
+        )
+        systems["rgbd_sensor"] = camera
+        sensor = add(
+            "depth_sensor",
+            DepthSensor(
+                c.width,
+                c.height,
+                DepthSensorConfig(
+                    period=c.period,
+                    z_min=c.z_min,
+                    z_max=c.z_max,
+                    noise=c.noise,
+                    pixel_dropout=c.pixel_dropout,
+                    frame_drop=c.frame_drop,
+                    latency_frames=c.latency_frames,
+                    seed=c.seed,
+                ),
+            ),
+        )
+        builder.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+        extractor = add(
+            "obstacle_extractor",
+            ObstacleExtractor(
+                arm,
+                intr,
+                R_WC,
+                p_WC,
+                ExtractorParams(
+                    z_min=c.z_min, z_max=c.z_max, stride=c.stride, self_margin=c.self_margin
+                ),
+                period=c.period,
+            ),
+        )
+        builder.Connect(sensor.GetOutputPort("depth_image"), extractor.GetInputPort("depth_image"))
+        builder.Connect(state, extractor.GetInputPort("arm_state"))
+        rvg = add(
+            "reaction_vector_generator",
+            ReactionVectorGenerator(arm, q_task, rvg_params(s), period=s.reaction.period),
+        )
+        builder.Connect(
+            extractor.GetOutputPort("obstacle_points"), rvg.GetInputPort("obstacle_points")
+        )
+        builder.Connect(
+            extractor.GetOutputPort("obstacle_found"), rvg.GetInputPort("obstacle_found")
+        )
+        builder.Connect(state, rvg.GetInputPort("arm_state"))
+        builder.Connect(otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
+        builder.Connect(rvg.GetOutputPort("pose_target"), otg.GetInputPort("pose_target"))
+    else:
+        R, p = arm.tip_pose_matrix(q_task)
+        task = add("task_pose", ConstantVectorSource(pack_pose(p, R, arm.arm_angle(q_task))))
+        builder.Connect(task.get_output_port(), otg.GetInputPort("pose_target"))
+
+    builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
+    builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+    builder.Connect(ik.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    builder.Connect(
+        ik.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration")
+    )
+    builder.Connect(state, controller.GetInputPort("estimated_state"))
+    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
+
+    loggers = {}
+
+    def log(name, port, period=log_period):
+        loggers[name] = LogVectorOutput(port, builder, publish_period=period)
+        loggers[name].set_name(f"log_{name}")
+
+    log("arm_state", state)
+    log("pose_command", otg.GetOutputPort("pose_command"))
+    log("ik_status", ik.GetOutputPort("status"))
+    log("obstacle_center", obstacle.GetOutputPort("p_WO"))
+    # Sampled every 10 ms: the exact clearance at every plant step is computed from the
+    # state log afterwards (srs_drake.clearance); these are for plots and cross-checks.
+    log("clearance", monitor.GetOutputPort("clearance"), 0.01)
+    log("saturation", controller.GetOutputPort("saturation"), 0.01)
+    if avoidance:
+        log("pose_target", systems["reaction_vector_generator"].GetOutputPort("pose_target"))
+        log("rvg_status", systems["reaction_vector_generator"].GetOutputPort("status"))
+        log("obstacle_points", systems["obstacle_extractor"].GetOutputPort("obstacle_points"))
+        log("obstacle_found", systems["obstacle_extractor"].GetOutputPort("obstacle_found"))
+        log("camera_status", systems["depth_sensor"].GetOutputPort("status"))
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder,
+            scene_graph,
+            meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
+        )
+    diagram = builder.Build()
+    diagram.set_name("srs_drake" if avoidance else "srs_drake_baseline")
+    return BuiltDiagram(
+        diagram, s, avoidance, arm, plant, instance, scene_graph, systems, loggers, visualizer
+    )

@@ -228,6 +228,31 @@ def build_diagram(
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
+        from .systems.replay_markers import ReplayMarkers
+
+        markers = add("replay_markers", ReplayMarkers(scene_graph))
+        builder.Connect(
+            markers.GetOutputPort("geometry_pose"),
+            scene_graph.get_source_pose_port(markers.source_id),
+        )
+        builder.Connect(otg.GetOutputPort("pose_command"), markers.GetInputPort("pose_command"))
+        if avoidance:
+            ex = systems["obstacle_extractor"]
+            builder.Connect(
+                ex.GetOutputPort("obstacle_points"), markers.GetInputPort("obstacle_points")
+            )
+            builder.Connect(
+                ex.GetOutputPort("obstacle_found"), markers.GetInputPort("obstacle_found")
+            )
+        else:
+            none = add("no_obstacle_point", ConstantVectorSource(np.zeros(4)))
+            from pydrake.systems.primitives import Demultiplexer
+
+            split = add("no_obstacle_split", Demultiplexer([3, 1]))
+            builder.Connect(none.get_output_port(), split.get_input_port())
+            builder.Connect(split.get_output_port(0), markers.GetInputPort("obstacle_points"))
+            builder.Connect(split.get_output_port(1), markers.GetInputPort("obstacle_found"))
+
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder,
             scene_graph,

@@ -180,6 +180,60 @@ def test_cli_runs_a_user_written_scenario(tmp_path):
     assert (out_dir / "summary.md").read_text().count("side-pass") == 1
 
 
+@pytest.mark.slow
+def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
+    """replay.html rendered by Debian's chromium from file:// with every host name
+    unresolvable: the screenshot is not blank and shows the arm's orange joints."""
+    import shutil
+
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("chromium is not installed (.ci/run installs it)")
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host = "localhost"
+    meshcat = Meshcat(params)
+    s = load_scenario("elbow")
+    s.duration = 0.5
+    run_scenario(s, baseline=False, meshcat=meshcat)
+    html = tmp_path / "replay.html"
+    html.write_text(meshcat.StaticHtml())
+    shot = tmp_path / "replay.png"
+    subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--use-gl=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--host-resolver-rules=MAP * ~NOTFOUND",
+            "--window-size=800,600",
+            "--virtual-time-budget=8000",
+            f"--screenshot={shot}",
+            html.as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=180,
+    )
+    import matplotlib.image
+
+    img = matplotlib.image.imread(str(shot))[:, :, :3]
+    assert img.std() > 0.05  # not a blank page
+    orange = (
+        (img[:, :, 0] > 0.8) & (img[:, :, 1] > 0.3) & (img[:, :, 1] < 0.6) & (img[:, :, 2] < 0.3)
+    )
+    assert np.count_nonzero(orange) > 50  # the arm's joint spheres
+
+
 # ---------------------------------------------------------------- the diagram picture
 
 

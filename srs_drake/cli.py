@@ -104,6 +104,20 @@ def _cmd_diagram(args) -> int:
     return 0
 
 
+def _cmd_analyze(args) -> int:
+    if args.kind != "stability":
+        print(f"srs-drake analyze {args.kind}: not implemented yet (stability is)", file=sys.stderr)
+        return 2
+    from .analysis.stability import format_report, stability_report
+
+    rep = stability_report(quick=args.quick)
+    print(format_report(rep))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rep, f, indent=2)
+    return 0
+
+
 def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
@@ -144,6 +158,12 @@ def build_parser() -> argparse.ArgumentParser:
     li = sub.add_parser("list", help="list the scenarios of a file")
     li.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
     li.set_defaults(func=_cmd_list)
+    a = sub.add_parser("analyze", help="stability analysis (timing and frequency: to come)")
+    a.add_argument("kind", choices=["stability", "timing", "frequency"])
+    a.add_argument("name", nargs="?", help="scenario (timing, frequency)")
+    a.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    a.add_argument("--quick", action="store_true", help="a smaller parameter map")
+    a.set_defaults(func=_cmd_analyze)
     d = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     d.add_argument("--out", default="diagrams", metavar="DIR", help="output folder")
     d.set_defaults(func=_cmd_diagram)

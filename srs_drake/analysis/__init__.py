@@ -1,0 +1,1 @@
+"""Analyses on top of the diagram: stability (and, to come, timing and frequency)."""

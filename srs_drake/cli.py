@@ -105,8 +105,13 @@ def _cmd_diagram(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
+    if args.kind == "frequency":
+        return _analyze_frequency(args)
     if args.kind != "stability":
-        print(f"srs-drake analyze {args.kind}: not implemented yet (stability is)", file=sys.stderr)
+        print(
+            f"srs-drake analyze {args.kind}: not implemented yet (stability and frequency are)",
+            file=sys.stderr,
+        )
         return 2
     from .analysis.stability import format_report, stability_report
 
@@ -115,6 +120,42 @@ def _cmd_analyze(args) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rep, f, indent=2)
+    return 0
+
+
+def _analyze_frequency(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from .analysis import frequency
+    from .scenario import ScenarioError, load_scenario
+    from .simulate import run_scenario
+
+    try:
+        scenario = load_scenario(args.name or "elbow", args.scenarios)
+    except ScenarioError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return 2
+    result = run_scenario(scenario, baseline=False)
+    spectra = frequency.spectra_of_run(result)
+    arm = scenario.arm
+    bode = frequency.tracking_bode(arm.q_task, arm.stiffness, arm.damping_ratio, arm.time_step)
+    out = {k: v for k, v in spectra.items() if "share" in k}
+    out["tracking_bandwidth_hz"] = frequency.bandwidth_hz(bode[0], bode[1])
+    out["tracking_magnitude_at_rvg_rate"] = float(np.interp(frequency.RVG_HZ, bode[0], bode[1]))
+    out["tracking_magnitude_at_camera_rate"] = float(
+        np.interp(frequency.CAMERA_HZ, bode[0], bode[1])
+    )
+    folder = Path(args.out) / scenario.name
+    folder.mkdir(parents=True, exist_ok=True)
+    frequency.plot(spectra, bode, folder / "frequency.png")
+    for k, v in out.items():
+        print(f"{k:<36} {v:.4g}")
+    print(f"plot: {folder / 'frequency.png'}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
     return 0
 
 
@@ -158,11 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     li = sub.add_parser("list", help="list the scenarios of a file")
     li.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
     li.set_defaults(func=_cmd_list)
-    a = sub.add_parser("analyze", help="stability analysis (timing and frequency: to come)")
+    a = sub.add_parser("analyze", help="stability and frequency analyses (timing: to come)")
     a.add_argument("kind", choices=["stability", "timing", "frequency"])
     a.add_argument("name", nargs="?", help="scenario (timing, frequency)")
     a.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     a.add_argument("--quick", action="store_true", help="a smaller parameter map")
+    a.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    a.add_argument("--out", default="results", metavar="DIR", help="where plots go")
     a.set_defaults(func=_cmd_analyze)
     d = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     d.add_argument("--out", default="diagrams", metavar="DIR", help="output folder")

@@ -107,16 +107,39 @@ def _cmd_diagram(args) -> int:
 def _cmd_analyze(args) -> int:
     if args.kind == "frequency":
         return _analyze_frequency(args)
-    if args.kind != "stability":
-        print(
-            f"srs-drake analyze {args.kind}: not implemented yet (stability and frequency are)",
-            file=sys.stderr,
-        )
-        return 2
-    from .analysis.stability import format_report, stability_report
+    if args.kind == "timing":
+        return _analyze_timing(args)
+    from pathlib import Path
+
+    from .analysis.stability import format_report, plot, stability_report
 
     rep = stability_report(quick=args.quick)
     print(format_report(rep))
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    plot(rep, Path(args.out) / "stability.png")
+    print(f"plot: {Path(args.out) / 'stability.png'}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rep, f, indent=2)
+    return 0
+
+
+def _analyze_timing(args) -> int:
+    from pathlib import Path
+
+    from .analysis import timing
+    from .scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.name or "elbow", args.scenarios)
+    except ScenarioError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return 2
+    rep = timing.timing_report(scenario)
+    print(timing.format_report(rep))
+    folder = Path(args.out) / scenario.name
+    folder.mkdir(parents=True, exist_ok=True)
+    timing.plot(rep, folder / "timing.png")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rep, f, indent=2)
@@ -199,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     li = sub.add_parser("list", help="list the scenarios of a file")
     li.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
     li.set_defaults(func=_cmd_list)
-    a = sub.add_parser("analyze", help="stability and frequency analyses (timing: to come)")
+    a = sub.add_parser("analyze", help="timing, stability and frequency analyses")
     a.add_argument("kind", choices=["stability", "timing", "frequency"])
     a.add_argument("name", nargs="?", help="scenario (timing, frequency)")
     a.add_argument("--json", metavar="FILE", help="also write the results as JSON")

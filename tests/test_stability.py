@@ -122,6 +122,8 @@ def test_cli_analyze_stability_writes_the_json_keys(tmp_path):
             "--quick",
             "--json",
             str(out),
+            "--out",
+            str(tmp_path),
         ],
         capture_output=True,
         text=True,
@@ -139,3 +141,4 @@ def test_cli_analyze_stability_writes_the_json_keys(tmp_path):
     ):
         assert key in rep
     assert all(r["simulated"].endswith(r["kind"]) for r in rep["rvg_iteration"])
+    assert (tmp_path / "stability.png").stat().st_size > 1000

@@ -384,3 +384,49 @@ def format_report(rep: dict) -> str:
         f"{v['overshoot_max']:.1e}, stops {v['stop_ticks_after_arrival_max']} ticks after arrival"
     )
     return "\n".join(lines)
+
+
+def plot(rep: dict, path) -> None:
+    """Closed-loop eigenvalues with the unit circle, and the RVG iteration's spectral
+    radius over lambda for each (D_max, rho), marked by what iterating showed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    ev = np.array(rep["eigenvalues"])
+    th = np.linspace(0, 2 * np.pi, 400)
+    a1.plot(np.cos(th), np.sin(th), color="gray", lw=0.8)
+    a1.scatter(ev[:, 0], ev[:, 1], marker="x", color="C3")
+    a1.set_aspect("equal")
+    a1.set_title(f"closed loop: max |z| = {rep['max_abs_eigenvalue']:.5f}")
+    inset = a1.inset_axes([0.05, 0.05, 0.4, 0.4])
+    inset.scatter(ev[:, 0], ev[:, 1], marker="x", color="C3")
+    inset.set_title("near z = 1", fontsize=7)
+    rows = rep["rvg_iteration"]
+    combos = sorted({(r["d_max"], r["rho"]) for r in rows})
+    for d_max, rho in combos:
+        sel = sorted(
+            (r for r in rows if r["d_max"] == d_max and r["rho"] == rho),
+            key=lambda r: r["attraction"],
+        )
+        lam = [r["attraction"] for r in sel]
+        (line,) = a2.plot(
+            lam, [r["spectral_radius"] for r in sel], lw=0.8, label=f"D_max {d_max}, rho {rho}"
+        )
+        for r in sel:
+            a2.scatter(
+                r["attraction"],
+                r["spectral_radius"],
+                color=line.get_color(),
+                marker="o" if r["kind"] == "monotone" else "^",
+            )
+    a2.axhline(1.0, color="black", lw=0.8)
+    a2.set_xlabel("attraction lambda")
+    a2.set_ylabel("spectral radius (o monotone, ^ oscillating)")
+    a2.set_title("RVG iteration, obstacle 15 cm from the elbow")
+    a2.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

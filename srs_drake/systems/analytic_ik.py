@@ -9,6 +9,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 from ..kinematics import IkError
 from ..pose import POSE_SIZE
 from ..votg import rotation_error
+from ._timing import timed
 
 # Status codes of the last tick.
 OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = 0, 1, 2, 3, 4
@@ -132,6 +133,7 @@ class AnalyticIk(LeafSystem):
                 return None, HOLD_JUMP
         return q, OK
 
+    @timed
     def _calc_step(self, context, abstract_value):
         x = context.get_discrete_state(self._state).value().tolist()
         q_prev, v_prev = x[0:7], x[7:14]

@@ -12,6 +12,7 @@ from ..perception import (
     segment_to_convex_min,
     sphere_signed_distance,
 )
+from ._timing import timed
 
 
 class ClearanceMonitor(LeafSystem):
@@ -85,8 +86,10 @@ class ClearanceMonitor(LeafSystem):
             out.append(d - spec.radius)
         return np.array(out)
 
+    @timed
     def _calc_all(self, context, output):
         output.SetFromVector(self.distances(self._query.Eval(context)))
 
+    @timed
     def _calc_min(self, context, output):
         output.SetFromVector([self.distances(self._query.Eval(context)).min()])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from ..perception import kinect_axial_sigma
+from ._timing import record, timed
 
 
 @dataclass(frozen=True)
@@ -92,12 +94,15 @@ class DepthSensor(LeafSystem):
     def config(self) -> DepthSensorConfig:
         return self._cfg
 
+    @timed
     def _update(self, context, state):
         old = context.get_abstract_state(int(self._state)).get_value()
         cfg = self._cfg
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = old["rng"]
-        img = self._in.Eval(context)
+        t0 = time.perf_counter()
+        img = self._in.Eval(context)  # renders: timed for the camera, not for this system
+        record("rgbd_sensor", context.get_time(), time.perf_counter() - t0)
         raw = np.array(img.data, dtype=np.float32, copy=True)
         if raw.shape[:2] != (self._h, self._w):
             raw = np.zeros((self._h, self._w), np.float32)  # wrong size: a blank frame

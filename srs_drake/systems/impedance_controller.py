@@ -8,6 +8,8 @@ from pydrake.multibody.tree import MultibodyForces_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ._timing import timed
+
 
 def impedance_gains(stiffness, damping_ratio):
     """(K, D) per joint: with exact inverse dynamics the error obeys
@@ -102,6 +104,7 @@ def ImpedanceController_(T):
             self._plant.CalcForceElementsContribution(self._ctx, self._forces)
             return self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
 
+        @timed
         def _calc_tau(self, context, output):
             tau = self._unclamped(context)
             if self._clamp:

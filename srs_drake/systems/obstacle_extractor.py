@@ -10,6 +10,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from ..perception import ArmCapsules, CameraIntrinsics, ExtractorParams, extract_obstacles
+from ._timing import timed
 
 _log = logging.getLogger(__name__)
 
@@ -113,6 +114,7 @@ class ObstacleExtractor(LeafSystem):
         capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base)
         return extract_obstacles(depth, self._intr, self._R_WC, self._p_WC, capsules, self._params)
 
+    @timed
     def _update(self, context, discrete_state):
         x = np.array(context.get_discrete_state(self._state).value())
         k = self._k

@@ -15,6 +15,7 @@ from ..reaction import (
     reaction,
     update_target,
 )
+from ._timing import timed
 
 _POINT_NAMES = ("P", "E", "A", "W")
 
@@ -148,6 +149,7 @@ class ReactionVectorGenerator(LeafSystem):
         st.tip_direction = [None if np.isnan(d).any() else d.copy() for d in dirs]
         return st
 
+    @timed
     def _update(self, context, discrete_state):
         x = np.array(context.get_discrete_state(self._state).value())
         sl = self._sl

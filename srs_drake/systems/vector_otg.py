@@ -7,6 +7,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ..pose import POSE_SIZE, RATES_SIZE, pack_pose, pose_problem
 from ..votg import PoseOtg, PoseOtgLimits
+from ._timing import timed
 
 
 class VectorOtg(LeafSystem):
@@ -78,6 +79,7 @@ class VectorOtg(LeafSystem):
         otg = PoseOtg(p_WT, R_WT, psi, self._limits, self._period, self._synchronized)
         context.SetDiscreteState(self._state, np.array(otg.state_vector() + [0.0]))
 
+    @timed
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._state).value().tolist()
         otg = self._otg

@@ -118,31 +118,41 @@ def _cmd_analyze(args) -> int:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     plot(rep, Path(args.out) / "stability.png")
     print(f"plot: {Path(args.out) / 'stability.png'}")
+    _write_json(args, rep)
+    return 0
+
+
+def _analysis_scenario(args):
+    """The scenario an analysis runs (default: elbow), or None after a one-line error."""
+    from .scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(args.name or "elbow", args.scenarios)
+    except ScenarioError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return None
+
+
+def _write_json(args, obj) -> None:
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(rep, f, indent=2)
-    return 0
+            json.dump(obj, f, indent=2)
 
 
 def _analyze_timing(args) -> int:
     from pathlib import Path
 
     from .analysis import timing
-    from .scenario import ScenarioError, load_scenario
 
-    try:
-        scenario = load_scenario(args.name or "elbow", args.scenarios)
-    except ScenarioError as e:
-        print(f"srs-drake: {e}", file=sys.stderr)
+    scenario = _analysis_scenario(args)
+    if scenario is None:
         return 2
     rep = timing.timing_report(scenario)
     print(timing.format_report(rep))
     folder = Path(args.out) / scenario.name
     folder.mkdir(parents=True, exist_ok=True)
     timing.plot(rep, folder / "timing.png")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rep, f, indent=2)
+    _write_json(args, rep)
     return 0
 
 
@@ -152,13 +162,10 @@ def _analyze_frequency(args) -> int:
     import numpy as np
 
     from .analysis import frequency
-    from .scenario import ScenarioError, load_scenario
     from .simulate import run_scenario
 
-    try:
-        scenario = load_scenario(args.name or "elbow", args.scenarios)
-    except ScenarioError as e:
-        print(f"srs-drake: {e}", file=sys.stderr)
+    scenario = _analysis_scenario(args)
+    if scenario is None:
         return 2
     result = run_scenario(scenario, baseline=False)
     spectra = frequency.spectra_of_run(result)
@@ -176,9 +183,7 @@ def _analyze_frequency(args) -> int:
     for k, v in out.items():
         print(f"{k:<36} {v:.4g}")
     print(f"plot: {folder / 'frequency.png'}")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+    _write_json(args, out)
     return 0
 
 

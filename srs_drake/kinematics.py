@@ -102,10 +102,6 @@ def _wrap(a: float) -> float:
     return a - math.pi
 
 
-def _sign(x: float) -> int:
-    return 1 if x >= 0.0 else -1
-
-
 def rotation_angle_between(R_a: np.ndarray, R_b: np.ndarray) -> float:
     """Angle of R_a R_b^T by the Frobenius form 2 asin(|R_a - R_b|_F / (2 sqrt 2)).
 

@@ -14,7 +14,7 @@ runs at 8.3 Hz.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -524,8 +524,3 @@ def feasible_target(arm, branch, q_hint, command, previous, candidate, params: R
     if best is not None:
         return best
     return previous, -1.0
-
-
-def with_modes(params: RvgParams, modes) -> RvgParams:
-    """A copy of params with other modes (e.g. Gamma = {arm} for a minor-risk obstacle)."""
-    return replace(params, modes=tuple(modes))

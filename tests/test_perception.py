@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 from pydrake.geometry import Cylinder as DrakeCylinder
 from pydrake.geometry import (
-    GeometryFrame,
     GeometryInstance,
-    MakePhongIllustrationProperties,
     ProximityProperties,
     SceneGraph,
 )
@@ -475,4 +473,3 @@ def test_extractor_params_are_validated():
         ObstacleSpec(((1.0, 0, 0, 0), (0.5, 0, 0, 0)))
     with pytest.raises(ValueError, match="latency"):
         DepthSensorConfig(latency_frames=-1)
-    _ = (GeometryFrame, MakePhongIllustrationProperties)

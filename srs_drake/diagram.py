@@ -4,9 +4,15 @@ ScriptedObstacle -> SceneGraph -> RgbdSensor (depth) -> DepthSensor (30 Hz) ->
 ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> VectorOtg (1 ms) ->
 AnalyticIk (1 ms) -> ImpedanceController -> MultibodyPlant (1 ms), with the speed scale
 fed back from AnalyticIk to VectorOtg, ClearanceMonitor on SceneGraph, and loggers for
-every signal a metric or a plot needs. With avoidance off (the baseline) the perception
-and reaction systems are left out: the arm holds the task pose while the same obstacle
-moves, and its clearance is measured the same way.
+every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
+moving along the scenario's task waypoints) to the RVG's attraction.
+
+The method (srs_drake.scenario.METHODS) selects what reacts: "rvg" and "rvg-event" (the
+event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
+camera and extractor but no RVG: the vOTG follows the task and ProximitySpeedScale slows
+it near the perceived obstacle; "none" (the baseline) leaves perception and reaction
+out: the arm follows the task while the same obstacles move, and its clearance is
+measured the same way.
 """
 
 from __future__ import annotations
@@ -21,17 +27,18 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from .arm_plant import add_arm_plant, make_controller_plant
 from .kinematics import SrsArm
 from .perception import ExtractorParams
-from .pose import pack_pose
 from .reaction import RvgParams
-from .scenario import Scenario
+from .scenario import METHODS, Scenario
 from .scene import add_depth_camera
 from .systems.analytic_ik import AnalyticIk
 from .systems.clearance_monitor import ClearanceMonitor
 from .systems.depth_sensor import DepthSensor, DepthSensorConfig
 from .systems.impedance_controller import ImpedanceController
 from .systems.obstacle_extractor import ObstacleExtractor
+from .systems.proximity_speed_scale import ProximitySpeedScale
 from .systems.reaction_vector_generator import ReactionVectorGenerator
 from .systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+from .systems.task_pose_source import TaskPoseSource
 from .systems.vector_otg import VectorOtg
 from .votg import PoseOtgLimits
 
@@ -40,7 +47,7 @@ from .votg import PoseOtgLimits
 class BuiltDiagram:
     diagram: object
     scenario: Scenario
-    avoidance: bool
+    avoidance: bool  # whether anything reacts to the obstacle (method != "none")
     arm: SrsArm
     plant: object
     instance: object
@@ -48,9 +55,11 @@ class BuiltDiagram:
     systems: dict = field(default_factory=dict)
     loggers: dict = field(default_factory=dict)
     visualizer: object = None
+    method: str = "rvg"
 
 
-def rvg_params(s: Scenario) -> RvgParams:
+def rvg_params(s: Scenario, method: str = "rvg") -> RvgParams:
+    """The RVG parameters of a scenario; method "tip-only" sets Gamma = {tip}."""
     r = s.reaction
     return RvgParams(
         d_max=r.d_max,
@@ -59,7 +68,7 @@ def rvg_params(s: Scenario) -> RvgParams:
         k_psi=r.k_psi,
         shape=r.shape,
         tip_point=r.tip_point,
-        modes=tuple(r.modes),
+        modes=("tip",) if method == "tip-only" else tuple(r.modes),
         attraction=r.attraction,
         omega_max=r.omega_max,
         psi_step_max=r.psi_step_max,
@@ -68,22 +77,39 @@ def rvg_params(s: Scenario) -> RvgParams:
     )
 
 
-def obstacle_spec(s: Scenario) -> ObstacleSpec:
-    o = s.obstacle
-    return ObstacleSpec(
-        waypoints=tuple(tuple(float(x) for x in w) for w in o.waypoints),
-        radius=o.radius,
-        shape=o.shape,
-        length=o.length,
-        rpy=tuple(math.radians(a) for a in o.rpy_deg),
-    )
+def obstacle_specs(s: Scenario) -> list[ObstacleSpec]:
+    """The scenario's obstacles (`obstacles`, or the single `obstacle`)."""
+    return [
+        ObstacleSpec(
+            waypoints=tuple(tuple(float(x) for x in w) for w in o.waypoints),
+            radius=o.radius,
+            shape=o.shape,
+            length=o.length,
+            rpy=tuple(math.radians(a) for a in o.rpy_deg),
+        )
+        for o in (s.obstacles or [s.obstacle])
+    ]
+
+
+def rvg_trigger(s: Scenario, method: str) -> str:
+    return "event" if method == "rvg-event" else s.reaction.trigger
 
 
 def build_diagram(
-    scenario: Scenario, avoidance: bool = True, meshcat=None, log_period: float = 1e-3
+    scenario: Scenario,
+    avoidance: bool = True,
+    meshcat=None,
+    log_period: float = 1e-3,
+    method: str | None = None,
 ) -> BuiltDiagram:
-    """The diagram of one scenario. meshcat: a pydrake Meshcat to visualise in (or None)."""
+    """The diagram of one scenario. method: one of METHODS (default: the scenario's, or
+    "none" with avoidance=False). meshcat: a pydrake Meshcat to visualise in (or None)."""
     s = scenario
+    method = method or (s.method if avoidance else "none")
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+    perceive = method != "none"
+    react = method in ("rvg", "rvg-event", "tip-only")
     q_task = np.asarray(s.arm.q_task, float)
     builder = DiagramBuilder()
     plant, scene_graph, instance = add_arm_plant(
@@ -100,7 +126,7 @@ def build_diagram(
         systems[name] = builder.AddNamedSystem(name, system)
         return systems[name]
 
-    obstacle = add("scripted_obstacle", ScriptedObstacle(scene_graph, [obstacle_spec(s)]))
+    obstacle = add("scripted_obstacle", ScriptedObstacle(scene_graph, obstacle_specs(s)))
     builder.Connect(
         obstacle.GetOutputPort("geometry_pose"),
         scene_graph.get_source_pose_port(obstacle.source_id),
@@ -130,8 +156,16 @@ def build_diagram(
     monitor = add("clearance_monitor", ClearanceMonitor(scene_graph, plant, instance, obstacle))
     builder.Connect(scene_graph.get_query_output_port(), monitor.GetInputPort("geometry_query"))
     state = plant.get_state_output_port(instance)
+    loggers = {}
 
-    if avoidance:
+    def log(name, port, period=log_period):
+        loggers[name] = LogVectorOutput(port, builder, publish_period=period)
+        loggers[name].set_name(f"log_{name}")
+
+    task = add("task_pose", TaskPoseSource(arm, q_task, s.task.waypoints))
+    K = s.reaction.num_points
+
+    if perceive:
         c = s.camera
         camera, intr, R_WC, p_WC = add_depth_camera(
             builder,
@@ -170,33 +204,52 @@ def build_diagram(
                 R_WC,
                 p_WC,
                 ExtractorParams(
-                    z_min=c.z_min, z_max=c.z_max, stride=c.stride, self_margin=c.self_margin
+                    z_min=c.z_min,
+                    z_max=c.z_max,
+                    stride=c.stride,
+                    self_margin=c.self_margin,
+                    num_clusters=K,
                 ),
                 period=c.period,
             ),
         )
         builder.Connect(sensor.GetOutputPort("depth_image"), extractor.GetInputPort("depth_image"))
         builder.Connect(state, extractor.GetInputPort("arm_state"))
+    if react:
         rvg = add(
             "reaction_vector_generator",
-            ReactionVectorGenerator(arm, q_task, rvg_params(s), period=s.reaction.period),
+            ReactionVectorGenerator(
+                arm,
+                q_task,
+                rvg_params(s, method),
+                period=s.reaction.period,
+                num_points=K,
+                trigger=rvg_trigger(s, method),
+                frame_period=s.camera.period,
+            ),
         )
-        builder.Connect(
-            extractor.GetOutputPort("obstacle_points"), rvg.GetInputPort("obstacle_points")
-        )
-        builder.Connect(
-            extractor.GetOutputPort("obstacle_found"), rvg.GetInputPort("obstacle_found")
-        )
+        for name in ("obstacle_points", "obstacle_found"):
+            builder.Connect(extractor.GetOutputPort(name), rvg.GetInputPort(name))
         builder.Connect(state, rvg.GetInputPort("arm_state"))
+        builder.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
         builder.Connect(otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
         builder.Connect(rvg.GetOutputPort("pose_target"), otg.GetInputPort("pose_target"))
     else:
-        R, p = arm.tip_pose_matrix(q_task)
-        task = add("task_pose", ConstantVectorSource(pack_pose(p, R, arm.arm_angle(q_task))))
         builder.Connect(task.get_output_port(), otg.GetInputPort("pose_target"))
+    speed_scale = ik.GetOutputPort("speed_scale")
+    if method == "stop-only":
+        scale = add(
+            "proximity_speed_scale",
+            ProximitySpeedScale(s.stop_only.d_thr, s.stop_only.scale_at_contact, K),
+        )
+        builder.Connect(speed_scale, scale.GetInputPort("speed_scale_in"))
+        for name in ("obstacle_distance", "obstacle_found"):
+            builder.Connect(extractor.GetOutputPort(name), scale.GetInputPort(name))
+        speed_scale = scale.GetOutputPort("speed_scale")
+        log("speed_scale", speed_scale)
 
     builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
-    builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+    builder.Connect(speed_scale, otg.GetInputPort("speed_scale"))
     builder.Connect(ik.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
     builder.Connect(
         ik.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration")
@@ -204,23 +257,20 @@ def build_diagram(
     builder.Connect(state, controller.GetInputPort("estimated_state"))
     builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
 
-    loggers = {}
-
-    def log(name, port, period=log_period):
-        loggers[name] = LogVectorOutput(port, builder, publish_period=period)
-        loggers[name].set_name(f"log_{name}")
-
     log("arm_state", state)
     log("pose_command", otg.GetOutputPort("pose_command"))
     log("ik_status", ik.GetOutputPort("status"))
     log("obstacle_center", obstacle.GetOutputPort("p_WO"))
+    log("task_pose", task.get_output_port())
     # Sampled every 10 ms: the exact clearance at every plant step is computed from the
     # state log afterwards (srs_drake.clearance); these are for plots and cross-checks.
     log("clearance", monitor.GetOutputPort("clearance"), 0.01)
     log("saturation", controller.GetOutputPort("saturation"), 0.01)
-    if avoidance:
+    if react:
         log("pose_target", systems["reaction_vector_generator"].GetOutputPort("pose_target"))
         log("rvg_status", systems["reaction_vector_generator"].GetOutputPort("status"))
+        log("reaction", systems["reaction_vector_generator"].GetOutputPort("reaction"))
+    if perceive:
         log("obstacle_points", systems["obstacle_extractor"].GetOutputPort("obstacle_points"))
         log("obstacle_found", systems["obstacle_extractor"].GetOutputPort("obstacle_found"))
         log("camera_status", systems["depth_sensor"].GetOutputPort("status"))
@@ -230,13 +280,13 @@ def build_diagram(
 
         from .systems.replay_markers import ReplayMarkers
 
-        markers = add("replay_markers", ReplayMarkers(scene_graph))
+        markers = add("replay_markers", ReplayMarkers(scene_graph, K if perceive else 1))
         builder.Connect(
             markers.GetOutputPort("geometry_pose"),
             scene_graph.get_source_pose_port(markers.source_id),
         )
         builder.Connect(otg.GetOutputPort("pose_command"), markers.GetInputPort("pose_command"))
-        if avoidance:
+        if perceive:
             ex = systems["obstacle_extractor"]
             builder.Connect(
                 ex.GetOutputPort("obstacle_points"), markers.GetInputPort("obstacle_points")
@@ -260,7 +310,17 @@ def build_diagram(
             MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
         )
     diagram = builder.Build()
-    diagram.set_name("srs_drake" if avoidance else "srs_drake_baseline")
+    diagram.set_name("srs_drake" if method == "rvg" else f"srs_drake_{method.replace('-', '_')}")
     return BuiltDiagram(
-        diagram, s, avoidance, arm, plant, instance, scene_graph, systems, loggers, visualizer
+        diagram,
+        s,
+        method != "none",
+        arm,
+        plant,
+        instance,
+        scene_graph,
+        systems,
+        loggers,
+        visualizer,
+        method,
     )

@@ -406,6 +406,52 @@ class SrsArm:
         pts = {"S": S, "P": 0.5 * (S + E), "E": E, "A": 0.5 * (E + W), "W": W, "T": T}
         return {k: self.R_WB @ v + self.p_WB for k, v in pts.items()}
 
+    def fk_batch(self, Q) -> dict[str, np.ndarray]:
+        """points, tip pose and arm angle of many configurations at once (Q: (N, 7)):
+        "S", "P", "E", "A", "W", "T" (N, 3) and "R_WT" (N, 3, 3) in the world frame, and
+        "psi" (N,), NaN where the arm angle is undefined (the wrist on the joint-1 axis).
+        Equal to points / tip_pose_matrix / arm_angle per row (to round-off)."""
+        Q = np.asarray(Q, float).reshape(-1, 7)
+        t = Q * self.sigma
+        c, s = np.cos(t), np.sin(t)
+        N = Q.shape[0]
+
+        def rz(i):
+            R = np.zeros((N, 3, 3))
+            R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = c[:, i], -s[:, i], s[:, i], c[:, i]
+            R[:, 2, 2] = 1.0
+            return R
+
+        def ry(i):
+            R = np.zeros((N, 3, 3))
+            R[:, 0, 0], R[:, 0, 2], R[:, 2, 0], R[:, 2, 2] = c[:, i], s[:, i], -s[:, i], c[:, i]
+            R[:, 1, 1] = 1.0
+            return R
+
+        R03 = rz(0) @ ry(1) @ rz(2)
+        R04 = R03 @ ry(3)
+        R07 = R04 @ rz(4) @ ry(5) @ rz(6)
+        S = np.broadcast_to(np.array([0.0, 0.0, self.d_bs]), (N, 3))
+        E = S + R03 @ np.array([self.a_se, 0.0, self.d_se])
+        W = E + R04 @ np.array([-self.a_ew, 0.0, self.d_ew])
+        T = W + R07 @ self.p_7T
+        R_tip = R07 if self._tool_identity_rotation else R07 @ self.R_7T
+        x_sw, n = W - S, R03[:, :, 1]
+        r = np.hypot(x_sw[:, 0], x_sw[:, 1])
+        L = np.linalg.norm(x_sw, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n_ref = np.stack([-x_sw[:, 1] / r, x_sw[:, 0] / r, np.zeros(N)], axis=1)
+            u = x_sw / L[:, None]
+            psi = np.arctan2(
+                np.einsum("ij,ij->i", u, np.cross(n_ref, n)), np.einsum("ij,ij->i", n_ref, n)
+            )
+        psi[(r <= SINGULAR_REFERENCE_TOLERANCE * L) | (L == 0.0)] = np.nan
+        out = {"S": S, "P": 0.5 * (S + E), "E": E, "A": 0.5 * (E + W), "W": W, "T": T}
+        out = {k: v @ self.R_WB.T + self.p_WB for k, v in out.items()}
+        out["R_WT"] = self.R_WB @ R_tip
+        out["psi"] = psi
+        return out
+
     def arm_angle(self, q) -> float:
         """psi(q) in (-pi, pi] (kinematics.md section 2.2).
 

@@ -148,6 +148,35 @@ def closest_point_on_segment(a, b, p) -> np.ndarray:
     return a + t * ab
 
 
+def segment_distances(a, b, p) -> np.ndarray:
+    """|p - closest point of segment a-b| row by row (a, b, p: (N, 3))."""
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(L2 > 0.0, np.einsum("ij,ij->i", p - a, ab) / L2, 0.0)
+    t = np.clip(np.nan_to_num(t), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def triangle_distances(a, b, c, p) -> np.ndarray:
+    """|p - closest point of triangle a, b, c| row by row ((N, 3) each): the distance to
+    the plane where p projects inside, else to the nearest edge."""
+    n = np.cross(b - a, c - a)
+    nn = np.linalg.norm(n, axis=1)
+    edges = np.minimum.reduce(
+        [segment_distances(a, b, p), segment_distances(b, c, p), segment_distances(c, a, p)]
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = n / nn[:, None]
+        h = np.einsum("ij,ij->i", p - a, u)
+        x = p - h[:, None] * u  # projection onto the plane
+        inside = np.ones(p.shape[0], bool)
+        for v0, v1 in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ij,ij->i", np.cross(v1 - v0, x - v0), n) >= 0.0
+    inside &= nn > 0.0
+    return np.where(inside, np.abs(h), edges)
+
+
 def closest_point_on_triangle(a, b, c, p) -> np.ndarray:
     """Closest point of the (filled) triangle abc to p (Ericson, Real-Time Collision
     Detection, 5.1.5); a degenerate triangle falls back to its edges."""
@@ -375,6 +404,40 @@ def combine_reactions(reactions: list[Reaction], weights, params: RvgParams) -> 
         closest.p_WX,
         closest.distance,
         closest.psi_sign,
+    )
+
+
+def scale_reaction(rv: Reaction, fraction: float) -> Reaction:
+    """The reaction applied over a fraction of an RVG period (the event-triggered RVG
+    updates more often, each by the elapsed share of a period, so the reaction per second
+    is the periodic one's): RV_T, omega and delta psi times `fraction`."""
+    f = float(fraction)
+    if f == 1.0:
+        return rv
+    omega = rv.omega * f
+    return Reaction(
+        rv.dp_WT * f,
+        _rodrigues(rv.axis, omega) if omega > 0.0 else np.eye(3),
+        omega,
+        rv.axis,
+        rv.dpsi * f,
+        rv.nearest,
+        rv.p_WX,
+        rv.distance,
+        rv.psi_sign,
+    )
+
+
+def arm_threat_distance(arm_points, p_WO) -> float:
+    """Distance from an obstacle point to the arm's skeleton S-E-W-T (m): the event-
+    triggered RVG's measure of how close the threat is."""
+    S, E, W, T = (np.asarray(arm_points[k], float) for k in ("S", "E", "W", "T"))
+    o = np.asarray(p_WO, float)
+    return float(
+        min(
+            np.linalg.norm(o - closest_point_on_segment(a, b, o))
+            for a, b in ((S, E), (E, W), (W, T))
+        )
     )
 
 

@@ -90,8 +90,10 @@ def plot_trajectories(result: RunResult, path: Path) -> None:
                 edgecolors=colors[key],
                 label=f"{names[key]} command",
             )
-    found = result.logs["obstacle_found"][1][0] > 0.5
-    seen = result.logs["obstacle_points"][1][:3, found]
+    seen = np.zeros((3, 0))
+    if "obstacle_found" in result.logs:  # methods with the camera
+        found = result.logs["obstacle_found"][1][0] > 0.5
+        seen = result.logs["obstacle_points"][1][:3, found]
     if seen.size:
         step = max(1, seen.shape[1] // 60)
         ax.scatter(
@@ -120,10 +122,10 @@ def plot_clearance(result: RunResult, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     t, c = result.logs["true_clearance"]
-    ax.plot(t, 100 * c[0], label="with avoidance (RVG)")
+    ax.plot(t, 100 * c[0], label=f"{result.metrics['method']}")
     if result.baseline_logs:
         tb, cb = result.baseline_logs["true_clearance"]
-        ax.plot(tb, 100 * cb[0], "--", label="without avoidance")
+        ax.plot(tb, 100 * cb[0], "--", label=f"{result.metrics['baseline']} (baseline)")
     ax.axhline(0.0, color="black", lw=0.8)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("clearance (cm)")
@@ -136,21 +138,24 @@ def plot_clearance(result: RunResult, path: Path) -> None:
 
 def summary_table(results: list[RunResult]) -> str:
     rows = [
-        "| scenario | min clearance (cm) | baseline (cm) | collided / baseline | tip dev (mm) | "
-        "tool dev (mrad) | psi excursion (rad) | max joint speed / limit | IK failures | "
-        "latency (ms) | real-time factor |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | method / baseline | min clearance (cm) | baseline (cm) | "
+        "collided / baseline | tip dev (mm) | tool dev (mrad) | psi excursion (rad) | "
+        "max joint speed / limit | IK failures | latency (ms) | return (s) | "
+        "real-time factor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         m = r.metrics
+        ret = m["return_time_s"]
         rows.append(
-            f"| {m['scenario']} | {100 * m['min_clearance_m']:+.1f} | "
+            f"| {m['scenario']} | {m['method']} / {m['baseline']} | "
+            f"{100 * m['min_clearance_m']:+.1f} | "
             f"{100 * m['min_clearance_baseline_m']:+.1f} | {m['collided']} / "
             f"{m['collided_baseline']} | {1e3 * m['max_tip_position_deviation_m']:.3g} | "
             f"{1e3 * m['max_tip_orientation_deviation_rad']:.3g} | "
             f"{m['max_arm_angle_excursion_rad']:.2f} | {m['max_joint_speed_ratio']:.3f} | "
             f"{m['ik_failures']} | {1e3 * m['reaction_latency_s']:.0f} | "
-            f"{m['realtime_factor']:.2f} |"
+            f"{'n/a' if math.isnan(ret) else f'{ret:.2f}'} | {m['realtime_factor']:.2f} |"
         )
     return "\n".join(rows) + "\n"
 

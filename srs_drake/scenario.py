@@ -13,6 +13,16 @@ from pathlib import Path
 
 DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 
+# The avoidance methods a scenario can run (srs_drake.diagram.build_diagram):
+#   rvg        the paper's RVG at its period (reaction.trigger as configured)
+#   rvg-event  the RVG with trigger = "event": also on each new camera frame while the
+#              threat rises
+#   tip-only   the RVG with Gamma = {tip}
+#   stop-only  no reaction; the vOTG's speed scaled by exp(k (d - d_thr)) near the
+#              perceived obstacle (MoveIt Servo style), never moving away
+#   none       no avoidance: the arm follows the task and the obstacle moves as scripted
+METHODS = ("rvg", "rvg-event", "tip-only", "stop-only", "none")
+
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message is one line."""
@@ -45,6 +55,23 @@ class ObstacleConfig:
 
 
 @dc.dataclass
+class TaskConfig:
+    # The task the arm follows: [t, dx, dy, dz, dpsi] rows (s, m, rad), offsets of the tip
+    # position (world frame) and of the arm angle from the pose of arm.q_task, piecewise
+    # linear, held after the last row. Empty: hold the task pose (the paper).
+    waypoints: list[list[float]] = dc.field(default_factory=list)
+
+
+@dc.dataclass
+class StopOnlyConfig:
+    # The stop-only baseline: scale = exp(k (d - d_thr)) for d < d_thr, k = ln(1 /
+    # scale_at_contact) / d_thr, 0 at d <= 0, where d is the perceived distance between
+    # the arm and the nearest obstacle point.
+    d_thr: float = 0.25
+    scale_at_contact: float = 0.001
+
+
+@dc.dataclass
 class ReactionConfig:
     # The paper's parameters (section V-B) and reaction.md's extensions.
     modes: list[str] = dc.field(default_factory=lambda: ["tip", "wrist", "arm"])
@@ -60,6 +87,11 @@ class ReactionConfig:
     signs: str = "fixed"
     weights: list[float] = dc.field(default_factory=list)
     period: float = 0.12
+    # How many obstacle points (the extractor's k nearest clusters) the RVG reacts to.
+    num_points: int = 1
+    # "periodic": every period (the paper); "event": also on each new camera frame
+    # while the threat rises (the nearest obstacle point comes closer) [ext].
+    trigger: str = "periodic"
 
 
 @dc.dataclass
@@ -100,10 +132,18 @@ class Scenario:
     # Simulated time (s).
     duration: float = 5.0
     arm: ArmConfig = dc.field(default_factory=ArmConfig)
+    task: TaskConfig = dc.field(default_factory=TaskConfig)
     obstacle: ObstacleConfig = dc.field(default_factory=ObstacleConfig)
+    # Several obstacles: when given, these replace `obstacle`.
+    obstacles: list[ObstacleConfig] = dc.field(default_factory=list)
     reaction: ReactionConfig = dc.field(default_factory=ReactionConfig)
     votg: VotgConfig = dc.field(default_factory=VotgConfig)
     camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    # The avoidance method of the main run, and the one `srs-drake run` compares with
+    # (one of METHODS).
+    method: str = "rvg"
+    baseline: str = "none"
+    stop_only: StopOnlyConfig = dc.field(default_factory=StopOnlyConfig)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
@@ -113,6 +153,16 @@ def _validate(s: Scenario, where: str) -> None:
     def bad(key, msg):
         raise ScenarioError(f"{where}: '{key}' {msg}")
 
+    for key in ("method", "baseline"):
+        if getattr(s, key) not in METHODS:
+            bad(key, f"must be one of {', '.join(METHODS)}, got {getattr(s, key)!r}")
+    for i, w in enumerate(s.task.waypoints):
+        if len(w) != 5 or not all(math.isfinite(x) for x in w):
+            bad(f"task.waypoints[{i}]", f"must be 5 finite numbers [t, dx, dy, dz, dpsi], got {w}")
+        if i and w[0] <= s.task.waypoints[i - 1][0]:
+            bad(f"task.waypoints[{i}]", "time must increase from the previous row")
+    if not (s.stop_only.d_thr > 0.0 and 0.0 < s.stop_only.scale_at_contact < 1.0):
+        bad("stop_only", "needs d_thr > 0 and 0 < scale_at_contact < 1")
     if not (math.isfinite(s.duration) and s.duration > 0.0):
         bad("duration", f"must be a positive number of seconds, got {s.duration}")
     if len(s.arm.q_task) != 7 or not all(math.isfinite(x) for x in s.arm.q_task):
@@ -120,22 +170,8 @@ def _validate(s: Scenario, where: str) -> None:
     for key in ("stiffness", "time_step"):
         if not getattr(s.arm, key) > 0.0:
             bad(f"arm.{key}", "must be > 0")
-    o = s.obstacle
-    if not o.radius > 0.0:
-        bad("obstacle.radius", f"must be > 0, got {o.radius}")
-    if o.shape not in ("sphere", "capsule"):
-        bad("obstacle.shape", f"must be sphere or capsule, got {o.shape!r}")
-    if o.shape == "capsule" and not o.length > 0.0:
-        bad("obstacle.length", "must be > 0 for a capsule")
-    if not o.waypoints:
-        bad("obstacle.waypoints", "needs at least one [t, x, y, z] row")
-    for i, w in enumerate(o.waypoints):
-        if len(w) != 4 or not all(math.isfinite(x) for x in w):
-            bad(f"obstacle.waypoints[{i}]", f"must be 4 finite numbers [t, x, y, z], got {w}")
-        if i and w[0] <= o.waypoints[i - 1][0]:
-            bad(f"obstacle.waypoints[{i}]", "time must increase from the previous row")
-    if len(o.rpy_deg) != 3:
-        bad("obstacle.rpy_deg", "must be 3 angles")
+    for key, o in obstacle_configs_with_keys(s):
+        _validate_obstacle(o, key, bad)
     r = s.reaction
     for key in ("d_max", "k_theta", "k_psi", "omega_max", "psi_step_max"):
         if not getattr(r, key) >= 0.0:
@@ -143,6 +179,12 @@ def _validate(s: Scenario, where: str) -> None:
     for key in ("rho", "period"):
         if not getattr(r, key) > 0.0:
             bad(f"reaction.{key}", "must be > 0")
+    if r.trigger not in ("periodic", "event"):
+        bad("reaction.trigger", f"must be periodic or event, got {r.trigger!r}")
+    if r.num_points < 1:
+        bad("reaction.num_points", f"must be >= 1, got {r.num_points}")
+    if r.weights and len(r.weights) != r.num_points:
+        bad("reaction.weights", f"needs one weight per point ({r.num_points}), got {r.weights}")
     unknown = [m for m in r.modes if m not in ("tip", "wrist", "arm")]
     if unknown:
         bad("reaction.modes", f"has unknown mode(s) {unknown}; known: tip, wrist, arm")
@@ -154,6 +196,31 @@ def _validate(s: Scenario, where: str) -> None:
         bad("camera", "needs period > 0, a positive size and 0 < fov_y_deg < 180")
     if c.latency_frames < 0 or c.stride < 1:
         bad("camera", "needs latency_frames >= 0 and stride >= 1")
+
+
+def obstacle_configs_with_keys(s: Scenario) -> "list[tuple[str, ObstacleConfig]]":
+    """The scenario's obstacles with their YAML keys: `obstacles` if given, else `obstacle`."""
+    if s.obstacles:
+        return [(f"obstacles[{i}]", o) for i, o in enumerate(s.obstacles)]
+    return [("obstacle", s.obstacle)]
+
+
+def _validate_obstacle(o: ObstacleConfig, key: str, bad) -> None:
+    if not o.radius > 0.0:
+        bad(f"{key}.radius", f"must be > 0, got {o.radius}")
+    if o.shape not in ("sphere", "capsule"):
+        bad(f"{key}.shape", f"must be sphere or capsule, got {o.shape!r}")
+    if o.shape == "capsule" and not o.length > 0.0:
+        bad(f"{key}.length", "must be > 0 for a capsule")
+    if not o.waypoints:
+        bad(f"{key}.waypoints", "needs at least one [t, x, y, z] row")
+    for i, w in enumerate(o.waypoints):
+        if len(w) != 4 or not all(math.isfinite(x) for x in w):
+            bad(f"{key}.waypoints[{i}]", f"must be 4 finite numbers [t, x, y, z], got {w}")
+        if i and w[0] <= o.waypoints[i - 1][0]:
+            bad(f"{key}.waypoints[{i}]", "time must increase from the previous row")
+    if len(o.rpy_deg) != 3:
+        bad(f"{key}.rpy_deg", "must be 3 angles")
 
 
 def _check_types(value, tp, key: str, where: str) -> None:
@@ -217,6 +284,8 @@ def load_scenarios(path) -> "dict[str, Scenario]":
             raise ScenarioError(f"{where}: must be a mapping of keys, got {type(body).__name__}")
         if "name" in body or "source" in body:
             raise ScenarioError(f"{where}: 'name' and 'source' are set by the loader")
+        if "obstacle" in body and "obstacles" in body:
+            raise ScenarioError(f"{where}: give either 'obstacle' or 'obstacles', not both")
         _check_types(body, Scenario, "", where)
         try:
             s = yaml_load_typed(schema=Scenario, filename=str(path), child_name=str(name))
@@ -229,8 +298,8 @@ def load_scenarios(path) -> "dict[str, Scenario]":
 
 
 def load_scenario(name: str, path=None) -> Scenario:
-    """One scenario by name, from `path` or the shipped paper.yaml."""
-    path = Path(path) if path else paper_scenarios_path()
+    """One scenario by name, from `path` (or a shipped file's name) or paper.yaml."""
+    path = resolve_scenarios_path(path) if path else paper_scenarios_path()
     scenarios = load_scenarios(path)
     if name not in scenarios:
         raise ScenarioError(f"{path}: no scenario named '{name}'; it has {sorted(scenarios)}")
@@ -239,3 +308,12 @@ def load_scenario(name: str, path=None) -> Scenario:
 
 def paper_scenarios_path() -> Path:
     return Path(__file__).resolve().parent / "scenarios" / "paper.yaml"
+
+
+def resolve_scenarios_path(name_or_path) -> Path:
+    """A scenario file path, or the name of a shipped one (paper, beyond)."""
+    p = Path(name_or_path)
+    shipped = Path(__file__).resolve().parent / "scenarios" / f"{name_or_path}.yaml"
+    if not p.is_file() and p.suffix not in (".yaml", ".yml") and shipped.is_file():
+        return shipped
+    return p

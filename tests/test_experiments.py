@@ -109,6 +109,14 @@ def test_a_small_scenario_gets_every_default(tmp_path):
         ),
         ("bad: { reaction: { modes: [tip, elbow] } }", ["reaction.modes", "elbow"]),
         ("bad: [1, 2]", ["mapping"]),
+        ("bad: { method: fastest }", ["'method'", "rvg-event"]),
+        ("bad: { baseline: moveit }", ["'baseline'", "stop-only"]),
+        ("bad: { reaction: { trigger: often } }", ["reaction.trigger"]),
+        ("bad: { reaction: { num_points: 2, weights: [1.0] } }", ["reaction.weights"]),
+        ("bad: { task: { waypoints: [[0.0, 0.1, 0.0, 0.0]] } }", ["task.waypoints[0]", "5"]),
+        ("bad: { obstacles: [{ radius: 0.0 }] }", ["obstacles[0].radius"]),
+        ("bad: { obstacle: {}, obstacles: [{}] }", ["either 'obstacle' or 'obstacles'"]),
+        ("bad: { stop_only: { d_thr: 0.0 } }", ["stop_only"]),
     ],
 )
 def test_malformed_scenarios_are_refused_in_one_line(tmp_path, body, words):

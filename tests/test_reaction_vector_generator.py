@@ -69,7 +69,7 @@ def test_no_obstacle_keeps_the_target_and_nan_points_are_counted_not_used():
     tick(rvg, ctx)
     np.testing.assert_array_equal(rvg.GetOutputPort("pose_target").Eval(ctx), before)
     status = rvg.GetOutputPort("status").Eval(ctx)
-    assert list(status) == [2.0, 0.0, 1.0, 0.0]
+    assert list(status) == [2.0, 0.0, 1.0, 0.0, 0.0]
 
 
 def test_arm_only_mode_moves_only_the_arm_angle():
@@ -98,3 +98,82 @@ def test_two_points_and_bad_construction():
         ReactionVectorGenerator(ARM, Q_TASK, RvgParams(weights=(1.0, 0.5)))
     with pytest.raises(ValueError, match="period"):
         ReactionVectorGenerator(ARM, Q_TASK, period=0.0)
+
+
+def _simulated(trigger="event", params=None):
+    from pydrake.systems.analysis import Simulator
+
+    rvg = ReactionVectorGenerator(ARM, Q_TASK, params or RvgParams(), trigger=trigger)
+    sim = Simulator(rvg)
+    ctx = sim.get_mutable_context()
+    rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
+    return rvg, sim, ctx
+
+
+def test_event_trigger_updates_only_while_the_threat_rises():
+    params = RvgParams(modes=("tip",))
+    rvg, sim, ctx = _simulated(params=params)
+    T = ARM.points(Q_TASK)["T"]
+    far = T + np.array([0.0, 0.30, 0.0])
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, far)
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
+    sim.AdvanceTo(0.05)  # periodic update at 0; frames at 2 ms and 35.3 ms: same threat
+    status = rvg.GetOutputPort("status").Eval(ctx)
+    assert status[0] == 1 and status[4] == 0
+    before = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))[0]
+    near = T + np.array([0.0, 0.20, 0.0])
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, near)
+    sim.AdvanceTo(0.07)  # the frame at 68.7 ms sees the nearer point
+    status = rvg.GetOutputPort("status").Eval(ctx)
+    assert status[0] == 2 and status[4] == 1
+    # The event update applies the elapsed share of a period of the reaction.
+    pts = ARM.points(Q_TASK)
+    R_meas, _ = ARM.tip_pose_matrix(Q_TASK)
+    r = reaction(pts, R_meas, near, params, RvgState())
+    fraction = (2e-3 + 2 / 30) / 0.12
+    after = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))[0]
+    np.testing.assert_allclose(after - before, fraction * r.dp_WT, atol=1e-12)
+    sim.AdvanceTo(0.11)  # the next frame (102 ms): the same point, no rise, no update
+    assert rvg.GetOutputPort("status").Eval(ctx)[4] == 1
+
+
+def test_periodic_trigger_ignores_frames():
+    rvg, sim, ctx = _simulated(trigger="periodic")
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, ARM.points(Q_TASK)["T"] + [0, 0.2, 0])
+    rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
+    sim.AdvanceTo(0.25)
+    status = rvg.GetOutputPort("status").Eval(ctx)
+    assert status[0] == 3 and status[4] == 0  # at 0, 0.12, 0.24
+
+
+def test_the_target_follows_a_moving_task_without_an_obstacle():
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from srs_drake.systems.task_pose_source import TaskPoseSource
+
+    b = DiagramBuilder()
+    rows = [[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.05, -0.04, 0.03, 0.2]]
+    task = b.AddSystem(TaskPoseSource(ARM, Q_TASK, rows))
+    rvg = b.AddSystem(ReactionVectorGenerator(ARM, Q_TASK, RvgParams()))
+    b.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
+    b.ExportInput(rvg.GetInputPort("arm_state"), "arm_state")
+    b.ExportInput(rvg.GetInputPort("obstacle_points"), "points")
+    b.ExportInput(rvg.GetInputPort("obstacle_found"), "found")
+    d = b.Build()
+    sim = Simulator(d)
+    ctx = sim.get_mutable_context()
+    d.get_input_port(0).FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
+    d.get_input_port(1).FixValue(ctx, np.zeros(3))
+    d.get_input_port(2).FixValue(ctx, [0.0])
+    sim.AdvanceTo(0.3)  # updates at 0, 0.12, 0.24; lambda = 0 (eq. (9) as printed)
+    p, R, psi = unpack_pose(rvg.GetOutputPort("pose_target").Eval(rvg.GetMyContextFromRoot(ctx)))
+    p_task, R_task, psi_task = task.pose(0.24)
+    np.testing.assert_allclose(p, p_task, atol=1e-12)
+    np.testing.assert_allclose(R, R_task, atol=1e-12)
+    assert abs(psi - psi_task) < 1e-12
+
+
+def test_bad_trigger_is_refused():
+    with pytest.raises(ValueError, match="trigger"):
+        ReactionVectorGenerator(ARM, Q_TASK, RvgParams(), trigger="sometimes")

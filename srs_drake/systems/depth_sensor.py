@@ -110,8 +110,9 @@ class DepthSensor(LeafSystem):
         with np.errstate(invalid="ignore"):
             invalid = ~((z >= cfg.z_min) & (z <= cfg.z_max))
         if cfg.noise:
-            z = z + (rng.standard_normal(z.shape) * kinect_axial_sigma(z)).astype(np.float32)
-            with np.errstate(invalid="ignore"):
+            # No-return pixels (inf) may become NaN here; they are invalid either way.
+            with np.errstate(invalid="ignore", over="ignore"):
+                z = z + (rng.standard_normal(z.shape) * kinect_axial_sigma(z)).astype(np.float32)
                 invalid |= ~((z >= cfg.z_min) & (z <= cfg.z_max))
         if cfg.pixel_dropout > 0.0:
             invalid |= rng.random(z.shape) < cfg.pixel_dropout

@@ -10,9 +10,13 @@ from ..reaction import (
     Reaction,
     RvgParams,
     RvgState,
+    _exp,
+    _log,
+    arm_threat_distance,
     combine_reactions,
     feasible_target,
     reaction,
+    scale_reaction,
     update_target,
 )
 from ._timing import timed
@@ -21,14 +25,24 @@ _POINT_NAMES = ("P", "E", "A", "W")
 
 
 class ReactionVectorGenerator(LeafSystem):
-    """Turns the closest obstacle point(s) into a new pose target, every 120 ms.
+    """Turns the closest obstacle point(s) into a new pose target, every 120 ms (and, with
+    trigger="event", also on each new camera frame while the threat rises).
 
     On each update it computes the arm's representative points S, P, E, A, W, T from the
     measured joint positions, the reaction (RV_T, R_theta, delta psi; reaction.md) to each
     obstacle point reported as found, combines them with the weights K, applies eq. (9)
     with the attraction lambda toward the task pose, and makes the result IK-feasible on
     the task configuration's branch along the vOTG's path from its current command. The
-    initial target is the task pose. A found point with NaN is dropped and counted.
+    initial target is the task pose. A found point with NaN is dropped and counted. When
+    the task pose moves (a task_pose input that changes), the previous target first moves
+    with it (the same translation, rotation and arm-angle change), so that eq. (9) acts on
+    the offset from the task; a constant task leaves eq. (9) exactly as printed.
+
+    trigger="event" [ext] adds an update frame_offset after each camera frame (the
+    extractor's output) whenever the nearest found obstacle point is closer to the arm's
+    skeleton S-E-W-T than at the previous update and within the reaction's cut-off; each
+    update then applies the elapsed share of a period of the reaction (and of lambda), so
+    the reaction per second is the periodic one's and only its latency changes.
 
     .. pydrake_system::
 
@@ -52,7 +66,7 @@ class ReactionVectorGenerator(LeafSystem):
     target). Outputs: pose_target (13); reaction [RV_T (3), omega, axis (3), delta psi];
     nearest_point [p_WX (3), index of X in (P, E, A, W) or -1]; active_modes [tip, wrist,
     arm] (1 where the last update moved that part); status [updates, updates with an
-    obstacle, rejected points, feasibility adjustments].
+    obstacle, rejected points, feasibility adjustments, event-triggered updates].
     """
 
     def __init__(
@@ -62,6 +76,9 @@ class ReactionVectorGenerator(LeafSystem):
         params: RvgParams | None = None,
         period: float = 0.12,
         num_points: int = 1,
+        trigger: str = "periodic",
+        frame_period: float = 1.0 / 30.0,
+        frame_offset: float = 2e-3,
     ):
         super().__init__()
         self._arm = arm
@@ -73,6 +90,10 @@ class ReactionVectorGenerator(LeafSystem):
         if self._K < 1:
             raise ValueError(f"num_points must be >= 1, got {num_points}")
         self._weights = self._params.weights_for(self._K)
+        if trigger not in ("periodic", "event"):
+            raise ValueError(f"trigger must be 'periodic' or 'event', got {trigger!r}")
+        self._trigger = trigger
+        self._d_cut = self._params.cutoff_distance()
         q_task = np.asarray(q_task, float)
         self._branch = arm.branch(q_task)
         R, p = arm.tip_pose_matrix(q_task)
@@ -88,7 +109,10 @@ class ReactionVectorGenerator(LeafSystem):
             ("psi_sign", K),
             ("latched", K),
             ("tip_dir", 3 * K),
-            ("status", 4),
+            ("status", 5),
+            ("task_last", POSE_SIZE),
+            ("t_last", 1),
+            ("threat", 1),
         ]
         start = 0
         for name, n in sizes:
@@ -98,6 +122,9 @@ class ReactionVectorGenerator(LeafSystem):
         x0[self._sl["target"]] = self._task
         x0[self._sl["nearest"]] = [0.0, 0.0, 0.0, -1.0]
         x0[self._sl["tip_dir"]] = np.nan  # no previous tip direction
+        x0[self._sl["task_last"]] = self._task
+        x0[self._sl["t_last"]] = -self._period  # the first update applies a full period
+        x0[self._sl["threat"]] = np.inf
         self._state = self.DeclareDiscreteState(BasicVector(x0))
         self._points = self.DeclareVectorInputPort("obstacle_points", 3 * K)
         self._found = self.DeclareVectorInputPort("obstacle_found", K)
@@ -105,13 +132,19 @@ class ReactionVectorGenerator(LeafSystem):
         self._task_in = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
         self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        if trigger == "event":
+            if not (frame_period > 0.0 and 0.0 <= frame_offset < frame_period):
+                raise ValueError("needs frame_period > 0 and 0 <= frame_offset < frame_period")
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                float(frame_period), float(frame_offset), self._on_frame
+            )
         xd = {self.xd_ticket()}
         for name, n in (
             ("pose_target", POSE_SIZE),
             ("reaction", 8),
             ("nearest_point", 4),
             ("active_modes", 3),
-            ("status", 4),
+            ("status", 5),
         ):
             key = {
                 "pose_target": "target",
@@ -132,6 +165,10 @@ class ReactionVectorGenerator(LeafSystem):
     def branch(self):
         return self._branch
 
+    @property
+    def trigger(self) -> str:
+        return self._trigger
+
     def _slice_output(self, key):
         sl = self._sl[key]
 
@@ -149,28 +186,59 @@ class ReactionVectorGenerator(LeafSystem):
         st.tip_direction = [None if np.isnan(d).any() else d.copy() for d in dirs]
         return st
 
+    def _threat(self, context, q) -> float:
+        """Distance of the nearest found obstacle point to the arm's skeleton (inf: none)."""
+        points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
+        found = np.asarray(self._found.Eval(context))
+        pts = self._arm.points(q)
+        d = [
+            arm_threat_distance(pts, points[k])
+            for k in range(self._K)
+            if found[k] > 0.5 and np.all(np.isfinite(points[k]))
+        ]
+        return min(d, default=np.inf)
+
+    def _on_frame(self, context, discrete_state):
+        """Event trigger: an update when the threat is nearer than at the last update."""
+        x = context.get_discrete_state(self._state).value()
+        q = np.asarray(self._arm_state.Eval(context))[:7]
+        if not np.all(np.isfinite(q)):
+            return
+        d = self._threat(context, q)
+        if d < self._d_cut and d < x[self._sl["threat"]][0]:
+            self._update(context, discrete_state, True)
+
     @timed
-    def _update(self, context, discrete_state):
+    def _update(self, context, discrete_state, event: bool = False):
         x = np.array(context.get_discrete_state(self._state).value())
         sl = self._sl
         status = x[sl["status"]]
         status[0] += 1
+        status[4] += float(event)
         q = np.asarray(self._arm_state.Eval(context))[:7]
-        previous = unpack_pose(x[sl["target"]])
+        now = context.get_time()
+        fraction = min(1.0, (now - x[sl["t_last"]][0]) / self._period)
         task = self._task
         if self._task_in.HasValue(context):
             t = self._task_in.Eval(context)
             if pose_problem(t) is None:
-                task = t
+                task = np.array(t)
         task_pose = unpack_pose(task)
+        previous = unpack_pose(x[sl["target"]])
+        if not np.array_equal(task, x[sl["task_last"]]):
+            previous = _follow_task(previous, unpack_pose(x[sl["task_last"]]), task_pose)
+        x[sl["task_last"]] = task
         command = previous
         if self._command.HasValue(context):
             c = self._command.Eval(context)
             if pose_problem(c) is None:
                 command = unpack_pose(c)
         if not np.all(np.isfinite(q)):
+            x[sl["target"]] = pack_pose(*previous)
             discrete_state.get_mutable_vector(self._state).SetFromVector(x)
             return
+        x[sl["t_last"]] = now
+        x[sl["threat"]] = self._threat(context, q)
         pts = self._arm.points(q)
         R_meas, _ = self._arm.tip_pose_matrix(q)
         st = self._rvg_state(x)
@@ -193,7 +261,10 @@ class ReactionVectorGenerator(LeafSystem):
             combined = Reaction.none()
             for k in range(self._K):  # no obstacle: release the psi sign latches
                 st.latched[k] = False
-        candidate = update_target(previous, combined, task_pose, self._params.attraction)
+        lam = self._params.attraction
+        if fraction < 1.0:
+            lam = 1.0 - (1.0 - lam) ** fraction
+        candidate = update_target(previous, scale_reaction(combined, fraction), task_pose, lam)
         moved = not (
             np.array_equal(candidate[0], previous[0])
             and np.array_equal(candidate[1], previous[1])
@@ -222,3 +293,13 @@ class ReactionVectorGenerator(LeafSystem):
         )
         x[sl["status"]] = status
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+
+
+def _follow_task(target, task_before, task_now):
+    """The target moved with the task: the task's translation, its rotation (applied about
+    the tip) and its arm-angle change."""
+    p, R, psi = target
+    p0, R0, psi0 = task_before
+    p1, R1, psi1 = task_now
+    dR = _exp(_log(R1 @ R0.T))
+    return p + (p1 - p0), dR @ R, psi + (psi1 - psi0)

@@ -36,7 +36,7 @@ class ReplayMarkers(LeafSystem):
         - geometry_pose
     """
 
-    def __init__(self, scene_graph):
+    def __init__(self, scene_graph, num_points: int = 1):
         super().__init__()
         self._source_id = scene_graph.RegisterSource("replay_markers")
         self._frames = []
@@ -49,8 +49,9 @@ class ReplayMarkers(LeafSystem):
             geometry.set_illustration_properties(MakePhongIllustrationProperties(color))
             scene_graph.RegisterGeometry(self._source_id, frame, geometry)
             self._frames.append(frame)
-        self._points = self.DeclareVectorInputPort("obstacle_points", 3)
-        self._found = self.DeclareVectorInputPort("obstacle_found", 1)
+        # The extractor's k points; the first (the nearest to the arm) is shown.
+        self._points = self.DeclareVectorInputPort("obstacle_points", 3 * num_points)
+        self._found = self.DeclareVectorInputPort("obstacle_found", num_points)
         self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
         self.DeclareAbstractOutputPort(
             "geometry_pose",
@@ -66,6 +67,6 @@ class ReplayMarkers(LeafSystem):
     def _calc(self, context, output):
         poses = output.get_mutable_value()
         found = self._found.Eval(context)[0] > 0.5
-        p = np.asarray(self._points.Eval(context)) if found else _FAR
+        p = np.asarray(self._points.Eval(context))[:3] if found else _FAR
         poses.set_value(self._frames[0], RigidTransform(p))
         poses.set_value(self._frames[1], RigidTransform(self._command.Eval(context)[0:3]))

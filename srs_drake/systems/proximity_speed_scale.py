@@ -1,0 +1,63 @@
+"""ProximitySpeedScale: the stop-only baseline (speed scaling near the obstacle)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+def proximity_scale(d: float, d_thr: float, scale_at_contact: float = 1e-3) -> float:
+    """exp(k (d - d_thr)) for 0 < d < d_thr with k = ln(1 / scale_at_contact) / d_thr
+    (scale_at_contact at d = 0, 1 at d_thr, the shape of MoveIt Servo's collision
+    scaling); 1 beyond d_thr, 0 at d <= 0 and for a NaN distance."""
+    if not d > 0.0:  # also NaN
+        return 0.0
+    if d >= d_thr:
+        return 1.0
+    k = math.log(1.0 / scale_at_contact) / d_thr
+    return math.exp(k * (d - d_thr))
+
+
+class ProximitySpeedScale(LeafSystem):
+    """Scales the vOTG's speed by the perceived distance to the nearest obstacle point: the
+    output is min(speed_scale_in, proximity_scale(d)), d the least obstacle_distance among
+    the found points (the extractor's distance to the arm's surface). It only slows or
+    stops the commanded motion; it never moves the arm away. Direct feedthrough, no state.
+
+    .. pydrake_system::
+
+        name: ProximitySpeedScale
+        input_ports:
+        - speed_scale_in
+        - obstacle_distance
+        - obstacle_found
+        output_ports:
+        - speed_scale
+    """
+
+    def __init__(self, d_thr: float = 0.25, scale_at_contact: float = 1e-3, num_points: int = 1):
+        super().__init__()
+        if not (d_thr > 0.0 and 0.0 < scale_at_contact < 1.0):
+            raise ValueError(
+                f"ProximitySpeedScale needs d_thr > 0 and 0 < scale_at_contact < 1, got "
+                f"{d_thr}, {scale_at_contact}"
+            )
+        self._d_thr, self._s0 = float(d_thr), float(scale_at_contact)
+        self._in = self.DeclareVectorInputPort("speed_scale_in", 1)
+        self._d = self.DeclareVectorInputPort("obstacle_distance", num_points)
+        self._found = self.DeclareVectorInputPort("obstacle_found", num_points)
+        self.DeclareVectorOutputPort(
+            "speed_scale",
+            1,
+            self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    def _calc(self, context, output):
+        d = np.asarray(self._d.Eval(context))
+        found = np.asarray(self._found.Eval(context)) > 0.5
+        nearest = float(np.min(np.where(found, d, np.inf))) if found.any() else math.inf
+        scale = 1.0 if math.isinf(nearest) else proximity_scale(nearest, self._d_thr, self._s0)
+        output.SetAtIndex(0, min(float(self._in.Eval(context)[0]), scale))

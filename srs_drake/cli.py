@@ -28,9 +28,14 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_list(args) -> int:
-    from .scenario import ScenarioError, load_scenarios, paper_scenarios_path
+    from .scenario import (
+        ScenarioError,
+        load_scenarios,
+        paper_scenarios_path,
+        resolve_scenarios_path,
+    )
 
-    path = args.scenarios or paper_scenarios_path()
+    path = resolve_scenarios_path(args.scenarios) if args.scenarios else paper_scenarios_path()
     try:
         scenarios = load_scenarios(path)
     except ScenarioError as e:
@@ -45,10 +50,15 @@ def _cmd_run(args) -> int:
     from pathlib import Path
 
     from . import report
-    from .scenario import ScenarioError, load_scenarios, paper_scenarios_path
+    from .scenario import (
+        ScenarioError,
+        load_scenarios,
+        paper_scenarios_path,
+        resolve_scenarios_path,
+    )
     from .simulate import run_scenario
 
-    path = args.scenarios or paper_scenarios_path()
+    path = resolve_scenarios_path(args.scenarios) if args.scenarios else paper_scenarios_path()
     try:
         scenarios = load_scenarios(path)
         names = args.names or list(scenarios)
@@ -88,6 +98,58 @@ def _cmd_run(args) -> int:
     table = report.summary_table(results)
     (out / "summary.md").write_text("# srs-drake run\n\n" + table)
     print(table)
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from pathlib import Path
+
+    from .campaign import (
+        CampaignError,
+        load_campaign,
+        resolve_campaign_path,
+        run_campaign,
+        run_one,
+        write_report,
+    )
+
+    try:
+        config = load_campaign(resolve_campaign_path(args.config))
+    except CampaignError as e:
+        print(f"srs-drake: {e}", file=sys.stderr)
+        return 2
+    if args.runs is not None:
+        if args.runs < 1:
+            print("srs-drake: --runs must be >= 1", file=sys.stderr)
+            return 2
+        config.runs = args.runs
+    if args.run is not None:  # recompute one row, e.g. to check that it reproduces
+        method = args.method or config.methods[0]
+        if method not in config.methods:
+            print(f"srs-drake: --method must be one of {config.methods}", file=sys.stderr)
+            return 2
+        print(json.dumps(run_one(config, args.run, method), indent=2, default=str))
+        return 0
+    if args.workers < 1:
+        print("srs-drake: --workers must be >= 1", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if not args.report_only:
+        counts = run_campaign(
+            config,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            limit=args.limit,
+            progress=_stderr,
+        )
+        _stderr(
+            f"sweep: {counts['computed']} rows computed ({counts['failed']} failed), "
+            f"{counts['skipped']} already in {out / 'results.csv'}"
+        )
+    table, _ = write_report(config, out)
+    print(table)
+    print(f"report: {out / 'report.md'}")
     return 0
 
 
@@ -218,23 +280,50 @@ def build_parser() -> argparse.ArgumentParser:
         "log.npz} and OUT/summary.md, and prints the summary table.",
     )
     r.add_argument("names", nargs="*", metavar="NAME", help="scenario names (default: all)")
-    r.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    r.add_argument(
+        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
+    )
     r.add_argument("--out", default="results", metavar="DIR", help="output folder")
     r.add_argument("--duration", type=float, metavar="S", help="override the duration (s)")
     r.add_argument("--no-baseline", action="store_true", help="skip the baseline runs")
     r.add_argument("--no-replay", action="store_true", help="skip the Meshcat replay.html")
     r.set_defaults(func=_cmd_run)
     li = sub.add_parser("list", help="list the scenarios of a file")
-    li.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    li.add_argument(
+        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
+    )
     li.set_defaults(func=_cmd_list)
     a = sub.add_parser("analyze", help="timing, stability and frequency analyses")
     a.add_argument("kind", choices=["stability", "timing", "frequency"])
     a.add_argument("name", nargs="?", help="scenario (timing, frequency)")
     a.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     a.add_argument("--quick", action="store_true", help="a smaller parameter map")
-    a.add_argument("--scenarios", metavar="FILE", help="scenario file (default: paper.yaml)")
+    a.add_argument(
+        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
+    )
     a.add_argument("--out", default="results", metavar="DIR", help="where plots go")
     a.set_defaults(func=_cmd_analyze)
+    sw = sub.add_parser(
+        "sweep",
+        help="a randomised campaign of every method on Dask (default: a local cluster)",
+        description="Runs CONFIG's campaign (a campaign YAML file, or the name of a shipped "
+        "one: campaign, campaign-quick) on Dask distributed: a local cluster of --workers "
+        "processes, or the scheduler at --scheduler (its workers need srs-drake installed). "
+        "Rows go to OUT/results.csv as they finish; running it again resumes, skipping "
+        "the rows already there. Then writes OUT/report.md, OUT/summary.json and the plots.",
+    )
+    sw.add_argument("config", metavar="CONFIG", help="campaign file or shipped campaign name")
+    sw.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
+    sw.add_argument("--out", default="results/sweep", metavar="DIR", help="output folder")
+    sw.add_argument("--runs", type=int, metavar="N", help="override the runs per method")
+    sw.add_argument("--limit", type=int, metavar="N", help="compute at most N new rows")
+    sw.add_argument(
+        "--run", type=int, metavar="I", help="only recompute draw I and print its row (JSON)"
+    )
+    sw.add_argument("--method", metavar="M", help="the method for --run (default: the first)")
+    sw.add_argument("--report-only", action="store_true", help="only rewrite the report")
+    sw.set_defaults(func=_cmd_sweep)
     d = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     d.add_argument("--out", default="diagrams", metavar="DIR", help="output folder")
     d.set_defaults(func=_cmd_diagram)

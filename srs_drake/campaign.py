@@ -434,6 +434,35 @@ class ResultsTable:
         self.done.add((row["run"], row["method"]))
 
 
+def _fingerprint(config: CampaignConfig) -> dict:
+    """What the rows depend on: the whole config but the number of runs."""
+    d = dc.asdict(config)
+    d.pop("runs")
+    d["scenario"].pop("source", None)
+    d["scenario"].pop("name", None)
+    return d
+
+
+def check_out_dir(config: CampaignConfig, out_dir) -> None:
+    """An output folder belongs to one campaign: its config (but `runs`) is kept in
+    campaign.json, and resuming with another config is refused (rows would mix)."""
+    import json
+
+    path = Path(out_dir) / "campaign.json"
+    mine = json.loads(json.dumps(_fingerprint(config)))
+    if path.is_file():
+        theirs = json.loads(path.read_text())
+        if theirs != mine:
+            keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+            raise CampaignError(
+                f"{out_dir} holds a campaign with another configuration (differs in "
+                f"{', '.join(keys)}); use another --out or remove it"
+            )
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(mine, indent=2) + "\n")
+
+
 def make_client(workers: int = 2, scheduler: str | None = None):
     """A Dask client: to `scheduler` (an address such as tcp://host:8786) if given, else a
     local cluster of `workers` single-threaded processes, everything (the scheduler's
@@ -468,6 +497,7 @@ def run_campaign(
     n, "failed": n}."""
     from distributed import as_completed
 
+    check_out_dir(config, out_dir)
     table = ResultsTable(Path(out_dir) / "results.csv")
     todo = [(i, m) for i in range(config.runs) for m in config.methods if (i, m) not in table.done]
     skipped = config.runs * len(config.methods) - len(todo)

@@ -106,6 +106,7 @@ def _cmd_sweep(args) -> int:
 
     from .campaign import (
         CampaignError,
+        check_out_dir,
         load_campaign,
         resolve_campaign_path,
         run_campaign,
@@ -135,6 +136,11 @@ def _cmd_sweep(args) -> int:
         return 2
     out = Path(args.out)
     if not args.report_only:
+        try:
+            check_out_dir(config, out)
+        except CampaignError as e:
+            print(f"srs-drake: {e}", file=sys.stderr)
+            return 2
         counts = run_campaign(
             config,
             out,
@@ -307,8 +313,9 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="a randomised campaign of every method on Dask (default: a local cluster)",
         description="Runs CONFIG's campaign (a campaign YAML file, or the name of a shipped "
-        "one: campaign, campaign-quick) on Dask distributed: a local cluster of --workers "
-        "processes, or the scheduler at --scheduler (its workers need srs-drake installed). "
+        "one: campaign; --runs 20 for a quick look) on Dask distributed: a local cluster "
+        "of --workers processes, or the scheduler at --scheduler (its workers need "
+        "srs-drake installed). "
         "Rows go to OUT/results.csv as they finish; running it again resumes, skipping "
         "the rows already there. Then writes OUT/report.md, OUT/summary.json and the plots.",
     )

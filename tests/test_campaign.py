@@ -194,7 +194,13 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
     with (out / "results.csv").open("a") as f:
         f.write("rvg,2,2,1,0.1 0.2")
 
-    second = run_campaign(config, out, workers=2)
+    # Resume through an existing scheduler's address (how a campaign scales out).
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address="127.0.0.1:0"
+    ) as cluster:
+        second = run_campaign(config, out, scheduler=cluster.scheduler_address)
     assert second["computed"] == 2 and second["skipped"] == 4
     text = (out / "results.csv").read_text()
     assert text.startswith(kept)  # the finished rows are untouched
@@ -212,6 +218,10 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
             assert math.isfinite(r["min_clearance_m"])
     third = run_campaign(config, out, workers=2)
     assert third["computed"] == 0 and third["skipped"] == 6
+    # The folder belongs to this campaign: another configuration is refused.
+    other = tiny_config(tmp_path, seed=3)
+    with pytest.raises(CampaignError, match="another configuration.*seed"):
+        run_campaign(other, out, workers=2)
 
     # Re-running one seed reproduces its row exactly (all but the wall clock).
     good = next(r for r in rows if r["method"] == "rvg" and not r["error"])

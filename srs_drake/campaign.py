@@ -676,9 +676,9 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     ax.errorbar(labels, rate, yerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="none", c="k", capsize=4)
     for x, (r, m) in enumerate(zip(rate, methods)):
         n = summary[m]["runs"] - summary[m]["failed"]
-        ax.text(x, r + 1.5, f"{r:.1f} %\n(n={n})", ha="center", va="bottom", fontsize=8)
+        ax.text(x, ci[x, 1] + 1.5, f"{r:.1f} %\n(n={n})", ha="center", va="bottom", fontsize=8)
     ax.set_ylabel("collision rate (%)")
-    ax.set_ylim(0, min(100.0, max(10.0, float(np.nanmax(ci[:, 1])) + 15)))
+    ax.set_ylim(0, max(10.0, float(np.nanmax(ci[:, 1]))) * 1.18)
     ax.set_title("Collisions per method, Wilson 95 % intervals")
     ax.tick_params(axis="x", labelsize=8)
     fig.tight_layout()
@@ -704,18 +704,28 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    rvg = [m for m in methods if m in ("rvg", "rvg-event", "tip-only")]
+    rvg = [m for m in methods if m in ("rvg", "rvg-event")]
     if rvg:
         fig, ax = plt.subplots(figsize=(7, 3.2))
-        bins = np.linspace(0.0, 200.0, 41)
+        bins = np.linspace(0.0, 300.0, 61)
         for m in rvg:
             lat = np.array(
                 [r["reaction_latency_s"] for r in rows if r["method"] == m and not r["error"]]
             )
             lat = lat[np.isfinite(lat)] * 1000
             if lat.size:
-                ax.hist(lat, bins=bins, alpha=0.6, label=f"{_LABELS.get(m, m)} (n={lat.size})")
-        ax.set_xlabel("reaction latency (ms): obstacle in range -> first new target")
+                beyond = int(np.sum(lat > bins[-1]))
+                ax.hist(
+                    np.minimum(lat, bins[-1] - 1e-9),
+                    bins=bins,
+                    histtype="step",
+                    lw=1.5,
+                    label=f"{_LABELS.get(m, m)} (n={lat.size}; {beyond} beyond "
+                    f"{bins[-1]:.0f} ms, in the last bin)",
+                )
+        ax.axvline(1000 / 30, c="grey", ls=":", lw=1)
+        ax.text(1000 / 30 + 2, ax.get_ylim()[1] * 0.9, "one frame", fontsize=7, color="grey")
+        ax.set_xlabel("reaction latency (ms): obstacle in range -> first non-zero reaction")
         ax.set_ylabel("runs")
         ax.legend(fontsize=8)
         fig.tight_layout()
@@ -723,6 +733,35 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
         fig.savefig(paths[-1], dpi=120)
         plt.close(fig)
     return paths
+
+
+def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
+    """Collisions by where the obstacle aimed (upper arm, forearm, hand: the segments of
+    S-E-W-T at the task configuration) and by its speed (three equal bins), per method."""
+    pts = _arm(config.scenario.arm.model).points(config.scenario.arm.q_task)
+    L = [float(np.linalg.norm(pts[b] - pts[a])) for a, b in (("S", "E"), ("E", "W"), ("W", "T"))]
+    cuts = np.cumsum(L)[:2] / sum(L)
+    v0, v1 = config.speed
+    edges = np.linspace(v0, v1, 4)
+    head = ["upper arm", "forearm", "hand"] + [
+        f"{edges[i]:.2f}-{edges[i + 1]:.2f} m/s" for i in range(3)
+    ]
+    lines = [
+        "| method | " + " | ".join(head) + " |",
+        "|---|" + "---|" * len(head),
+    ]
+    for m in methods:
+        ok = [r for r in rows if r["method"] == m and not r["error"]]
+        part = np.searchsorted(cuts, [r["target_fraction"] for r in ok], side="right")
+        vbin = np.clip(np.searchsorted(edges, [r["speed_mps"] for r in ok], side="right") - 1, 0, 2)
+        cells = []
+        for groups in (part, vbin):
+            for g in range(3):
+                sel = [r for r, x in zip(ok, groups) if x == g]
+                k = sum(bool(r["collided"]) for r in sel)
+                cells.append(f"{k}/{len(sel)}" + (f" ({100 * k / len(sel):.0f} %)" if sel else ""))
+        lines.append(f"| {_LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
@@ -749,6 +788,8 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
                 f"| {_LABELS.get(m, m)} | {p['runs']} | {p['only_rvg']} | {p[f'only_{m}']} |"
             )
         text.append("")
+    text.append("\nCollisions by the target's part of the arm and by the obstacle's speed\n")
+    text.append(breakdown(config, rows, methods))
     if errors:
         text.append(f"\n{len(errors)} run(s) failed:\n")
         text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]

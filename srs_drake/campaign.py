@@ -17,6 +17,7 @@ started again skips the rows it has, and a run that raises is recorded with its 
 import copy
 import csv
 import dataclasses as dc
+import logging
 import math
 import os
 import time
@@ -342,7 +343,11 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
         row.update({k: metrics[k] for k in RESULT_KEYS})
     except Exception as e:  # noqa: BLE001 (recorded, the campaign goes on)
         last = traceback.extract_tb(e.__traceback__)[-1]
-        row["error"] = f"{type(e).__name__}: {_short(e)} ({Path(last.filename).name}:{last.lineno})"
+        # Where it was raised, without the line number (the row must not change with an
+        # edit elsewhere in the file).
+        row["error"] = (
+            f"{type(e).__name__}: {_short(e)} (in {Path(last.filename).stem}.{last.name})"
+        )
     row["wall_s"] = time.perf_counter() - t0
     return {k: row.get(k, math.nan) for k in COLUMNS}
 
@@ -480,6 +485,10 @@ def make_client(workers: int = 2, scheduler: str | None = None):
         host="127.0.0.1",
         dashboard_address="127.0.0.1:0",
         memory_limit=0,
+        # Closing a local cluster can race a worker's heartbeat, which distributed logs as
+        # an ERROR with a traceback (dask/distributed#7105): benign, so the workers' logs
+        # are kept to CRITICAL. A run's own errors come back in its row.
+        silence_logs=logging.CRITICAL,
     )
     return Client(cluster)
 

@@ -224,17 +224,19 @@ class ReactionVectorGenerator(LeafSystem):
             if pose_problem(t) is None:
                 task = np.array(t)
         task_pose = unpack_pose(task)
-        previous = unpack_pose(x[sl["target"]])
-        if not np.array_equal(task, x[sl["task_last"]]):
-            previous = _follow_task(previous, unpack_pose(x[sl["task_last"]]), task_pose)
+        last = unpack_pose(x[sl["target"]])  # the last target: feasible
+        previous = last
+        task_before = x[sl["task_last"]].copy()
+        if not np.array_equal(task, task_before):
+            previous = _follow_task(last, unpack_pose(task_before), task_pose)
         x[sl["task_last"]] = task
-        command = previous
+        command = last
         if self._command.HasValue(context):
             c = self._command.Eval(context)
             if pose_problem(c) is None:
                 command = unpack_pose(c)
-        if not np.all(np.isfinite(q)):
-            x[sl["target"]] = pack_pose(*previous)
+        if not np.all(np.isfinite(q)):  # no measurement: keep the target (and the task it is on)
+            x[sl["task_last"]] = task_before
             discrete_state.get_mutable_vector(self._state).SetFromVector(x)
             return
         x[sl["t_last"]] = now
@@ -266,14 +268,16 @@ class ReactionVectorGenerator(LeafSystem):
             lam = 1.0 - (1.0 - lam) ** fraction
         candidate = update_target(previous, scale_reaction(combined, fraction), task_pose, lam)
         moved = not (
-            np.array_equal(candidate[0], previous[0])
-            and np.array_equal(candidate[1], previous[1])
-            and candidate[2] == previous[2]
+            np.array_equal(candidate[0], last[0])
+            and np.array_equal(candidate[1], last[1])
+            and candidate[2] == last[2]
         )
-        new = previous
+        new = last
         if moved:
+            # From the last target, which is feasible (the task-shifted one need not be:
+            # the task may carry an offset target out of reach).
             new, factor = feasible_target(
-                self._arm, self._branch, q, command, previous, candidate, self._params
+                self._arm, self._branch, q, command, last, candidate, self._params
             )
             if factor != 1.0 or new[2] != candidate[2]:
                 status[3] += 1

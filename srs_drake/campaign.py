@@ -600,6 +600,7 @@ def summarize(rows: list[dict], methods=None) -> dict:
             "reaction_latency_max_s": float(lat.max()) if lat.size else math.nan,
             "joint_limit_violations": int(sum(r["joint_limit_violations"] for r in ok)),
             "non_finite_runs": int(sum(not r["all_finite"] for r in ok)),
+            "ik_failure_runs": int(sum(r["ik_failures"] > 0 for r in ok)),
             "max_joint_speed_ratio": float(
                 max((r["max_joint_speed_ratio"] for r in ok), default=math.nan)
             ),
@@ -648,8 +649,9 @@ def format_summary(summary: dict) -> str:
     """The per-method table (Markdown)."""
     lines = [
         "| method | runs | failed | collisions | rate | Wilson 95 % | clearance median / p5 / "
-        "min (cm) | latency median / p95 / max (ms) | limit violations | non-finite |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "min (cm) | latency median / p95 / max (ms) | max joint speed / limit | limit "
+        "violations | IK-hold runs | non-finite |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m, s in summary.items():
         lo, hi = s["collision_rate_ci95"]
@@ -659,7 +661,8 @@ def format_summary(summary: dict) -> str:
             f"{_cm(s['min_clearance_median_m'])} / {_cm(s['min_clearance_p05_m'])} / "
             f"{_cm(s['min_clearance_min_m'])} | {_ms(s['reaction_latency_median_s'])} / "
             f"{_ms(s['reaction_latency_p95_s'])} / {_ms(s['reaction_latency_max_s'])} | "
-            f"{s['joint_limit_violations']} | {s['non_finite_runs']} |"
+            f"{s['max_joint_speed_ratio']:.3f} | {s['joint_limit_violations']} | "
+            f"{s['ik_failure_runs']} | {s['non_finite_runs']} |"
         )
     return "\n".join(lines) + "\n"
 

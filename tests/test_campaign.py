@@ -251,6 +251,7 @@ def test_summary_counts_and_intervals():
                 "joint_limit_violations": 0,
                 "all_finite": True,
                 "max_joint_speed_ratio": 0.5,
+                "ik_failures": 0,
             }
         )
     rows.append(dict(rows[0], run=10, error="ValueError: x", collided=math.nan))

@@ -177,3 +177,37 @@ def test_the_target_follows_a_moving_task_without_an_obstacle():
 def test_bad_trigger_is_refused():
     with pytest.raises(ValueError, match="trigger"):
         ReactionVectorGenerator(ARM, Q_TASK, RvgParams(), trigger="sometimes")
+
+
+def test_a_task_moving_out_of_reach_does_not_carry_the_target_with_it():
+    """The target follows the task only as far as it stays feasible (IK within the limits on
+    the task's branch): a task that runs out of reach leaves the target at the edge."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from srs_drake.systems.task_pose_source import TaskPoseSource
+
+    b = DiagramBuilder()
+    R, p = ARM.tip_pose_matrix(Q_TASK)
+    outward = 0.8 * np.array([p[0], p[1], 0.0]) / np.hypot(p[0], p[1])
+    task = b.AddSystem(TaskPoseSource(ARM, Q_TASK, [[0.0, 0, 0, 0, 0], [1.0, *outward, 0.0]]))
+    rvg = b.AddSystem(ReactionVectorGenerator(ARM, Q_TASK, RvgParams()))
+    b.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
+    for name in ("arm_state", "obstacle_points", "obstacle_found"):
+        b.ExportInput(rvg.GetInputPort(name), name)
+    d = b.Build()
+    sim = Simulator(d)
+    ctx = sim.get_mutable_context()
+    d.get_input_port(0).FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
+    d.get_input_port(1).FixValue(ctx, np.zeros(3))
+    d.get_input_port(2).FixValue(ctx, [0.0])
+    rctx = rvg.GetMyContextFromRoot(ctx)
+    q = Q_TASK
+    moved = 0.0
+    for k in range(1, 11):
+        sim.AdvanceTo(0.12 * k + 1e-6)
+        p_t, R_t, psi_t = unpack_pose(rvg.GetOutputPort("pose_target").Eval(rctx))
+        q = ARM.ik_nearest((R_t, p_t), psi_t, q)
+        assert ARM.within_limits(q) and ARM.branch(q) == ARM.branch(Q_TASK)
+        moved = max(moved, float(np.linalg.norm(p_t - p)))
+    assert 0.05 < moved < 0.8  # it followed the task outward, up to the reach limit

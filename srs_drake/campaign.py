@@ -193,6 +193,11 @@ def _path_clear_of_arm(pts, start, target, clearance):
     return True
 
 
+# The task path must stay this far inside the joint limits (rad) where it is checked, so
+# that the vOTG's path between the checks stays inside too.
+TASK_LIMIT_MARGIN = 0.05
+
+
 def sample_run(config: CampaignConfig, index: int):
     """(scenario, draws) of run `index`: the same for every method and every call."""
     from .systems.task_pose_source import TaskPoseSource
@@ -236,7 +241,7 @@ def sample_run(config: CampaignConfig, index: int):
                 q = arm.ik_on_branch(R, p, psi, branch, q)
             except ValueError:
                 q = None
-            if q is None or not arm.within_limits(q):
+            if q is None or not arm.within_limits(q, tolerance=-TASK_LIMIT_MARGIN):
                 raise ValueError(
                     f"run {index}: the drawn task leaves the reachable set at t = {t:.2f} s"
                 )

@@ -59,6 +59,9 @@ class RvgParams:
     margin_q2: float = 0.1  # |q2| >= margin on the branch (rad) [ext]
     margin_q6: float = 0.1  # |q6| >= margin (rad) [ext]
     margin_q4: float = 0.3  # |q4 - stretched| >= margin (rad) [ext]
+    # Every joint this far inside its limits at the checked points, so that the vOTG's path
+    # between them stays inside (rad) [ext].
+    margin_limits: float = 0.02
     path_points: int = 8  # feasibility checks along the vOTG's path [ext]
 
     def __post_init__(self):
@@ -91,7 +94,7 @@ class RvgParams:
         if any(not (math.isfinite(x) and x >= 0.0) for x in w):
             raise ValueError(f"RvgParams.weights must be finite and >= 0, got {self.weights!r}")
         object.__setattr__(self, "weights", w)
-        for name in ("margin_q2", "margin_q6", "margin_q4"):
+        for name in ("margin_q2", "margin_q6", "margin_q4", "margin_limits"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"RvgParams.{name} must be >= 0")
         if int(self.path_points) != self.path_points or self.path_points < 0:
@@ -473,8 +476,9 @@ def _orthonormalize(R):
 
 
 def branch_limits(arm, branch, params: RvgParams):
-    """Joint limits of `branch` tightened by the singularity margins."""
-    lo, hi = arm.q_lower.copy(), arm.q_upper.copy()
+    """Joint limits of `branch` tightened by the singularity margins (and by
+    margin_limits everywhere)."""
+    lo, hi = arm.q_lower + params.margin_limits, arm.q_upper - params.margin_limits
     g2, g4, g6 = branch
     if g2 > 0:
         lo[1] = max(lo[1], params.margin_q2)

@@ -214,7 +214,7 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
             assert "start pose" in r["error"] and math.isnan(r["min_clearance_m"])
         else:
             assert r["error"] == "", r["error"]
-            assert r["all_finite"] and r["joint_limit_violations"] == 0
+            assert r["all_finite"] and r["joint_limit_violations"] == 0 and r["ik_failures"] == 0
             assert math.isfinite(r["min_clearance_m"])
     third = run_campaign(config, out, workers=2)
     assert third["computed"] == 0 and third["skipped"] == 6

@@ -1,13 +1,14 @@
-# The randomised campaign of evaluation.md section 5 (`srs-drake sweep campaign`): 204 draws
-# (a draw whose task leaves the reachable set fails its run, so that >= 200 complete per
-# method), each run with every method. A 5 cm sphere at 0.2-0.5 m/s comes from 0.75 m away (outside the reaction range) in a
+# The randomised campaign of evaluation.md section 5 (`srs-drake sweep campaign`): 216
+# draws, each run with every method on the same draw. A draw whose task comes within
+# 0.05 rad of a joint limit fails its run (14 do), so 202 complete per method.
+# A 5 cm sphere at 0.2-0.5 m/s comes from 0.75 m away (outside the reaction range) in a
 # direction uniform on the sphere, parks 1 s on a point of the arm (uniform by arc length
 # along S-E-W-T from 20 % of the way out from the shoulder: closer in, the arm angle barely
 # moves the upper arm, a stated limit of the method), and leaves; meanwhile the tip moves
 # back and forth by +-8 cm at 8 cm/s (the arm is working), from a start pose within
 # +-0.3 rad of the task configuration. The Kinect's 320x240 depth mode with its axial noise.
 description: "RVG vs baselines, random approaches (0.2-0.5 m/s, Kinect noise)"
-runs: 204
+runs: 216
 seed: 2026
 methods: [rvg, rvg-event, tip-only, stop-only, none]
 start_pose_spread: 0.3

@@ -34,6 +34,7 @@ from .scenario import (
     _check_types,
     _short,
     _validate,
+    resolve_scenarios_path,
 )
 
 
@@ -130,16 +131,9 @@ def load_campaign(path) -> CampaignConfig:
     return config
 
 
-def shipped_campaign_path(name: str) -> Path:
-    return Path(__file__).resolve().parent / "scenarios" / f"{name}.yaml"
-
-
 def resolve_campaign_path(name_or_path) -> Path:
     """A path, or the name of a shipped campaign (srs_drake/scenarios/NAME.yaml)."""
-    p = Path(name_or_path)
-    if p.is_file() or p.suffix in (".yaml", ".yml") or os.sep in str(name_or_path):
-        return p
-    return shipped_campaign_path(str(name_or_path))
+    return resolve_scenarios_path(name_or_path)
 
 
 # ---------------------------------------------------------------- sampling one run
@@ -368,20 +362,21 @@ def _cell(v) -> str:
     return str(v)
 
 
+_INT_KEYS = frozenset(
+    ("run", "seed", "attempts", "camera_seed", "joint_limit_violations", "ik_failures")
+    + ("camera_frames", "rvg_updates")
+)
+
+
 def _parse(key: str, text: str):
     if key in ("method", "q_start", "error"):
         return text
     if text in ("true", "false"):
         return text == "true"
-    if key in ("run", "seed", "attempts", "camera_seed", "joint_limit_violations", "ik_failures"):
+    if key in _INT_KEYS:
         try:
             return int(text)
-        except ValueError:
-            return math.nan
-    if key in ("camera_frames", "rvg_updates"):
-        try:
-            return int(text)
-        except ValueError:
+        except ValueError:  # "nan": a failed run's empty result
             return math.nan
     return float(text) if text else math.nan
 

@@ -28,14 +28,9 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_list(args) -> int:
-    from .scenario import (
-        ScenarioError,
-        load_scenarios,
-        paper_scenarios_path,
-        resolve_scenarios_path,
-    )
+    from .scenario import ScenarioError, load_scenarios, resolve_scenarios_path
 
-    path = resolve_scenarios_path(args.scenarios) if args.scenarios else paper_scenarios_path()
+    path = resolve_scenarios_path(args.scenarios)
     try:
         scenarios = load_scenarios(path)
     except ScenarioError as e:
@@ -50,15 +45,10 @@ def _cmd_run(args) -> int:
     from pathlib import Path
 
     from . import report
-    from .scenario import (
-        ScenarioError,
-        load_scenarios,
-        paper_scenarios_path,
-        resolve_scenarios_path,
-    )
+    from .scenario import ScenarioError, load_scenarios, resolve_scenarios_path
     from .simulate import run_scenario
 
-    path = resolve_scenarios_path(args.scenarios) if args.scenarios else paper_scenarios_path()
+    path = resolve_scenarios_path(args.scenarios)
     try:
         scenarios = load_scenarios(path)
         names = args.names or list(scenarios)

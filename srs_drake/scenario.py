@@ -299,7 +299,7 @@ def load_scenarios(path) -> "dict[str, Scenario]":
 
 def load_scenario(name: str, path=None) -> Scenario:
     """One scenario by name, from `path` (or a shipped file's name) or paper.yaml."""
-    path = resolve_scenarios_path(path) if path else paper_scenarios_path()
+    path = resolve_scenarios_path(path)
     scenarios = load_scenarios(path)
     if name not in scenarios:
         raise ScenarioError(f"{path}: no scenario named '{name}'; it has {sorted(scenarios)}")
@@ -310,10 +310,13 @@ def paper_scenarios_path() -> Path:
     return Path(__file__).resolve().parent / "scenarios" / "paper.yaml"
 
 
-def resolve_scenarios_path(name_or_path) -> Path:
-    """A scenario file path, or the name of a shipped one (paper, beyond)."""
+def resolve_scenarios_path(name_or_path=None) -> Path:
+    """A scenario or campaign file: a path, or the name of a shipped one
+    (srs_drake/scenarios/NAME.yaml: paper, beyond, campaign); None gives paper.yaml."""
+    if not name_or_path:
+        return paper_scenarios_path()
     p = Path(name_or_path)
-    shipped = Path(__file__).resolve().parent / "scenarios" / f"{name_or_path}.yaml"
+    shipped = paper_scenarios_path().parent / f"{name_or_path}.yaml"
     if not p.is_file() and p.suffix not in (".yaml", ".yml") and shipped.is_file():
         return shipped
     return p

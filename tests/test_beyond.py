@@ -91,7 +91,7 @@ def test_hidden_obstacle_is_mostly_occluded_and_still_avoided():
     from pydrake.systems.analysis import Simulator
 
     from srs_drake.diagram import build_diagram
-    from srs_drake.perception import _RAYS
+    from srs_drake.perception import CameraIntrinsics, look_at
 
     s = load_scenario("hidden", BEYOND)
     # The rendered depth at the parking time, with the arm at the task pose, against the
@@ -103,10 +103,12 @@ def test_hidden_obstacle_is_mostly_occluded_and_still_avoided():
     camera = s_cam.systems["rgbd_sensor"]
     depth = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(ctx)).data
     depth = np.asarray(depth)[:, :, 0]
-    ex = s_cam.systems["obstacle_extractor"]
-    rx, ry, rz = _RAYS.rays(ex._intr, 1, ex._R_WC)
-    d = np.stack([rx, ry, rz], axis=-1)
-    c = np.array(s.obstacle.waypoints[-1][1:]) - ex._p_WC
+    cam = s.camera
+    intr = CameraIntrinsics.from_fov_y(cam.width, cam.height, math.radians(cam.fov_y_deg))
+    v, u = np.mgrid[0 : intr.height, 0 : intr.width]
+    ray_C = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(u.shape)], -1)
+    d = ray_C @ look_at(cam.position, cam.target).T  # world rays, unit depth along z_C
+    c = np.array(s.obstacle.waypoints[-1][1:]) - np.array(cam.position)
     b_ = np.einsum("hwi,i->hw", d, c)
     a_ = np.einsum("hwi,hwi->hw", d, d)
     disc = b_**2 - a_ * (c @ c - s.obstacle.radius**2)

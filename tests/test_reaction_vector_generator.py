@@ -146,28 +146,34 @@ def test_periodic_trigger_ignores_frames():
     assert status[0] == 3 and status[4] == 0  # at 0, 0.12, 0.24
 
 
-def test_the_target_follows_a_moving_task_without_an_obstacle():
+def _with_moving_task(rows):
+    """An RVG whose task_pose comes from TaskPoseSource(rows), no obstacle, the arm held
+    at Q_TASK: (task source, rvg, simulator, rvg context)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
     from srs_drake.systems.task_pose_source import TaskPoseSource
 
     b = DiagramBuilder()
-    rows = [[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.05, -0.04, 0.03, 0.2]]
     task = b.AddSystem(TaskPoseSource(ARM, Q_TASK, rows))
     rvg = b.AddSystem(ReactionVectorGenerator(ARM, Q_TASK, RvgParams()))
     b.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
-    b.ExportInput(rvg.GetInputPort("arm_state"), "arm_state")
-    b.ExportInput(rvg.GetInputPort("obstacle_points"), "points")
-    b.ExportInput(rvg.GetInputPort("obstacle_found"), "found")
+    for name in ("arm_state", "obstacle_points", "obstacle_found"):
+        b.ExportInput(rvg.GetInputPort(name), name)
     d = b.Build()
     sim = Simulator(d)
     ctx = sim.get_mutable_context()
     d.get_input_port(0).FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
     d.get_input_port(1).FixValue(ctx, np.zeros(3))
     d.get_input_port(2).FixValue(ctx, [0.0])
+    return task, rvg, sim, rvg.GetMyContextFromRoot(ctx)
+
+
+def test_the_target_follows_a_moving_task_without_an_obstacle():
+    rows = [[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.05, -0.04, 0.03, 0.2]]
+    task, rvg, sim, rctx = _with_moving_task(rows)
     sim.AdvanceTo(0.3)  # updates at 0, 0.12, 0.24; lambda = 0 (eq. (9) as printed)
-    p, R, psi = unpack_pose(rvg.GetOutputPort("pose_target").Eval(rvg.GetMyContextFromRoot(ctx)))
+    p, R, psi = unpack_pose(rvg.GetOutputPort("pose_target").Eval(rctx))
     p_task, R_task, psi_task = task.pose(0.24)
     np.testing.assert_allclose(p, p_task, atol=1e-12)
     np.testing.assert_allclose(R, R_task, atol=1e-12)
@@ -182,26 +188,9 @@ def test_bad_trigger_is_refused():
 def test_a_task_moving_out_of_reach_does_not_carry_the_target_with_it():
     """The target follows the task only as far as it stays feasible (IK within the limits on
     the task's branch): a task that runs out of reach leaves the target at the edge."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-
-    from srs_drake.systems.task_pose_source import TaskPoseSource
-
-    b = DiagramBuilder()
     R, p = ARM.tip_pose_matrix(Q_TASK)
     outward = 0.8 * np.array([p[0], p[1], 0.0]) / np.hypot(p[0], p[1])
-    task = b.AddSystem(TaskPoseSource(ARM, Q_TASK, [[0.0, 0, 0, 0, 0], [1.0, *outward, 0.0]]))
-    rvg = b.AddSystem(ReactionVectorGenerator(ARM, Q_TASK, RvgParams()))
-    b.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
-    for name in ("arm_state", "obstacle_points", "obstacle_found"):
-        b.ExportInput(rvg.GetInputPort(name), name)
-    d = b.Build()
-    sim = Simulator(d)
-    ctx = sim.get_mutable_context()
-    d.get_input_port(0).FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
-    d.get_input_port(1).FixValue(ctx, np.zeros(3))
-    d.get_input_port(2).FixValue(ctx, [0.0])
-    rctx = rvg.GetMyContextFromRoot(ctx)
+    _, rvg, sim, rctx = _with_moving_task([[0.0, 0, 0, 0, 0], [1.0, *outward, 0.0]])
     q = Q_TASK
     moved = 0.0
     for k in range(1, 11):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 
@@ -45,6 +44,7 @@ class ProximitySpeedScale(LeafSystem):
                 f"{d_thr}, {scale_at_contact}"
             )
         self._d_thr, self._s0 = float(d_thr), float(scale_at_contact)
+        self._K = int(num_points)
         self._in = self.DeclareVectorInputPort("speed_scale_in", 1)
         self._d = self.DeclareVectorInputPort("obstacle_distance", num_points)
         self._found = self.DeclareVectorInputPort("obstacle_found", num_points)
@@ -55,9 +55,13 @@ class ProximitySpeedScale(LeafSystem):
             prerequisites_of_calc={self.all_input_ports_ticket()},
         )
 
-    def _calc(self, context, output):
-        d = np.asarray(self._d.Eval(context))
-        found = np.asarray(self._found.Eval(context)) > 0.5
-        nearest = float(np.min(np.where(found, d, np.inf))) if found.any() else math.inf
-        scale = 1.0 if math.isinf(nearest) else proximity_scale(nearest, self._d_thr, self._s0)
+    def _calc(self, context, output):  # every vOTG tick (1 kHz): plain floats
+        d = self._d.Eval(context)
+        found = self._found.Eval(context)
+        # A NaN distance counts as contact (stop), as in proximity_scale.
+        nearest = min(
+            (d[k] if d[k] == d[k] else 0.0 for k in range(self._K) if found[k] > 0.5),
+            default=math.inf,
+        )
+        scale = 1.0 if nearest == math.inf else proximity_scale(nearest, self._d_thr, self._s0)
         output.SetAtIndex(0, min(float(self._in.Eval(context)[0]), scale))

@@ -186,11 +186,11 @@ class ReactionVectorGenerator(LeafSystem):
         st.tip_direction = [None if np.isnan(d).any() else d.copy() for d in dirs]
         return st
 
-    def _threat(self, context, q) -> float:
-        """Distance of the nearest found obstacle point to the arm's skeleton (inf: none)."""
+    def _threat(self, context, pts) -> float:
+        """Distance of the nearest found obstacle point to the arm's skeleton (its points
+        `pts`; inf: none)."""
         points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
         found = np.asarray(self._found.Eval(context))
-        pts = self._arm.points(q)
         d = [
             arm_threat_distance(pts, points[k])
             for k in range(self._K)
@@ -204,7 +204,7 @@ class ReactionVectorGenerator(LeafSystem):
         q = np.asarray(self._arm_state.Eval(context))[:7]
         if not np.all(np.isfinite(q)):
             return
-        d = self._threat(context, q)
+        d = self._threat(context, self._arm.points(q))
         if d < self._d_cut and d < x[self._sl["threat"]][0]:
             self._update(context, discrete_state, True)
 
@@ -240,8 +240,8 @@ class ReactionVectorGenerator(LeafSystem):
             discrete_state.get_mutable_vector(self._state).SetFromVector(x)
             return
         x[sl["t_last"]] = now
-        x[sl["threat"]] = self._threat(context, q)
         pts = self._arm.points(q)
+        x[sl["threat"]] = self._threat(context, pts)
         R_meas, _ = self._arm.tip_pose_matrix(q)
         st = self._rvg_state(x)
         st.ensure(self._K)

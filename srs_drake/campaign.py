@@ -781,7 +781,13 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     import json
 
     out_dir = Path(out_dir)
-    rows = read_rows(out_dir / "results.csv")
+    # Rows are appended in the order the workers finish them; sort them so the report
+    # depends on the results only.
+    order = {m: i for i, m in enumerate(config.methods)}
+    rows = sorted(
+        read_rows(out_dir / "results.csv"),
+        key=lambda r: (r["run"], order.get(r["method"], len(order)), r["method"]),
+    )
     methods = [m for m in config.methods if any(r["method"] == m for r in rows)]
     summary = summarize(rows, methods)
     pairs = {m: paired_counts(rows, "rvg", m) for m in methods if m != "rvg" and "rvg" in methods}

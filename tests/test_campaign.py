@@ -236,6 +236,14 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
         assert (out / name).is_file()
     assert "Wilson" in table
 
+    # The report depends on the results, not on the order the workers finished them.
+    report, summary_json = (out / "report.md").read_text(), (out / "summary.json").read_text()
+    header, *lines = (out / "results.csv").read_text().strip().split("\n")
+    (out / "results.csv").write_text("\n".join([header, *reversed(lines)]) + "\n")
+    write_report(config, out)
+    assert (out / "report.md").read_text() == report
+    assert (out / "summary.json").read_text() == summary_json
+
 
 def test_summary_counts_and_intervals():
     rows = []

@@ -4,14 +4,14 @@ import math
 
 import numpy as np
 
-from srs_drake.kinematics import rotation_angle_between
-from srs_drake.reaction import (
+from srs_drake.core.kinematics import rotation_angle_between
+from srs_drake.core.reaction import (
     closest_point_on_segment,
     closest_point_on_triangle,
     segment_distances,
     triangle_distances,
 )
-from srs_drake.simulate import tip_deviation
+from srs_drake.assembly.simulate import tip_deviation
 
 from .conftest import random_q
 
@@ -30,8 +30,8 @@ def test_fk_batch_equals_the_scalar_fk(parsed):
 
 
 def test_fk_batch_marks_the_undefined_arm_angle():
-    from srs_drake.kinematics import SrsArm
-    from srs_drake.models import ARM, model_path
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.plant.models import ARM, model_path
 
     arm = SrsArm.from_model_file(model_path(ARM))
     fk = arm.fk_batch(np.zeros((1, 7)))  # stretched upright: the wrist on the joint-1 axis

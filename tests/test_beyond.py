@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from srs_drake.scenario import load_scenario, load_scenarios, resolve_scenarios_path
-from srs_drake.simulate import run_method
+from srs_drake.assembly.scenario import load_scenario, load_scenarios, resolve_scenarios_path
+from srs_drake.assembly.simulate import run_method
 
 BEYOND = resolve_scenarios_path("beyond")
 # Long enough for the elbow obstacle to arrive (2.47 s) and sit on the arm for 1.5 s.
@@ -90,8 +90,8 @@ def test_two_obstacles_are_both_seen_and_avoided():
 def test_hidden_obstacle_is_mostly_occluded_and_still_avoided():
     from pydrake.systems.analysis import Simulator
 
-    from srs_drake.diagram import build_diagram
-    from srs_drake.perception import CameraIntrinsics, look_at
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.core.perception import CameraIntrinsics, look_at
 
     s = load_scenario("hidden", BEYOND)
     # The rendered depth at the parking time, with the arm at the task pose, against the

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from srs_drake.clearance import ArmGeometry
-from srs_drake.diagram import build_diagram
-from srs_drake.report import normalized_dot
-from srs_drake.scenario import ScenarioError, load_scenario, load_scenarios
-from srs_drake.simulate import METRIC_KEYS, run_scenario, simulate
+from srs_drake.plant.arm_geometry import ArmGeometry
+from srs_drake.assembly.diagram import build_diagram
+from srs_drake.tools.report import normalized_dot
+from srs_drake.assembly.scenario import ScenarioError, load_scenario, load_scenarios
+from srs_drake.assembly.simulate import METRIC_KEYS, run_scenario, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -132,7 +132,7 @@ def test_malformed_scenarios_are_refused_in_one_line(tmp_path, body, words):
 def test_cli_refuses_a_malformed_file_with_one_line_and_exit_2(tmp_path):
     path = write(tmp_path, "bad: { obstacle: { radius: -1 } }\n")
     out = subprocess.run(
-        [sys.executable, "-m", "srs_drake.cli", "run", "--scenarios", str(path)],
+        [sys.executable, "-m", "srs_drake.tools.cli", "run", "--scenarios", str(path)],
         capture_output=True,
         text=True,
         cwd=tmp_path,
@@ -141,7 +141,7 @@ def test_cli_refuses_a_malformed_file_with_one_line_and_exit_2(tmp_path):
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "obstacle.radius" in lines[0] and "Traceback" not in out.stderr
     out = subprocess.run(
-        [sys.executable, "-m", "srs_drake.cli", "list"], capture_output=True, text=True
+        [sys.executable, "-m", "srs_drake.tools.cli", "list"], capture_output=True, text=True
     )
     assert out.returncode == 0 and "minor-risk" in out.stdout
 
@@ -165,7 +165,7 @@ def test_cli_runs_a_user_written_scenario(tmp_path):
         [
             sys.executable,
             "-m",
-            "srs_drake.cli",
+            "srs_drake.tools.cli",
             "run",
             "side-pass",
             "--scenarios",

@@ -10,7 +10,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from srs_drake.kinematics import (
+from srs_drake.core.kinematics import (
     BRANCHES,
     IkError,
     SingularReferenceError,
@@ -18,7 +18,7 @@ from srs_drake.kinematics import (
     UnreachableError,
     rotation_angle_between,
 )
-from srs_drake.models import ARM, model_path
+from srs_drake.plant.models import ARM, model_path
 
 from .conftest import random_q
 

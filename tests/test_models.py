@@ -11,7 +11,7 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from srs_drake.models import ARM, ARM_ELBOW_OFFSET, add_model_package, model_path, models_dir
+from srs_drake.plant.models import ARM, ARM_ELBOW_OFFSET, add_model_package, model_path, models_dir
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -92,8 +92,8 @@ def test_installed_wheel_loads_both_models_from_any_directory(tmp_path):
         """
         import sys
         import srs_drake
-        from srs_drake.kinematics import SrsArm
-        from srs_drake.models import model_path, models_dir
+        from srs_drake.core.kinematics import SrsArm
+        from srs_drake.plant.models import model_path, models_dir
         assert str(models_dir()).startswith(sys.argv[1]), models_dir()
         for name in ("srs_arm.sdf", "srs_arm_elbow_offset.sdf"):
             arm = SrsArm.from_model_file(model_path(name))

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from srs_drake.kinematics import SrsArm
-from srs_drake.reaction import (
+from srs_drake.core.kinematics import SrsArm
+from srs_drake.core.reaction import (
     RvgParams,
     RvgState,
     branch_limits,
@@ -92,7 +92,7 @@ def _wrist_after_rotation(pts, R_theta):
 
 
 def _small(r, fraction=1e-3):
-    from srs_drake.reaction import _rodrigues
+    from srs_drake.core.reaction import _rodrigues
 
     return _rodrigues(r.axis, r.omega * fraction)
 

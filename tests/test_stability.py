@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from srs_drake.analysis.stability import (
+from srs_drake.tools.analysis.stability import (
     RvgIteration,
     analyze_iteration,
     closed_loop_modes,
@@ -19,10 +19,10 @@ from srs_drake.analysis.stability import (
     stable_stiffness_limit,
     votg_convergence,
 )
-from srs_drake.kinematics import SrsArm
-from srs_drake.models import ARM, model_path
-from srs_drake.reaction import RvgParams, repulsive_magnitude
-from srs_drake.scenario import DEFAULT_Q_TASK
+from srs_drake.core.kinematics import SrsArm
+from srs_drake.plant.models import ARM, model_path
+from srs_drake.core.reaction import RvgParams, repulsive_magnitude
+from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 
 ARM_MODEL = SrsArm.from_model_file(model_path(ARM))
 
@@ -116,7 +116,7 @@ def test_cli_analyze_stability_writes_the_json_keys(tmp_path):
         [
             sys.executable,
             "-m",
-            "srs_drake.cli",
+            "srs_drake.tools.cli",
             "analyze",
             "stability",
             "--quick",

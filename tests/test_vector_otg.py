@@ -9,9 +9,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from srs_drake.pose import pack_pose, unpack_pose
+from srs_drake.core.pose import pack_pose, unpack_pose
 from srs_drake.systems.vector_otg import VectorOtg
-from srs_drake.votg import PoseOtg, PoseOtgLimits, rotation_exp, rotation_log
+from srs_drake.core.votg import PoseOtg, PoseOtgLimits, rotation_exp, rotation_log
 
 P0, R0, PSI0 = np.array([0.5, 0.1, 0.8]), np.eye(3), 0.3
 
@@ -123,7 +123,7 @@ def test_the_same_target_resent_every_tick_is_a_no_op():
 
 
 def test_from_configuration_starts_at_the_arms_tip_pose():
-    from srs_drake.kinematics import SrsArm
+    from srs_drake.core.kinematics import SrsArm
 
     arm = SrsArm()
     q0 = np.array([0.2, 0.6, -0.1, -1.4, 0.3, 0.8, 0.0])

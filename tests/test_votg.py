@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from srs_drake.votg import (
+from srs_drake.core.votg import (
     LinearGroup,
     OrientationGroup,
     PoseOtg,

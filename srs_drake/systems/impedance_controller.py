@@ -8,7 +8,7 @@ from pydrake.multibody.tree import MultibodyForces_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ._timing import timed
+from srs_drake.core.callback_timing import timed
 
 
 def impedance_gains(stiffness, damping_ratio):

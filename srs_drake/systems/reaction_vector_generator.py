@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ..pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
-from ..reaction import (
+from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
+from srs_drake.core.reaction import (
     Reaction,
     RvgParams,
     RvgState,
@@ -19,7 +19,7 @@ from ..reaction import (
     scale_reaction,
     update_target,
 )
-from ._timing import timed
+from srs_drake.core.callback_timing import timed
 
 _POINT_NAMES = ("P", "E", "A", "W")
 
@@ -62,7 +62,7 @@ class ReactionVectorGenerator(LeafSystem):
 
     Ports: obstacle_points (3 K, world frame) and obstacle_found (K; > 0.5 means found);
     arm_state (14: q, v; only q is used); task_pose and pose_command are 13-vectors
-    (srs_drake.pose), both optional (the task pose given at construction; the previous
+    (srs_drake.core.pose), both optional (the task pose given at construction; the previous
     target). Outputs: pose_target (13); reaction [RV_T (3), omega, axis (3), delta psi];
     nearest_point [p_WX (3), index of X in (P, E, A, W) or -1]; active_modes [tip, wrist,
     arm] (1 where the last update moved that part); status [updates, updates with an

@@ -14,7 +14,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from ..pose import POSE_SIZE
+from srs_drake.core.pose import POSE_SIZE
 
 _FAR = np.array([0.0, 0.0, -10.0])  # where a marker waits while there is nothing to show
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from ..pose import POSE_SIZE, pack_pose
+from srs_drake.core.pose import POSE_SIZE, pack_pose
 
 
 class TaskPoseSource(LeafSystem):

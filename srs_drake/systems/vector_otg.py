@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ..pose import POSE_SIZE, RATES_SIZE, pack_pose, pose_problem
-from ..votg import PoseOtg, PoseOtgLimits
-from ._timing import timed
+from srs_drake.core.pose import POSE_SIZE, RATES_SIZE, pack_pose, pose_problem
+from srs_drake.core.votg import PoseOtg, PoseOtgLimits
+from srs_drake.core.callback_timing import timed
 
 
 class VectorOtg(LeafSystem):
@@ -32,7 +32,7 @@ class VectorOtg(LeafSystem):
         - pose_rates
         - status
 
-    Ports: pose_target and pose_command are 13-vectors (srs_drake.pose); pose_rates is
+    Ports: pose_target and pose_command are 13-vectors (srs_drake.core.pose); pose_rates is
     (v_WT, w_WT, psi_dot) in SI units; speed_scale is one number in (0, 1] (1 when
     unconnected); status is [moving_position, moving_orientation, moving_arm_angle,
     scaled_ticks, rejected_targets].

@@ -44,8 +44,8 @@ def bench_ik(quick: bool = False) -> dict[str, float]:
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.solvers import SnoptSolver
 
-    from .kinematics import SrsArm
-    from .models import ARM, add_model_package, model_path
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.plant.models import ARM, add_model_package, model_path
 
     n = 200 if quick else 500
     repeats = 5 if quick else 9
@@ -170,7 +170,7 @@ def bench_votg(quick: bool = False) -> dict[str, float]:
     straightness next to Ruckig on the same start, target and limits."""
     from ruckig import InputParameter, OutputParameter, Ruckig
 
-    from .votg import LinearGroup, PoseOtg, votg_step
+    from srs_drake.core.votg import LinearGroup, PoseOtg, votg_step
 
     repeats = 5 if quick else 9
     ticks = 2000 if quick else 5000
@@ -263,9 +263,9 @@ def bench_votg(quick: bool = False) -> dict[str, float]:
 def bench_rvg(quick: bool = False) -> dict[str, float]:
     """One RVG update (points, reaction, eq. (9), feasibility step) through the system's
     discrete update, with an obstacle 12 cm from the elbow; and without an obstacle."""
-    from .kinematics import SrsArm
-    from .reaction import RvgParams
-    from .systems.reaction_vector_generator import ReactionVectorGenerator
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.core.reaction import RvgParams
+    from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 
     arm = SrsArm()
     q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
@@ -293,13 +293,13 @@ def bench_control(quick: bool = False) -> dict[str, float]:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from .arm_plant import add_arm_plant, make_controller_plant
-    from .kinematics import SrsArm
-    from .models import ARM, model_path
-    from .pose import pack_pose
-    from .systems.analytic_ik import AnalyticIk
-    from .systems.impedance_controller import ImpedanceController, impedance_gains
-    from .systems.vector_otg import VectorOtg
+    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.plant.models import ARM, model_path
+    from srs_drake.core.pose import pack_pose
+    from srs_drake.systems.analytic_ik import AnalyticIk
+    from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
+    from srs_drake.systems.vector_otg import VectorOtg
 
     repeats, calls = (5, 200) if quick else (9, 1000)
     arm = SrsArm.from_model_file(model_path(ARM))
@@ -400,12 +400,12 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
     RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from .arm_plant import add_arm_plant
-    from .kinematics import SrsArm
-    from .models import ARM, model_path
-    from .scene import add_depth_camera
-    from .systems.obstacle_extractor import ObstacleExtractor
-    from .systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+    from srs_drake.plant.arm_plant import add_arm_plant
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.plant.models import ARM, model_path
+    from srs_drake.plant.scene import add_depth_camera
+    from srs_drake.systems.obstacle_extractor import ObstacleExtractor
+    from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
 
     arm = SrsArm.from_model_file(model_path(ARM))
     q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
@@ -449,11 +449,11 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from .arm_plant import add_arm_plant
-    from .diagram import build_diagram
-    from .scenario import load_scenario
-    from .scene import add_depth_camera
-    from .systems.depth_sensor import DepthSensor
+    from srs_drake.plant.arm_plant import add_arm_plant
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.plant.scene import add_depth_camera
+    from srs_drake.systems.depth_sensor import DepthSensor
 
     duration = 1.0 if quick else 3.0
     scenario = load_scenario("elbow")

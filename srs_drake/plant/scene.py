@@ -17,7 +17,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from .perception import CameraIntrinsics, look_at
+from srs_drake.core.perception import CameraIntrinsics, look_at
 
 RENDERER = "vtk"
 # The paper's Kinect (section V-A): 1.85 m from the base horizontally, 1 m high; 640x480,

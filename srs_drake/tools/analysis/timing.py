@@ -9,9 +9,9 @@ import time
 
 import numpy as np
 
-from ..diagram import build_diagram
-from ..simulate import reaction_latency, simulate
-from ..systems._timing import recording
+from srs_drake.assembly.diagram import build_diagram
+from srs_drake.assembly.simulate import reaction_latency, simulate
+from srs_drake.core.callback_timing import recording
 
 PERIODIC = ("vector_otg", "reaction_vector_generator", "depth_sensor", "obstacle_extractor")
 

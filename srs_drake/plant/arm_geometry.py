@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .perception import cylinder_signed_distance
+from srs_drake.core.perception import cylinder_signed_distance
 
 
 class ArmGeometry:

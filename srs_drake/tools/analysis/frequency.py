@@ -102,9 +102,9 @@ def tracking_bode(q_task, stiffness=400.0, damping_ratio=1.0, time_step=1e-3, jo
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Linearize
 
-    from ..arm_plant import add_arm_plant, make_controller_plant
-    from ..models import ARM
-    from ..systems.impedance_controller import ImpedanceController
+    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+    from srs_drake.plant.models import ARM
+    from srs_drake.systems.impedance_controller import ImpedanceController
 
     q_task = np.asarray(q_task, float)
     builder = DiagramBuilder()

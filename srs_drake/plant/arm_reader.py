@@ -35,7 +35,7 @@ def plant_from_model_file(path):
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant
 
-    from .models import add_model_package
+    from srs_drake.plant.models import add_model_package
 
     plant = MultibodyPlant(0.0)
     parser = Parser(plant)

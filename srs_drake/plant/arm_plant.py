@@ -7,7 +7,7 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 
-from .models import ARM, add_model_package, model_path
+from srs_drake.plant.models import ARM, add_model_package, model_path
 
 
 def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, floor: bool = False):
@@ -27,7 +27,7 @@ def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, f
     add_model_package(parser)
     (instance,) = parser.AddModels(str(model_path(model)))
     if floor:
-        from .scene import add_floor
+        from srs_drake.plant.scene import add_floor
 
         add_floor(plant)
     plant.Finalize()

@@ -7,7 +7,7 @@ fed back from AnalyticIk to VectorOtg, ClearanceMonitor on SceneGraph, and logge
 every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
 moving along the scenario's task waypoints) to the RVG's attraction.
 
-The method (srs_drake.scenario.METHODS) selects what reacts: "rvg" and "rvg-event" (the
+The method (srs_drake.assembly.scenario.METHODS) selects what reacts: "rvg" and "rvg-event" (the
 event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
 camera and extractor but no RVG: the vOTG follows the task and ProximitySpeedScale slows
 it near the perceived obstacle; "none" (the baseline) leaves perception and reaction
@@ -24,23 +24,23 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from .arm_plant import add_arm_plant, make_controller_plant
-from .kinematics import SrsArm
-from .perception import ExtractorParams
-from .reaction import RvgParams
-from .scenario import METHODS, Scenario
-from .scene import add_depth_camera
-from .systems.analytic_ik import AnalyticIk
-from .systems.clearance_monitor import ClearanceMonitor
-from .systems.depth_sensor import DepthSensor, DepthSensorConfig
-from .systems.impedance_controller import ImpedanceController
-from .systems.obstacle_extractor import ObstacleExtractor
-from .systems.proximity_speed_scale import ProximitySpeedScale
-from .systems.reaction_vector_generator import ReactionVectorGenerator
-from .systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
-from .systems.task_pose_source import TaskPoseSource
-from .systems.vector_otg import VectorOtg
-from .votg import PoseOtgLimits
+from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.core.kinematics import SrsArm
+from srs_drake.core.perception import ExtractorParams
+from srs_drake.core.reaction import RvgParams
+from srs_drake.assembly.scenario import METHODS, Scenario
+from srs_drake.plant.scene import add_depth_camera
+from srs_drake.systems.analytic_ik import AnalyticIk
+from srs_drake.systems.clearance_monitor import ClearanceMonitor
+from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorConfig
+from srs_drake.systems.impedance_controller import ImpedanceController
+from srs_drake.systems.obstacle_extractor import ObstacleExtractor
+from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
+from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
+from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+from srs_drake.systems.task_pose_source import TaskPoseSource
+from srs_drake.systems.vector_otg import VectorOtg
+from srs_drake.core.votg import PoseOtgLimits
 
 
 @dataclass
@@ -263,7 +263,7 @@ def build_diagram(
     log("obstacle_center", obstacle.GetOutputPort("p_WO"))
     log("task_pose", task.get_output_port())
     # Sampled every 10 ms: the exact clearance at every plant step is computed from the
-    # state log afterwards (srs_drake.clearance); these are for plots and cross-checks.
+    # state log afterwards (srs_drake.plant.arm_geometry); these are for plots and cross-checks.
     log("clearance", monitor.GetOutputPort("clearance"), 0.01)
     log("saturation", controller.GetOutputPort("saturation"), 0.01)
     if react:
@@ -278,7 +278,7 @@ def build_diagram(
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
-        from .systems.replay_markers import ReplayMarkers
+        from srs_drake.systems.replay_markers import ReplayMarkers
 
         markers = add("replay_markers", ReplayMarkers(scene_graph, K if perceive else 1))
         builder.Connect(

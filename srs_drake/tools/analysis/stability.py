@@ -22,9 +22,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..kinematics import IkError, SrsArm
-from ..reaction import RvgParams, RvgState, reaction, update_target
-from ..votg import LinearGroup, rotation_exp, rotation_log
+from srs_drake.core.kinematics import IkError, SrsArm
+from srs_drake.core.reaction import RvgParams, RvgState, reaction, update_target
+from srs_drake.core.votg import LinearGroup, rotation_exp, rotation_log
 
 # ---------------------------------------------------------------- (a) the closed loop
 
@@ -69,9 +69,9 @@ def linearize_closed_loop(
     from pydrake.systems.framework import DiagramBuilder, InputPortSelection, OutputPortSelection
     from pydrake.systems.primitives import ConstantVectorSource, Linearize
 
-    from ..arm_plant import add_arm_plant, make_controller_plant
-    from ..models import ARM
-    from ..systems.impedance_controller import ImpedanceController
+    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+    from srs_drake.plant.models import ARM
+    from srs_drake.systems.impedance_controller import ImpedanceController
 
     model = model or ARM
     q_task = np.asarray(q_task, float)
@@ -323,8 +323,8 @@ def votg_convergence(cases: int = 100, seed: int = 0, dt: float = 1e-3) -> dict:
 
 def stability_report(quick: bool = False) -> dict:
     """Everything `srs-drake analyze stability` prints and writes as JSON."""
-    from ..models import ARM, model_path
-    from ..scenario import DEFAULT_Q_TASK
+    from srs_drake.plant.models import ARM, model_path
+    from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 
     q_task = DEFAULT_Q_TASK
     modes = closed_loop_modes(q_task)

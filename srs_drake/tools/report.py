@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .simulate import METRIC_KEYS, RunResult
+from srs_drake.assembly.simulate import METRIC_KEYS, RunResult
 
 
 def _json_value(v):

@@ -8,7 +8,7 @@ import sys
 
 
 def _cmd_bench(args) -> int:
-    from . import bench
+    from srs_drake.tools import bench
 
     sections = args.section or None
     unknown = set(sections or ()) - set(bench.SECTIONS)
@@ -28,7 +28,7 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_list(args) -> int:
-    from .scenario import ScenarioError, load_scenarios, resolve_scenarios_path
+    from srs_drake.assembly.scenario import ScenarioError, load_scenarios, resolve_scenarios_path
 
     path = resolve_scenarios_path(args.scenarios)
     try:
@@ -44,9 +44,9 @@ def _cmd_list(args) -> int:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
-    from . import report
-    from .scenario import ScenarioError, load_scenarios, resolve_scenarios_path
-    from .simulate import run_scenario
+    from srs_drake.tools import report
+    from srs_drake.assembly.scenario import ScenarioError, load_scenarios, resolve_scenarios_path
+    from srs_drake.assembly.simulate import run_scenario
 
     path = resolve_scenarios_path(args.scenarios)
     try:
@@ -94,7 +94,7 @@ def _cmd_run(args) -> int:
 def _cmd_sweep(args) -> int:
     from pathlib import Path
 
-    from .campaign import (
+    from srs_drake.tools.campaign import (
         CampaignError,
         check_out_dir,
         load_campaign,
@@ -152,9 +152,9 @@ def _cmd_sweep(args) -> int:
 def _cmd_diagram(args) -> int:
     from pathlib import Path
 
-    from . import report
-    from .diagram import build_diagram
-    from .scenario import load_scenario
+    from srs_drake.tools import report
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.assembly.scenario import load_scenario
 
     built = build_diagram(load_scenario("tip"))
     for path in report.export_diagram(built.diagram, Path(args.out)):
@@ -169,7 +169,7 @@ def _cmd_analyze(args) -> int:
         return _analyze_timing(args)
     from pathlib import Path
 
-    from .analysis.stability import format_report, plot, stability_report
+    from srs_drake.tools.analysis.stability import format_report, plot, stability_report
 
     rep = stability_report(quick=args.quick)
     print(format_report(rep))
@@ -182,7 +182,7 @@ def _cmd_analyze(args) -> int:
 
 def _analysis_scenario(args):
     """The scenario an analysis runs (default: elbow), or None after a one-line error."""
-    from .scenario import ScenarioError, load_scenario
+    from srs_drake.assembly.scenario import ScenarioError, load_scenario
 
     try:
         return load_scenario(args.name or "elbow", args.scenarios)
@@ -200,7 +200,7 @@ def _write_json(args, obj) -> None:
 def _analyze_timing(args) -> int:
     from pathlib import Path
 
-    from .analysis import timing
+    from srs_drake.tools.analysis import timing
 
     scenario = _analysis_scenario(args)
     if scenario is None:
@@ -219,8 +219,8 @@ def _analyze_frequency(args) -> int:
 
     import numpy as np
 
-    from .analysis import frequency
-    from .simulate import run_scenario
+    from srs_drake.tools.analysis import frequency
+    from srs_drake.assembly.simulate import run_scenario
 
     scenario = _analysis_scenario(args)
     if scenario is None:

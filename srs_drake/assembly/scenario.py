@@ -13,7 +13,7 @@ from pathlib import Path
 
 DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 
-# The avoidance methods a scenario can run (srs_drake.diagram.build_diagram):
+# The avoidance methods a scenario can run (srs_drake.assembly.diagram.build_diagram):
 #   rvg        the paper's RVG at its period (reaction.trigger as configured)
 #   rvg-event  the RVG with trigger = "event": also on each new camera frame while the
 #              threat rises
@@ -307,7 +307,7 @@ def load_scenario(name: str, path=None) -> Scenario:
 
 
 def paper_scenarios_path() -> Path:
-    return Path(__file__).resolve().parent / "scenarios" / "paper.yaml"
+    return Path(__file__).resolve().parent.parent / "scenarios" / "paper.yaml"
 
 
 def resolve_scenarios_path(name_or_path=None) -> Path:

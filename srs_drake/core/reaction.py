@@ -1,0 +1,593 @@
+"""The reaction vector generator (RVG) of the paper's section III, per reaction.md.
+
+From the closest obstacle point O and the arm's representative points S, P, E, A, W, T it
+computes how to move the tip (RV_T), turn the tool (R_theta) and swing the arm plane
+(delta psi), with the sign fixes of reaction.md (as printed, eqs. (3)-(8) turn the tool
+and the arm plane toward the obstacle); it then updates the pose target (eq. (9) with an
+optional attraction to the task pose) and makes the new target IK-feasible on the arm's
+branch, with margins from the singular sets, along the path the vOTG will take.
+
+Vectors "OX" point from the obstacle to the point: OX = X - O. Numpy throughout: this
+runs at 8.3 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "MODES",
+    "Reaction",
+    "RvgParams",
+    "RvgState",
+    "closest_point_on_segment",
+    "closest_point_on_triangle",
+    "combine_reactions",
+    "feasible_target",
+    "reaction",
+    "repulsive_magnitude",
+    "update_target",
+]
+
+MODES = ("tip", "wrist", "arm")
+_EPS = 1e-9
+
+
+# ---------------------------------------------------------------- parameters
+
+
+@dataclass(frozen=True)
+class RvgParams:
+    """RVG parameters (reaction.md section 7); paper values where it gives them."""
+
+    d_max: float = 0.8  # D_max, maximum admissible displacement per update (m) [paper]
+    rho: float = 0.25  # shaping factor rho (m) [paper]
+    k_theta: float = 1.0  # rad/m^2, eq. (4) [paper]
+    k_psi: float = 1.0  # rad/m, eq. (7) [ext: the paper gives none]
+    shape: str = "printed"  # "printed" eq. (2) | "normalized" (the text's description)
+    tip_point: str = "segment"  # "segment": nearest point of W-T | "tip": T (the paper)
+    modes: tuple[str, ...] = MODES  # Gamma, the applied rectifications [paper]
+    attraction: float = 0.0  # lambda: 0 is the paper's eq. (9); 0.2 for new scenarios
+    omega_max: float = math.pi / 6  # cap on the tool rotation per update (rad) [ext]
+    psi_step_max: float = 0.5  # cap on |delta psi| per update (rad) [ext]
+    psi_sign_threshold: float = 0.05  # |cos| below which the psi sign is kept [ext]
+    signs: str = "fixed"  # "fixed" (reaction.md) | "paper" (as printed: toward obstacle)
+    weights: tuple[float, ...] = ()  # K, one per obstacle point; () means all 1 [paper]
+    margin_q2: float = 0.1  # |q2| >= margin on the branch (rad) [ext]
+    margin_q6: float = 0.1  # |q6| >= margin (rad) [ext]
+    margin_q4: float = 0.3  # |q4 - stretched| >= margin (rad) [ext]
+    # Every joint this far inside its limits at the checked points, so that the vOTG's path
+    # between them stays inside (rad) [ext].
+    margin_limits: float = 0.02
+    path_points: int = 8  # feasibility checks along the vOTG's path [ext]
+
+    def __post_init__(self):
+        for name in ("d_max", "k_theta", "k_psi", "omega_max", "psi_step_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"RvgParams.{name} must be a finite number >= 0, got {v!r}")
+        if not (math.isfinite(self.rho) and self.rho > 0.0):
+            raise ValueError(f"RvgParams.rho must be > 0, got {self.rho!r}")
+        if self.shape not in ("printed", "normalized"):
+            raise ValueError(
+                f"RvgParams.shape must be 'printed' or 'normalized', got {self.shape!r}"
+            )
+        if self.tip_point not in ("segment", "tip"):
+            raise ValueError(
+                f"RvgParams.tip_point must be 'segment' or 'tip', got {self.tip_point!r}"
+            )
+        if self.signs not in ("fixed", "paper"):
+            raise ValueError(f"RvgParams.signs must be 'fixed' or 'paper', got {self.signs!r}")
+        modes = tuple(self.modes)
+        unknown = [m for m in modes if m not in MODES]
+        if unknown:
+            raise ValueError(f"RvgParams.modes: unknown mode(s) {unknown}; known: {list(MODES)}")
+        object.__setattr__(self, "modes", modes)
+        if not (0.0 <= self.attraction <= 1.0):
+            raise ValueError(f"RvgParams.attraction must be in [0, 1], got {self.attraction!r}")
+        if not (0.0 <= self.psi_sign_threshold < 1.0):
+            raise ValueError("RvgParams.psi_sign_threshold must be in [0, 1)")
+        w = tuple(float(x) for x in self.weights)
+        if any(not (math.isfinite(x) and x >= 0.0) for x in w):
+            raise ValueError(f"RvgParams.weights must be finite and >= 0, got {self.weights!r}")
+        object.__setattr__(self, "weights", w)
+        for name in ("margin_q2", "margin_q6", "margin_q4", "margin_limits"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"RvgParams.{name} must be >= 0")
+        if int(self.path_points) != self.path_points or self.path_points < 0:
+            raise ValueError("RvgParams.path_points must be a whole number >= 0")
+
+    def weights_for(self, n: int) -> tuple[float, ...]:
+        """The weights K for n obstacle points; ValueError if they do not match."""
+        if not self.weights:
+            return (1.0,) * n
+        if len(self.weights) != n:
+            raise ValueError(
+                f"RvgParams.weights has {len(self.weights)} entries for {n} obstacle points"
+            )
+        return self.weights
+
+    def cutoff_distance(self) -> float:
+        """Distance beyond which rv(d) is exactly 0."""
+        if self.shape == "printed":
+            return self.rho / 2.0 + 3.0 / 8.0
+        return 7.0 * self.rho / 8.0
+
+
+# ---------------------------------------------------------------- eq. (2)
+
+
+def repulsive_magnitude(d, d_max: float, rho: float, shape: str = "printed"):
+    """rv(d) of eq. (2): D_max (1/2 + 1/2 tanh(4 rho - 8 d)) ("printed", the default) or
+    D_max (1/2 + 1/2 tanh(4 - 8 d / rho)) ("normalized"); exactly 0 where the tanh
+    argument is below -3 (rv < 0.25 % of D_max). d < 0 counts as 0; never NaN."""
+    if not rho > 0.0:
+        raise ValueError(f"rho must be > 0, got {rho}")
+    if not d_max >= 0.0:
+        raise ValueError(f"d_max must be >= 0, got {d_max}")
+    d = np.maximum(np.asarray(d, float), 0.0)
+    if shape == "printed":
+        arg = 4.0 * rho - 8.0 * d
+    elif shape == "normalized":
+        arg = 4.0 - 8.0 * d / rho
+    else:
+        raise ValueError(f"shape must be 'printed' or 'normalized', got {shape!r}")
+    rv = np.where(arg < -3.0, 0.0, d_max * (0.5 + 0.5 * np.tanh(arg)))
+    return float(rv) if rv.ndim == 0 else rv
+
+
+# ---------------------------------------------------------------- geometry
+
+
+def closest_point_on_segment(a, b, p) -> np.ndarray:
+    ab = b - a
+    L2 = float(ab @ ab)
+    if L2 < 1e-24:
+        return a.copy()
+    t = min(1.0, max(0.0, float((p - a) @ ab) / L2))
+    return a + t * ab
+
+
+def segment_distances(a, b, p) -> np.ndarray:
+    """|p - closest point of segment a-b| row by row (a, b, p: (N, 3))."""
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(L2 > 0.0, np.einsum("ij,ij->i", p - a, ab) / L2, 0.0)
+    t = np.clip(np.nan_to_num(t), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def triangle_distances(a, b, c, p) -> np.ndarray:
+    """|p - closest point of triangle a, b, c| row by row ((N, 3) each): the distance to
+    the plane where p projects inside, else to the nearest edge."""
+    n = np.cross(b - a, c - a)
+    nn = np.linalg.norm(n, axis=1)
+    edges = np.minimum.reduce(
+        [segment_distances(a, b, p), segment_distances(b, c, p), segment_distances(c, a, p)]
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = n / nn[:, None]
+        h = np.einsum("ij,ij->i", p - a, u)
+        x = p - h[:, None] * u  # projection onto the plane
+        inside = np.ones(p.shape[0], bool)
+        for v0, v1 in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ij,ij->i", np.cross(v1 - v0, x - v0), n) >= 0.0
+    inside &= nn > 0.0
+    return np.where(inside, np.abs(h), edges)
+
+
+def closest_point_on_triangle(a, b, c, p) -> np.ndarray:
+    """Closest point of the (filled) triangle abc to p (Ericson, Real-Time Collision
+    Detection, 5.1.5); a degenerate triangle falls back to its edges."""
+    ab, ac, ap = b - a, c - a, p - a
+    n = _cross(ab, ac)
+    if float(n @ n) < 1e-20 * max(float(ab @ ab), float(ac @ ac), 1e-30) ** 2:
+        cands = [closest_point_on_segment(*s, p) for s in ((a, b), (b, c), (a, c))]
+        return min(cands, key=lambda q: float((q - p) @ (q - p)))
+    d1, d2 = float(ab @ ap), float(ac @ ap)
+    if d1 <= 0 and d2 <= 0:
+        return a.copy()
+    bp = p - b
+    d3, d4 = float(ab @ bp), float(ac @ bp)
+    if d3 >= 0 and d4 <= d3:
+        return b.copy()
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return a + d1 / (d1 - d3) * ab
+    cp = p - c
+    d5, d6 = float(ab @ cp), float(ac @ cp)
+    if d6 >= 0 and d5 <= d6:
+        return c.copy()
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return a + d2 / (d2 - d6) * ac
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b)
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~15 us a call)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _unit(v):
+    n = float(np.linalg.norm(v))
+    return v / n if n > _EPS else None
+
+
+def _rodrigues(axis, angle) -> np.ndarray:
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def _log(R) -> np.ndarray:
+    from srs_drake.core.votg import rotation_log
+
+    return np.array(rotation_log(tuple(np.asarray(R, float).ravel())))
+
+
+def _exp(w) -> np.ndarray:
+    from srs_drake.core.votg import rotation_exp
+
+    return np.array(rotation_exp(tuple(float(x) for x in w))).reshape(3, 3)
+
+
+# ---------------------------------------------------------------- one obstacle point
+
+
+@dataclass
+class RvgState:
+    """What the RVG remembers between updates, per obstacle point: the psi sign in use,
+    whether it is latched, and the last non-degenerate tip push direction."""
+
+    psi_sign: list[int] = field(default_factory=list)
+    latched: list[bool] = field(default_factory=list)
+    tip_direction: list[np.ndarray | None] = field(default_factory=list)
+
+    def ensure(self, n: int) -> None:
+        while len(self.psi_sign) < n:
+            self.psi_sign.append(0)
+            self.latched.append(False)
+            self.tip_direction.append(None)
+
+
+@dataclass
+class Reaction:
+    """The reaction to one (or several, combined) obstacle point(s)."""
+
+    dp_WT: np.ndarray  # RV_T (m), world frame
+    R_theta: np.ndarray  # tool rotation, applied as R_WT <- R_theta R_WT
+    omega: float  # its angle (rad)
+    axis: np.ndarray  # its unit axis (zeros when no rotation)
+    dpsi: float  # delta psi (rad)
+    nearest: str = ""  # X, the representative point of {P, E, A, W} nearest to O
+    p_WX: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    distance: float = math.inf  # |OX|
+    psi_sign: int = 0  # the sign used for delta psi (after hysteresis and latch)
+
+    @staticmethod
+    def none() -> Reaction:
+        return Reaction(np.zeros(3), np.eye(3), 0.0, np.zeros(3), 0.0)
+
+
+def reaction(
+    arm_points, R_WT, p_WO, params: RvgParams, state: RvgState | None = None, index: int = 0
+) -> Reaction:
+    """The reaction to one obstacle point O (reaction.md sections 2-5, caps included).
+
+    arm_points: dict with "S", "P", "E", "A", "W", "T" (world frame, from SrsArm.points of
+    the measured configuration); R_WT the tip orientation used for the tool axis. With a
+    `state`, the psi sign hysteresis and latch and the degenerate tip direction persist
+    across calls (entry `index`). Modes not in params.modes give zero components.
+    """
+    S, P, E, A, W, T = (np.asarray(arm_points[k], float) for k in ("S", "P", "E", "A", "W", "T"))
+    O = np.asarray(p_WO, float).reshape(3)
+    if not np.all(np.isfinite(O)):
+        raise ValueError("p_WO contains NaN or inf")
+    state = state if state is not None else RvgState()
+    state.ensure(index + 1)
+    rv = lambda d: repulsive_magnitude(d, params.d_max, params.rho, params.shape)  # noqa: E731
+    R_WT = np.asarray(R_WT, float)
+    u_WT = _unit(T - W)
+    if u_WT is None:
+        u_WT = R_WT[:, 2]
+
+    # RV_T (eq. 1), measured from T or from the nearest point of the hand segment W-T.
+    C = T if params.tip_point == "tip" else closest_point_on_segment(W, T, O)
+    OC = C - O
+    dC = float(np.linalg.norm(OC))
+    if dC > _EPS:
+        dir_T = OC / dC
+        state.tip_direction[index] = dir_T
+    else:
+        prev = state.tip_direction[index]
+        dir_T = prev if prev is not None else -u_WT
+    RV_T = rv(dC) * dir_T
+
+    # X: nearest of P, E, A, W; RV_X by eqs. (1)-(2).
+    names = ("P", "E", "A", "W")
+    pts = (P, E, A, W)
+    dists = [float(np.linalg.norm(X - O)) for X in pts]
+    k = int(np.argmin(dists))
+    X, dX = pts[k], dists[k]
+    n_plane = _cross(W - S, E - S)
+    if dX > _EPS:
+        dir_X = (X - O) / dX
+    else:  # O on X: push along the arm-plane normal (any finite choice is safe)
+        dir_X = _unit(n_plane)
+        if dir_X is None:
+            dir_X = -u_WT
+    RV_X = rv(dX) * dir_X
+
+    # R_theta (eqs. 3-6): omega = k_theta |WT x mu|, axis unit(mu x u_WT) [fix].
+    mu = RV_X - RV_T
+    WT = T - W
+    omega = min(params.k_theta * float(np.linalg.norm(_cross(WT, mu))), params.omega_max)
+    cross = _cross(mu, u_WT) if params.signs == "fixed" else _cross(u_WT, mu)
+    axis = _unit(cross)
+    if axis is None or omega <= 0.0 or "wrist" not in params.modes:
+        omega, axis_out, R_theta = 0.0, np.zeros(3), np.eye(3)
+    else:
+        axis_out, R_theta = axis, _rodrigues(axis, omega)
+
+    # delta psi (eqs. 7-8): magnitude from X and Q (nearest point of triangle S, E, W).
+    Q = closest_point_on_triangle(S, E, W, O)
+    OQ = Q - O
+    r_psi = rv(math.sqrt(dX * dX + float(OQ @ OQ)))
+    mag = min(params.k_psi * r_psi, params.psi_step_max)
+    sign = _psi_sign(S, E, W, O, OQ, r_psi, params, state, index)
+    dpsi = sign * mag if "arm" in params.modes else 0.0
+    if "tip" not in params.modes:
+        RV_T = np.zeros(3)
+    return Reaction(RV_T, R_theta, omega, axis_out, dpsi, names[k], X.copy(), dX, sign)
+
+
+def _psi_sign(S, E, W, O, OQ, r_psi, params, state, index) -> int:
+    if params.signs == "paper":
+        # Eq. (8) as printed: + if (u_SE x u_EW) . u_OQ > 0. With the right-hand psi this
+        # moves the elbow toward the obstacle (reaction.md section 4.3).
+        u_se, u_ew, u_oq = _unit(E - S), _unit(W - E), _unit(OQ)
+        if u_se is None or u_ew is None or u_oq is None:
+            return 1
+        return 1 if float(_cross(u_se, u_ew) @ u_oq) >= 0.0 else -1
+    if r_psi <= 0.0:
+        state.latched[index] = False
+        return state.psi_sign[index] or 1
+    if state.latched[index] and state.psi_sign[index]:
+        return state.psi_sign[index]
+    u_sw = _unit(W - S)
+    m = _cross(u_sw, E - S) if u_sw is not None else np.zeros(3)  # dE/dpsi
+    EO = E - O
+    nm, ne = float(np.linalg.norm(m)), float(np.linalg.norm(EO))
+    cos = float(m @ EO) / (nm * ne) if nm > _EPS and ne > _EPS else 0.0
+    if abs(cos) < params.psi_sign_threshold:  # in the arm plane, or S, E, W collinear
+        sign = state.psi_sign[index] or 1
+    else:
+        sign = 1 if cos > 0.0 else -1
+    state.psi_sign[index] = sign
+    state.latched[index] = True
+    return sign
+
+
+def combine_reactions(reactions: list[Reaction], weights, params: RvgParams) -> Reaction:
+    """RV = sum_k K_k RV(O_k), each component's magnitude then capped (D_max for the
+    position, omega_max for the rotation, psi_step_max for the arm angle)."""
+    if not reactions:
+        return Reaction.none()
+    if len(reactions) == 1 and weights[0] == 1.0:
+        return reactions[0]  # the paper's case: already capped, returned unchanged
+    dp = sum(w * r.dp_WT for r, w in zip(reactions, weights))
+    n = float(np.linalg.norm(dp))
+    if n > params.d_max:
+        dp = dp * (params.d_max / n)
+    w_rot = sum(w * r.omega * r.axis for r, w in zip(reactions, weights))
+    omega = float(np.linalg.norm(w_rot))
+    if omega > params.omega_max:
+        w_rot, omega = w_rot * (params.omega_max / omega), params.omega_max
+    axis = w_rot / omega if omega > 0.0 else np.zeros(3)
+    dpsi = float(sum(w * r.dpsi for r, w in zip(reactions, weights)))
+    dpsi = max(-params.psi_step_max, min(params.psi_step_max, dpsi))
+    closest = min(reactions, key=lambda r: r.distance)
+    return Reaction(
+        dp,
+        _exp(w_rot),
+        omega,
+        axis,
+        dpsi,
+        closest.nearest,
+        closest.p_WX,
+        closest.distance,
+        closest.psi_sign,
+    )
+
+
+def scale_reaction(rv: Reaction, fraction: float) -> Reaction:
+    """The reaction applied over a fraction of an RVG period (the event-triggered RVG
+    updates more often, each by the elapsed share of a period, so the reaction per second
+    is the periodic one's): RV_T, omega and delta psi times `fraction`."""
+    f = float(fraction)
+    if f == 1.0:
+        return rv
+    omega = rv.omega * f
+    return Reaction(
+        rv.dp_WT * f,
+        _rodrigues(rv.axis, omega) if omega > 0.0 else np.eye(3),
+        omega,
+        rv.axis,
+        rv.dpsi * f,
+        rv.nearest,
+        rv.p_WX,
+        rv.distance,
+        rv.psi_sign,
+    )
+
+
+def arm_threat_distance(arm_points, p_WO) -> float:
+    """Distance from an obstacle point to the arm's skeleton S-E-W-T (m): the event-
+    triggered RVG's measure of how close the threat is."""
+    S, E, W, T = (np.asarray(arm_points[k], float) for k in ("S", "E", "W", "T"))
+    o = np.asarray(p_WO, float)
+    return float(
+        min(
+            np.linalg.norm(o - closest_point_on_segment(a, b, o))
+            for a, b in ((S, E), (E, W), (W, T))
+        )
+    )
+
+
+# ---------------------------------------------------------------- eq. (9) and feasibility
+
+
+def update_target(target, rv: Reaction, task, attraction: float):
+    """x_{i+1} from x_i = target = (p, R, psi) (reaction.md section 6):
+    p + RV_T + lambda (p_task - p), R_theta Exp(lambda Log(R_task R^T)) R,
+    psi + dpsi + lambda (psi_task - psi)."""
+    p, R, psi = target
+    p_task, R_task, psi_task = task
+    lam = float(attraction)
+    p_new = p + rv.dp_WT + lam * (p_task - p)
+    if lam > 0.0:
+        R_pull = _exp(lam * _log(R_task @ R.T))
+        R_new = _orthonormalize(rv.R_theta @ R_pull @ R)
+    elif rv.omega > 0.0:
+        R_new = _orthonormalize(rv.R_theta @ R)
+    else:  # nothing turns the tool: keep R bit for bit (Gamma = {arm} holds the tip pose)
+        R_new = np.array(R, float)
+    psi_new = psi + rv.dpsi + lam * (psi_task - psi)
+    return p_new, R_new, float(psi_new)
+
+
+def _orthonormalize(R):
+    U, _, Vt = np.linalg.svd(R)
+    M = U @ Vt
+    if np.linalg.det(M) < 0:
+        U[:, -1] *= -1
+        M = U @ Vt
+    return M
+
+
+def branch_limits(arm, branch, params: RvgParams):
+    """Joint limits of `branch` tightened by the singularity margins (and by
+    margin_limits everywhere)."""
+    lo, hi = arm.q_lower + params.margin_limits, arm.q_upper - params.margin_limits
+    g2, g4, g6 = branch
+    if g2 > 0:
+        lo[1] = max(lo[1], params.margin_q2)
+    else:
+        hi[1] = min(hi[1], -params.margin_q2)
+    if g6 > 0:
+        lo[5] = max(lo[5], params.margin_q6)
+    else:
+        hi[5] = min(hi[5], -params.margin_q6)
+    stretched = arm.sigma[3] * arm.delta
+    if g4 > 0:
+        lo[3] = max(lo[3], stretched + params.margin_q4)
+    else:
+        hi[3] = min(hi[3], stretched - params.margin_q4)
+    return lo, hi
+
+
+def _interpolate(a, b, f):
+    pa, Ra, sa = a
+    pb, Rb, sb = b
+    return pa + f * (pb - pa), _exp(f * _log(Rb @ Ra.T)) @ Ra, sa + f * (sb - sa)
+
+
+def _solve_within(arm, pose, branch, hint, lo, hi):
+    """IK on `branch` near `hint`, or None if unreachable, singular or beyond lo/hi."""
+    from srs_drake.core.kinematics import IkError
+
+    p, R, psi = pose
+    try:
+        q = np.array(arm.ik_on_branch(R, p, psi, branch, hint))
+    except IkError:
+        return None
+    if np.all(q >= lo) and np.all(q <= hi):
+        return q
+    return None
+
+
+def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -> bool:
+    """IK-feasible (tight limits) at `goal` and at path_points points on the straight
+    path (position line, orientation geodesic, psi line) from `start`, without a joint
+    jump between neighbouring points."""
+    p0, R0, s0 = start
+    p1, R1, s1 = goal
+    w = _log(R1 @ R0.T)
+    q_prev = [float(x) for x in hint]
+    for i in range(1, path_points + 2):
+        f = i / (path_points + 1)
+        pose = (p0 + f * (p1 - p0), _exp(f * w) @ R0, s0 + f * (s1 - s0))
+        q = _solve_within(arm, pose, branch, q_prev, lo, hi)
+        if q is None:
+            return False
+        if np.abs(q - q_prev).max() > 1.0:  # crossed a singular arm angle
+            return False
+        q_prev = q.tolist()
+    return True
+
+
+def _clamp_psi(arm, pose, branch, lo, hi, margin: float = 1e-3):
+    """psi moved into the nearest feasible interval (tight limits), or None."""
+    p, R, psi = pose
+    intervals = arm.feasible_arm_angles((R, p), branch, q_lower=lo, q_upper=hi)
+    if not intervals:
+        return None
+    w = math.remainder(psi, 2.0 * math.pi)
+    best, best_d = None, math.inf
+    for a, b in intervals:
+        if b - a <= 2 * margin:
+            continue
+        for shift in (0.0, 2.0 * math.pi, -2.0 * math.pi):
+            x = w + shift
+            if a + margin <= x <= b - margin:
+                return psi
+            c = min(max(x, a + margin), b - margin)
+            if abs(c - x) < best_d:
+                best, best_d = c - x, abs(c - x)
+    return None if best is None else psi + best
+
+
+def feasible_target(arm, branch, q_hint, command, previous, candidate, params: RvgParams):
+    """The candidate target made IK-feasible on `branch` (reaction.md section 6).
+
+    command: the vOTG's current pose command (the path starts there); previous: the last
+    target handed on; candidate: the new one. Tries the candidate, then the candidate with
+    psi clamped into the nearest feasible interval, then shrinks the step from `previous`
+    by bisection. Returns (pose, factor) with factor 1 for the unchanged candidate, the
+    bisection factor in [0, 1) otherwise, and -1 if only `previous` could be kept.
+    """
+    lo, hi = branch_limits(arm, branch, params)
+    n = params.path_points
+
+    def ok(pose):
+        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
+
+    if ok(candidate):
+        return candidate, 1.0
+    clamped_psi = _clamp_psi(arm, candidate, branch, lo, hi)
+    if clamped_psi is not None:
+        clamped = (candidate[0], candidate[1], clamped_psi)
+        if ok(clamped):
+            return clamped, 1.0
+    lo_f, hi_f = 0.0, 1.0
+    best = None
+    for _ in range(8):
+        f = 0.5 * (lo_f + hi_f)
+        pose = _interpolate(previous, candidate, f)
+        if ok(pose):
+            best, lo_f = (pose, f), f
+        else:
+            hi_f = f
+    if best is not None:
+        return best
+    return previous, -1.0

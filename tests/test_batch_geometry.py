@@ -4,14 +4,14 @@ import math
 
 import numpy as np
 
-from srs_drake.core.kinematics import rotation_angle_between
-from srs_drake.core.reaction import (
+from srs_drake.assembly.simulate import tip_deviation
+from srs_drake.core.geometry import (
     closest_point_on_segment,
     closest_point_on_triangle,
     segment_distances,
     triangle_distances,
 )
-from srs_drake.assembly.simulate import tip_deviation
+from srs_drake.core.so3 import rotation_angle_between
 
 from .conftest import random_q
 

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from srs_drake.core.reaction import arm_threat_distance
 from srs_drake.tools.campaign import (
     COLUMNS,
     TIMING_KEYS,
@@ -21,7 +22,6 @@ from srs_drake.tools.campaign import (
     wilson_interval,
     write_report,
 )
-from srs_drake.core.reaction import arm_threat_distance
 
 TINY = """
 description: "tiny"
@@ -140,8 +140,8 @@ def test_draws_are_reproducible_and_within_their_ranges():
 
 
 def test_draw_target_lies_on_the_arm_where_it_will_be():
-    from srs_drake.tools.campaign import _arm
     from srs_drake.systems.task_pose_source import TaskPoseSource
+    from srs_drake.tools.campaign import _arm
 
     config = load_campaign(resolve_campaign_path("campaign"))
     arm = _arm(config.scenario.arm.model)

@@ -16,14 +16,15 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
-from srs_drake.core.kinematics import SrsArm, rotation_angle_between
-from srs_drake.plant.models import ARM, model_path
+from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose
+from srs_drake.core.so3 import rotation_angle_between
+from srs_drake.core.votg import PoseOtgLimits
+from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.plant.models import ARM, model_path
 from srs_drake.systems.analytic_ik import HOLD_LIMITS, HOLD_NO_SOLUTION, AnalyticIk
 from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
 from srs_drake.systems.vector_otg import VectorOtg
-from srs_drake.core.votg import PoseOtgLimits
 
 Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
 STIFFNESS, ZETA = 400.0, 1.0
@@ -255,7 +256,7 @@ def test_governor_keeps_joint_speeds_within_limits(case):
     if case == "psi":
         target = pack_pose(p, R, psi + 1.2)
     else:
-        from srs_drake.core.votg import rotation_exp
+        from srs_drake.core.so3 import rotation_exp
 
         target = pack_pose(p, np.array(rotation_exp([0.0, 0.9, 0.4])).reshape(3, 3) @ R, psi)
     free, _ = _governed_loop(arm, q0, target, fast, governed=False)

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.assembly.diagram import build_diagram
-from srs_drake.tools.report import normalized_dot
 from srs_drake.assembly.scenario import ScenarioError, load_scenario, load_scenarios
 from srs_drake.assembly.simulate import METRIC_KEYS, run_scenario, simulate
+from srs_drake.plant.arm_geometry import ArmGeometry
+from srs_drake.tools.report import normalized_dot
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -9,13 +9,13 @@ import sys
 import numpy as np
 import pytest
 
+from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 from srs_drake.tools.analysis.frequency import (
     bandwidth_hz,
     power_share_above,
     tracking_bode,
     welch_psd,
 )
-from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 
 
 def test_power_share_of_a_synthetic_signal():

@@ -16,8 +16,8 @@ from srs_drake.core.kinematics import (
     SingularReferenceError,
     SrsArm,
     UnreachableError,
-    rotation_angle_between,
 )
+from srs_drake.core.so3 import rotation_angle_between
 from srs_drake.plant.models import ARM, model_path
 
 from .conftest import random_q

@@ -20,15 +20,15 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
 
-from srs_drake.plant.arm_plant import add_arm_plant
+from srs_drake.core.geometry import cylinder_signed_distance
 from srs_drake.core.kinematics import SrsArm
-from srs_drake.plant.models import ARM, model_path
 from srs_drake.core.perception import (
     ArmCapsules,
     ExtractorParams,
-    cylinder_signed_distance,
     kinect_axial_sigma,
 )
+from srs_drake.plant.arm_plant import add_arm_plant
+from srs_drake.plant.models import ARM, model_path
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorConfig

@@ -7,19 +7,18 @@ import math
 import numpy as np
 import pytest
 
+from srs_drake.core.feasibility import branch_limits, feasible_target, path_is_feasible
+from srs_drake.core.geometry import closest_point_on_triangle
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import (
     RvgParams,
     RvgState,
-    branch_limits,
-    closest_point_on_triangle,
     combine_reactions,
-    feasible_target,
-    path_is_feasible,
     reaction,
     repulsive_magnitude,
     update_target,
 )
+from srs_drake.core.so3 import axis_angle_matrix
 
 ARM = SrsArm()
 
@@ -92,9 +91,7 @@ def _wrist_after_rotation(pts, R_theta):
 
 
 def _small(r, fraction=1e-3):
-    from srs_drake.core.reaction import _rodrigues
-
-    return _rodrigues(r.axis, r.omega * fraction)
+    return axis_angle_matrix(r.axis, r.omega * fraction)
 
 
 def _wrist_cases(rng, params, n):

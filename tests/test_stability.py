@@ -9,6 +9,10 @@ import sys
 import numpy as np
 import pytest
 
+from srs_drake.assembly.scenario import DEFAULT_Q_TASK
+from srs_drake.core.kinematics import SrsArm
+from srs_drake.core.reaction import RvgParams, repulsive_magnitude
+from srs_drake.plant.models import ARM, model_path
 from srs_drake.tools.analysis.stability import (
     RvgIteration,
     analyze_iteration,
@@ -19,10 +23,6 @@ from srs_drake.tools.analysis.stability import (
     stable_stiffness_limit,
     votg_convergence,
 )
-from srs_drake.core.kinematics import SrsArm
-from srs_drake.plant.models import ARM, model_path
-from srs_drake.core.reaction import RvgParams, repulsive_magnitude
-from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 
 ARM_MODEL = SrsArm.from_model_file(model_path(ARM))
 

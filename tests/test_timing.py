@@ -5,9 +5,9 @@ import textwrap
 
 import pytest
 
-from srs_drake.tools.analysis.timing import timing_report
 from srs_drake.assembly.scenario import load_scenarios
 from srs_drake.core import callback_timing as _timing
+from srs_drake.tools.analysis.timing import timing_report
 
 
 @pytest.mark.slow

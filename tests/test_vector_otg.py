@@ -10,8 +10,9 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.core.pose import pack_pose, unpack_pose
+from srs_drake.core.so3 import rotation_exp, rotation_log
+from srs_drake.core.votg import PoseOtg, PoseOtgLimits
 from srs_drake.systems.vector_otg import VectorOtg
-from srs_drake.core.votg import PoseOtg, PoseOtgLimits, rotation_exp, rotation_log
 
 P0, R0, PSI0 = np.array([0.5, 0.1, 0.8]), np.eye(3), 0.3
 

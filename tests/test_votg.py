@@ -6,14 +6,13 @@ import math
 import numpy as np
 import pytest
 
+from srs_drake.core.so3 import rotation_exp, rotation_log
 from srs_drake.core.votg import (
     LinearGroup,
     OrientationGroup,
     PoseOtg,
     PoseOtgLimits,
     paper_algorithm1,
-    rotation_exp,
-    rotation_log,
     votg_step,
 )
 

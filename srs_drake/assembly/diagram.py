@@ -24,11 +24,12 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.assembly.scenario import METHODS, Scenario
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.perception import ExtractorParams
 from srs_drake.core.reaction import RvgParams
-from srs_drake.assembly.scenario import METHODS, Scenario
+from srs_drake.core.votg import PoseOtgLimits
+from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
@@ -40,7 +41,6 @@ from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
 from srs_drake.systems.vector_otg import VectorOtg
-from srs_drake.core.votg import PoseOtgLimits
 
 
 @dataclass

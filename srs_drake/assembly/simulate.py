@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.assembly.diagram import BuiltDiagram, build_diagram, rvg_params
-from srs_drake.core.reaction import segment_distances, triangle_distances
 from srs_drake.assembly.scenario import Scenario
+from srs_drake.core.geometry import segment_distances, triangle_distances
+from srs_drake.plant.arm_geometry import ArmGeometry
 
 METRIC_KEYS = (
     "scenario",

@@ -14,15 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from srs_drake.core.geometry import segment_distances
+
 __all__ = [
     "ArmCapsules",
     "CameraIntrinsics",
     "ExtractorParams",
-    "cylinder_signed_distance",
     "extract_obstacles",
     "kinect_axial_sigma",
     "look_at",
-    "segment_distance",
 ]
 
 
@@ -101,20 +101,8 @@ class ArmCapsules:
         """Distance of each point (N, 3) to the nearest capsule surface (< 0 inside)."""
         d = np.full(points.shape[0], np.inf)
         for a, b, r in zip(self.a, self.b, self.r):
-            d = np.minimum(d, segment_distance(points, a, b) - r)
+            d = np.minimum(d, segment_distances(a, b, points) - r)
         return d
-
-
-def segment_distance(points: np.ndarray, a, b) -> np.ndarray:
-    """Distance of each point (N, 3) to the segment a-b."""
-    ab = b - a
-    L2 = float(ab @ ab)
-    ap = points - a
-    if L2 < 1e-18:
-        return np.sqrt(np.einsum("ij,ij->i", ap, ap))
-    t = np.clip(ap @ ab / L2, 0.0, 1.0)
-    d = ap - t[:, None] * ab
-    return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
 # ---------------------------------------------------------------- extraction
@@ -223,48 +211,3 @@ def extract_obstacles(
             distances.append(float(dist[i]))
         p_W, dist = p_W[~member], dist[~member]
     return np.array(points).reshape(-1, 3), np.array(distances)
-
-
-# ---------------------------------------------------------------- exact distances
-
-
-def cylinder_signed_distance(
-    points: np.ndarray, X_WG: np.ndarray, radius: float, length: float
-) -> np.ndarray:
-    """Signed distance of points (N, 3) to a solid cylinder (axis z of its pose X_WG,
-    4x4, centred, Drake's convention): negative inside."""
-    R, t = X_WG[:3, :3], X_WG[:3, 3]
-    p = (points - t) @ R
-    h = np.abs(p[:, 2]) - 0.5 * length
-    rho = np.hypot(p[:, 0], p[:, 1]) - radius
-    outside = np.hypot(np.maximum(h, 0.0), np.maximum(rho, 0.0))
-    inside = np.minimum(np.maximum(h, rho), 0.0)
-    return outside + inside
-
-
-def sphere_signed_distance(points: np.ndarray, center, radius: float) -> np.ndarray:
-    return np.linalg.norm(points - np.asarray(center, float), axis=1) - radius
-
-
-def segment_to_convex_min(fn, a, b, tol: float = 1e-10) -> float:
-    """min over the segment a-b of a convex function of a point (golden-section search):
-    the signed distance of a capsule's axis to a convex shape."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    lo, hi = 0.0, 1.0
-
-    def f(t):
-        return float(fn((a + t * (b - a))[None, :])[0])
-
-    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-    f1, f2 = f(x1), f(x2)
-    while hi - lo > tol:
-        if f1 < f2:
-            hi, x2, f2 = x2, x1, f1
-            x1 = hi - g * (hi - lo)
-            f1 = f(x1)
-        else:
-            lo, x1, f1 = x1, x2, f2
-            x2 = lo + g * (hi - lo)
-            f2 = f(x2)
-    return min(f1, f2, f(0.0), f(1.0))

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from srs_drake.core.votg import rotation_error
+from srs_drake.core.so3 import rotation_error
 
 POSE_SIZE = 13
 RATES_SIZE = 7

@@ -18,15 +18,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from srs_drake.core.geometry import (
+    closest_point_on_segment,
+    closest_point_on_triangle,
+    cross3,
+    unit,
+)
+from srs_drake.core.so3 import axis_angle_matrix, exp_matrix, log_matrix, orthonormalize
+
 __all__ = [
     "MODES",
     "Reaction",
     "RvgParams",
     "RvgState",
-    "closest_point_on_segment",
-    "closest_point_on_triangle",
     "combine_reactions",
-    "feasible_target",
     "reaction",
     "repulsive_magnitude",
     "update_target",
@@ -139,108 +144,6 @@ def repulsive_magnitude(d, d_max: float, rho: float, shape: str = "printed"):
     return float(rv) if rv.ndim == 0 else rv
 
 
-# ---------------------------------------------------------------- geometry
-
-
-def closest_point_on_segment(a, b, p) -> np.ndarray:
-    ab = b - a
-    L2 = float(ab @ ab)
-    if L2 < 1e-24:
-        return a.copy()
-    t = min(1.0, max(0.0, float((p - a) @ ab) / L2))
-    return a + t * ab
-
-
-def segment_distances(a, b, p) -> np.ndarray:
-    """|p - closest point of segment a-b| row by row (a, b, p: (N, 3))."""
-    ab = b - a
-    L2 = np.einsum("ij,ij->i", ab, ab)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(L2 > 0.0, np.einsum("ij,ij->i", p - a, ab) / L2, 0.0)
-    t = np.clip(np.nan_to_num(t), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
-
-
-def triangle_distances(a, b, c, p) -> np.ndarray:
-    """|p - closest point of triangle a, b, c| row by row ((N, 3) each): the distance to
-    the plane where p projects inside, else to the nearest edge."""
-    n = np.cross(b - a, c - a)
-    nn = np.linalg.norm(n, axis=1)
-    edges = np.minimum.reduce(
-        [segment_distances(a, b, p), segment_distances(b, c, p), segment_distances(c, a, p)]
-    )
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = n / nn[:, None]
-        h = np.einsum("ij,ij->i", p - a, u)
-        x = p - h[:, None] * u  # projection onto the plane
-        inside = np.ones(p.shape[0], bool)
-        for v0, v1 in ((a, b), (b, c), (c, a)):
-            inside &= np.einsum("ij,ij->i", np.cross(v1 - v0, x - v0), n) >= 0.0
-    inside &= nn > 0.0
-    return np.where(inside, np.abs(h), edges)
-
-
-def closest_point_on_triangle(a, b, c, p) -> np.ndarray:
-    """Closest point of the (filled) triangle abc to p (Ericson, Real-Time Collision
-    Detection, 5.1.5); a degenerate triangle falls back to its edges."""
-    ab, ac, ap = b - a, c - a, p - a
-    n = _cross(ab, ac)
-    if float(n @ n) < 1e-20 * max(float(ab @ ab), float(ac @ ac), 1e-30) ** 2:
-        cands = [closest_point_on_segment(*s, p) for s in ((a, b), (b, c), (a, c))]
-        return min(cands, key=lambda q: float((q - p) @ (q - p)))
-    d1, d2 = float(ab @ ap), float(ac @ ap)
-    if d1 <= 0 and d2 <= 0:
-        return a.copy()
-    bp = p - b
-    d3, d4 = float(ab @ bp), float(ac @ bp)
-    if d3 >= 0 and d4 <= d3:
-        return b.copy()
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0 and d1 >= 0 and d3 <= 0:
-        return a + d1 / (d1 - d3) * ab
-    cp = p - c
-    d5, d6 = float(ab @ cp), float(ac @ cp)
-    if d6 >= 0 and d5 <= d6:
-        return c.copy()
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0 and d2 >= 0 and d6 <= 0:
-        return a + d2 / (d2 - d6) * ac
-    va = d3 * d6 - d5 * d4
-    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
-        return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b)
-    denom = 1.0 / (va + vb + vc)
-    return a + ab * (vb * denom) + ac * (vc * denom)
-
-
-def _cross(a, b) -> np.ndarray:
-    """a x b for 3-vectors (np.cross costs ~15 us a call)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def _unit(v):
-    n = float(np.linalg.norm(v))
-    return v / n if n > _EPS else None
-
-
-def _rodrigues(axis, angle) -> np.ndarray:
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def _log(R) -> np.ndarray:
-    from srs_drake.core.votg import rotation_log
-
-    return np.array(rotation_log(tuple(np.asarray(R, float).ravel())))
-
-
-def _exp(w) -> np.ndarray:
-    from srs_drake.core.votg import rotation_exp
-
-    return np.array(rotation_exp(tuple(float(x) for x in w))).reshape(3, 3)
-
-
 # ---------------------------------------------------------------- one obstacle point
 
 
@@ -297,7 +200,7 @@ def reaction(
     state.ensure(index + 1)
     rv = lambda d: repulsive_magnitude(d, params.d_max, params.rho, params.shape)  # noqa: E731
     R_WT = np.asarray(R_WT, float)
-    u_WT = _unit(T - W)
+    u_WT = unit(T - W)
     if u_WT is None:
         u_WT = R_WT[:, 2]
 
@@ -319,11 +222,11 @@ def reaction(
     dists = [float(np.linalg.norm(X - O)) for X in pts]
     k = int(np.argmin(dists))
     X, dX = pts[k], dists[k]
-    n_plane = _cross(W - S, E - S)
+    n_plane = cross3(W - S, E - S)
     if dX > _EPS:
         dir_X = (X - O) / dX
     else:  # O on X: push along the arm-plane normal (any finite choice is safe)
-        dir_X = _unit(n_plane)
+        dir_X = unit(n_plane)
         if dir_X is None:
             dir_X = -u_WT
     RV_X = rv(dX) * dir_X
@@ -331,13 +234,13 @@ def reaction(
     # R_theta (eqs. 3-6): omega = k_theta |WT x mu|, axis unit(mu x u_WT) [fix].
     mu = RV_X - RV_T
     WT = T - W
-    omega = min(params.k_theta * float(np.linalg.norm(_cross(WT, mu))), params.omega_max)
-    cross = _cross(mu, u_WT) if params.signs == "fixed" else _cross(u_WT, mu)
-    axis = _unit(cross)
+    omega = min(params.k_theta * float(np.linalg.norm(cross3(WT, mu))), params.omega_max)
+    cross = cross3(mu, u_WT) if params.signs == "fixed" else cross3(u_WT, mu)
+    axis = unit(cross)
     if axis is None or omega <= 0.0 or "wrist" not in params.modes:
         omega, axis_out, R_theta = 0.0, np.zeros(3), np.eye(3)
     else:
-        axis_out, R_theta = axis, _rodrigues(axis, omega)
+        axis_out, R_theta = axis, axis_angle_matrix(axis, omega)
 
     # delta psi (eqs. 7-8): magnitude from X and Q (nearest point of triangle S, E, W).
     Q = closest_point_on_triangle(S, E, W, O)
@@ -355,17 +258,17 @@ def _psi_sign(S, E, W, O, OQ, r_psi, params, state, index) -> int:
     if params.signs == "paper":
         # Eq. (8) as printed: + if (u_SE x u_EW) . u_OQ > 0. With the right-hand psi this
         # moves the elbow toward the obstacle (reaction.md section 4.3).
-        u_se, u_ew, u_oq = _unit(E - S), _unit(W - E), _unit(OQ)
+        u_se, u_ew, u_oq = unit(E - S), unit(W - E), unit(OQ)
         if u_se is None or u_ew is None or u_oq is None:
             return 1
-        return 1 if float(_cross(u_se, u_ew) @ u_oq) >= 0.0 else -1
+        return 1 if float(cross3(u_se, u_ew) @ u_oq) >= 0.0 else -1
     if r_psi <= 0.0:
         state.latched[index] = False
         return state.psi_sign[index] or 1
     if state.latched[index] and state.psi_sign[index]:
         return state.psi_sign[index]
-    u_sw = _unit(W - S)
-    m = _cross(u_sw, E - S) if u_sw is not None else np.zeros(3)  # dE/dpsi
+    u_sw = unit(W - S)
+    m = cross3(u_sw, E - S) if u_sw is not None else np.zeros(3)  # dE/dpsi
     EO = E - O
     nm, ne = float(np.linalg.norm(m)), float(np.linalg.norm(EO))
     cos = float(m @ EO) / (nm * ne) if nm > _EPS and ne > _EPS else 0.0
@@ -399,7 +302,7 @@ def combine_reactions(reactions: list[Reaction], weights, params: RvgParams) -> 
     closest = min(reactions, key=lambda r: r.distance)
     return Reaction(
         dp,
-        _exp(w_rot),
+        exp_matrix(w_rot),
         omega,
         axis,
         dpsi,
@@ -420,7 +323,7 @@ def scale_reaction(rv: Reaction, fraction: float) -> Reaction:
     omega = rv.omega * f
     return Reaction(
         rv.dp_WT * f,
-        _rodrigues(rv.axis, omega) if omega > 0.0 else np.eye(3),
+        axis_angle_matrix(rv.axis, omega) if omega > 0.0 else np.eye(3),
         omega,
         rv.axis,
         rv.dpsi * f,
@@ -456,138 +359,11 @@ def update_target(target, rv: Reaction, task, attraction: float):
     lam = float(attraction)
     p_new = p + rv.dp_WT + lam * (p_task - p)
     if lam > 0.0:
-        R_pull = _exp(lam * _log(R_task @ R.T))
-        R_new = _orthonormalize(rv.R_theta @ R_pull @ R)
+        R_pull = exp_matrix(lam * log_matrix(R_task @ R.T))
+        R_new = orthonormalize(rv.R_theta @ R_pull @ R)
     elif rv.omega > 0.0:
-        R_new = _orthonormalize(rv.R_theta @ R)
+        R_new = orthonormalize(rv.R_theta @ R)
     else:  # nothing turns the tool: keep R bit for bit (Gamma = {arm} holds the tip pose)
         R_new = np.array(R, float)
     psi_new = psi + rv.dpsi + lam * (psi_task - psi)
     return p_new, R_new, float(psi_new)
-
-
-def _orthonormalize(R):
-    U, _, Vt = np.linalg.svd(R)
-    M = U @ Vt
-    if np.linalg.det(M) < 0:
-        U[:, -1] *= -1
-        M = U @ Vt
-    return M
-
-
-def branch_limits(arm, branch, params: RvgParams):
-    """Joint limits of `branch` tightened by the singularity margins (and by
-    margin_limits everywhere)."""
-    lo, hi = arm.q_lower + params.margin_limits, arm.q_upper - params.margin_limits
-    g2, g4, g6 = branch
-    if g2 > 0:
-        lo[1] = max(lo[1], params.margin_q2)
-    else:
-        hi[1] = min(hi[1], -params.margin_q2)
-    if g6 > 0:
-        lo[5] = max(lo[5], params.margin_q6)
-    else:
-        hi[5] = min(hi[5], -params.margin_q6)
-    stretched = arm.sigma[3] * arm.delta
-    if g4 > 0:
-        lo[3] = max(lo[3], stretched + params.margin_q4)
-    else:
-        hi[3] = min(hi[3], stretched - params.margin_q4)
-    return lo, hi
-
-
-def _interpolate(a, b, f):
-    pa, Ra, sa = a
-    pb, Rb, sb = b
-    return pa + f * (pb - pa), _exp(f * _log(Rb @ Ra.T)) @ Ra, sa + f * (sb - sa)
-
-
-def _solve_within(arm, pose, branch, hint, lo, hi):
-    """IK on `branch` near `hint`, or None if unreachable, singular or beyond lo/hi."""
-    from srs_drake.core.kinematics import IkError
-
-    p, R, psi = pose
-    try:
-        q = np.array(arm.ik_on_branch(R, p, psi, branch, hint))
-    except IkError:
-        return None
-    if np.all(q >= lo) and np.all(q <= hi):
-        return q
-    return None
-
-
-def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -> bool:
-    """IK-feasible (tight limits) at `goal` and at path_points points on the straight
-    path (position line, orientation geodesic, psi line) from `start`, without a joint
-    jump between neighbouring points."""
-    p0, R0, s0 = start
-    p1, R1, s1 = goal
-    w = _log(R1 @ R0.T)
-    q_prev = [float(x) for x in hint]
-    for i in range(1, path_points + 2):
-        f = i / (path_points + 1)
-        pose = (p0 + f * (p1 - p0), _exp(f * w) @ R0, s0 + f * (s1 - s0))
-        q = _solve_within(arm, pose, branch, q_prev, lo, hi)
-        if q is None:
-            return False
-        if np.abs(q - q_prev).max() > 1.0:  # crossed a singular arm angle
-            return False
-        q_prev = q.tolist()
-    return True
-
-
-def _clamp_psi(arm, pose, branch, lo, hi, margin: float = 1e-3):
-    """psi moved into the nearest feasible interval (tight limits), or None."""
-    p, R, psi = pose
-    intervals = arm.feasible_arm_angles((R, p), branch, q_lower=lo, q_upper=hi)
-    if not intervals:
-        return None
-    w = math.remainder(psi, 2.0 * math.pi)
-    best, best_d = None, math.inf
-    for a, b in intervals:
-        if b - a <= 2 * margin:
-            continue
-        for shift in (0.0, 2.0 * math.pi, -2.0 * math.pi):
-            x = w + shift
-            if a + margin <= x <= b - margin:
-                return psi
-            c = min(max(x, a + margin), b - margin)
-            if abs(c - x) < best_d:
-                best, best_d = c - x, abs(c - x)
-    return None if best is None else psi + best
-
-
-def feasible_target(arm, branch, q_hint, command, previous, candidate, params: RvgParams):
-    """The candidate target made IK-feasible on `branch` (reaction.md section 6).
-
-    command: the vOTG's current pose command (the path starts there); previous: the last
-    target handed on; candidate: the new one. Tries the candidate, then the candidate with
-    psi clamped into the nearest feasible interval, then shrinks the step from `previous`
-    by bisection. Returns (pose, factor) with factor 1 for the unchanged candidate, the
-    bisection factor in [0, 1) otherwise, and -1 if only `previous` could be kept.
-    """
-    lo, hi = branch_limits(arm, branch, params)
-    n = params.path_points
-
-    def ok(pose):
-        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
-
-    if ok(candidate):
-        return candidate, 1.0
-    clamped_psi = _clamp_psi(arm, candidate, branch, lo, hi)
-    if clamped_psi is not None:
-        clamped = (candidate[0], candidate[1], clamped_psi)
-        if ok(clamped):
-            return clamped, 1.0
-    lo_f, hi_f = 0.0, 1.0
-    best = None
-    for _ in range(8):
-        f = 0.5 * (lo_f + hi_f)
-        pose = _interpolate(previous, candidate, f)
-        if ok(pose):
-            best, lo_f = (pose, f), f
-        else:
-            hi_f = f
-    if best is not None:
-        return best
-    return previous, -1.0

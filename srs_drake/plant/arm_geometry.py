@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from srs_drake.core.perception import cylinder_signed_distance
+from srs_drake.core.geometry import cylinder_signed_distance
+from srs_drake.core.so3 import axis_angle_matrix
 
 
 class ArmGeometry:
@@ -66,9 +67,7 @@ class ArmGeometry:
         T = np.tile(np.eye(4), (N, 8, 1, 1))
         for k in range(7):
             a, p = self.axes[k], self.points[k]
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            s, c = np.sin(q[:, k])[:, None, None], np.cos(q[:, k])[:, None, None]
-            R = np.eye(3) + s * K + (1 - c) * (K @ K)
+            R = axis_angle_matrix(a, q[:, k])
             E = np.tile(np.eye(4), (N, 1, 1))
             E[:, :3, :3] = R
             E[:, :3, 3] = p - R @ p

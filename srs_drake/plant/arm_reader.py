@@ -9,25 +9,7 @@ import math
 
 import numpy as np
 
-
-def _closest_points(p1, d1, p2, d2):
-    """Closest points of two lines p + t d (unit d) and their distance."""
-    w = p1 - p2
-    b = float(d1 @ d2)
-    denom = 1.0 - b * b
-    if denom < 1e-18:  # parallel
-        t1, t2 = 0.0, float(w @ d2)
-    else:
-        d, e = float(d1 @ w), float(d2 @ w)
-        t1 = (b * e - d) / denom
-        t2 = (e - b * d) / denom
-    c1, c2 = p1 + t1 * d1, p2 + t2 * d2
-    return c1, c2, float(np.linalg.norm(c1 - c2))
-
-
-def _distance_point_line(x, p, d):
-    w = x - p
-    return float(np.linalg.norm(w - (w @ d) * d))
+from srs_drake.core.geometry import closest_points_of_lines, distance_point_to_line
 
 
 def plant_from_model_file(path):
@@ -56,8 +38,11 @@ def plant_from_model_file(path):
     return plant, instance
 
 
-def read_srs_arm(cls, plant, model_instance, tip_frame, tolerance):
+def read_srs_arm(plant, model_instance, tip_frame, tolerance):
+    """The SrsArm of a finalized plant's model instance (see SrsArm.from_plant)."""
     from pydrake.multibody.tree import RevoluteJoint, WeldJoint
+
+    from srs_drake.core.kinematics import SrsArm
 
     if not plant.is_finalized():
         raise ValueError("SrsArm.from_plant needs a finalized plant")
@@ -131,14 +116,14 @@ def read_srs_arm(cls, plant, model_instance, tip_frame, tolerance):
 
     # Shoulder: axes 1, 2, 3 concurrent at S.
     perpendicular(1, axes[0], "joint 1's axis")
-    S, _, dist = _closest_points(points[0], axes[0], points[1], axes[1])
+    S, _, dist = closest_points_of_lines(points[0], axes[0], points[1], axes[1])
     if dist > tol:
         raise ValueError(
             f"joint '{names[1]}' (joint 2) axis misses joint 1's axis by {dist:.3g} m: "
             "the shoulder is not spherical"
         )
     parallel(2, axes[0], "joint 1's axis")
-    d3 = _distance_point_line(S, points[2], axes[2])
+    d3 = distance_point_to_line(S, points[2], axes[2])
     if d3 > tol:
         raise ValueError(
             f"joint '{names[2]}' (joint 3) axis misses the shoulder point by {d3:.3g} m: "
@@ -146,13 +131,13 @@ def read_srs_arm(cls, plant, model_instance, tip_frame, tolerance):
         )
     # Wrist: axes 5, 6, 7 concurrent at W.
     perpendicular(5, axes[4], "joint 5's axis")
-    W, _, dist = _closest_points(points[4], axes[4], points[5], axes[5])
+    W, _, dist = closest_points_of_lines(points[4], axes[4], points[5], axes[5])
     if dist > tol:
         raise ValueError(
             f"joint '{names[5]}' (joint 6) axis misses joint 5's axis by {dist:.3g} m: "
             "the wrist is not spherical"
         )
-    d7 = _distance_point_line(W, points[6], axes[6])
+    d7 = distance_point_to_line(W, points[6], axes[6])
     if d7 > tol:
         raise ValueError(
             f"joint '{names[6]}' (joint 7) axis misses the wrist point by {d7:.3g} m: "
@@ -218,7 +203,7 @@ def read_srs_arm(cls, plant, model_instance, tip_frame, tolerance):
         for k, j in enumerate(chain):
             if act.joint().index() == j.index():
                 effort[k] = act.effort_limit()
-    arm = cls(
+    arm = SrsArm(
         d_bs=d_bs,
         d_se=d_se,
         d_ew=d_ew,

@@ -6,10 +6,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
+from srs_drake.core.callback_timing import timed
 from srs_drake.core.kinematics import IkError
 from srs_drake.core.pose import POSE_SIZE
-from srs_drake.core.votg import rotation_error
-from srs_drake.core.callback_timing import timed
+from srs_drake.core.so3 import rotation_error
 
 # Status codes of the last tick.
 OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = 0, 1, 2, 3, 4

@@ -7,12 +7,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.geometry import Cylinder, QueryObject, Role, Sphere
 from pydrake.systems.framework import LeafSystem
 
-from srs_drake.core.perception import (
+from srs_drake.core.callback_timing import timed
+from srs_drake.core.geometry import (
     cylinder_signed_distance,
     segment_to_convex_min,
     sphere_signed_distance,
 )
-from srs_drake.core.callback_timing import timed
 
 
 class ClearanceMonitor(LeafSystem):

@@ -9,13 +9,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
+from srs_drake.core.callback_timing import timed
 from srs_drake.core.perception import (
     ArmCapsules,
     CameraIntrinsics,
     ExtractorParams,
     extract_obstacles,
 )
-from srs_drake.core.callback_timing import timed
 
 _log = logging.getLogger(__name__)
 

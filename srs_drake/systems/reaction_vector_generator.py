@@ -5,21 +5,20 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from srs_drake.core.callback_timing import timed
+from srs_drake.core.feasibility import feasible_target
 from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
 from srs_drake.core.reaction import (
     Reaction,
     RvgParams,
     RvgState,
-    _exp,
-    _log,
     arm_threat_distance,
     combine_reactions,
-    feasible_target,
     reaction,
     scale_reaction,
     update_target,
 )
-from srs_drake.core.callback_timing import timed
+from srs_drake.core.so3 import exp_matrix, log_matrix
 
 _POINT_NAMES = ("P", "E", "A", "W")
 
@@ -305,5 +304,5 @@ def _follow_task(target, task_before, task_now):
     p, R, psi = target
     p0, R0, psi0 = task_before
     p1, R1, psi1 = task_now
-    dR = _exp(_log(R1 @ R0.T))
+    dR = exp_matrix(log_matrix(R1 @ R0.T))
     return p + (p1 - p0), dR @ R, psi + (psi1 - psi0)

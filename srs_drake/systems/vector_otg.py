@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from srs_drake.core.callback_timing import timed
 from srs_drake.core.pose import POSE_SIZE, RATES_SIZE, pack_pose, pose_problem
 from srs_drake.core.votg import PoseOtg, PoseOtgLimits
-from srs_drake.core.callback_timing import timed
 
 
 class VectorOtg(LeafSystem):

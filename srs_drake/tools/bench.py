@@ -293,10 +293,10 @@ def bench_control(quick: bool = False) -> dict[str, float]:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
     from srs_drake.core.kinematics import SrsArm
-    from srs_drake.plant.models import ARM, model_path
     from srs_drake.core.pose import pack_pose
+    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+    from srs_drake.plant.models import ARM, model_path
     from srs_drake.systems.analytic_ik import AnalyticIk
     from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
     from srs_drake.systems.vector_otg import VectorOtg
@@ -400,8 +400,8 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
     RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.core.kinematics import SrsArm
+    from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.plant.models import ARM, model_path
     from srs_drake.plant.scene import add_depth_camera
     from srs_drake.systems.obstacle_extractor import ObstacleExtractor
@@ -449,9 +449,9 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.assembly.diagram import build_diagram
     from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.plant.scene import add_depth_camera
     from srs_drake.systems.depth_sensor import DepthSensor
 

@@ -44,9 +44,9 @@ def _cmd_list(args) -> int:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
-    from srs_drake.tools import report
     from srs_drake.assembly.scenario import ScenarioError, load_scenarios, resolve_scenarios_path
     from srs_drake.assembly.simulate import run_scenario
+    from srs_drake.tools import report
 
     path = resolve_scenarios_path(args.scenarios)
     try:
@@ -152,9 +152,9 @@ def _cmd_sweep(args) -> int:
 def _cmd_diagram(args) -> int:
     from pathlib import Path
 
-    from srs_drake.tools import report
     from srs_drake.assembly.diagram import build_diagram
     from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.tools import report
 
     built = build_diagram(load_scenario("tip"))
     for path in report.export_diagram(built.diagram, Path(args.out)):
@@ -219,8 +219,8 @@ def _analyze_frequency(args) -> int:
 
     import numpy as np
 
-    from srs_drake.tools.analysis import frequency
     from srs_drake.assembly.simulate import run_scenario
+    from srs_drake.tools.analysis import frequency
 
     scenario = _analysis_scenario(args)
     if scenario is None:

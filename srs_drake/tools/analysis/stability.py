@@ -323,8 +323,8 @@ def votg_convergence(cases: int = 100, seed: int = 0, dt: float = 1e-3) -> dict:
 
 def stability_report(quick: bool = False) -> dict:
     """Everything `srs-drake analyze stability` prints and writes as JSON."""
-    from srs_drake.plant.models import ARM, model_path
     from srs_drake.assembly.scenario import DEFAULT_Q_TASK
+    from srs_drake.plant.models import ARM, model_path
 
     q_task = DEFAULT_Q_TASK
     modes = closed_loop_modes(q_task)

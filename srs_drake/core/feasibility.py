@@ -1,0 +1,138 @@
+"""Making the RVG's new target IK-feasible (the last step of each update).
+
+The candidate target is accepted if the analytic IK on the arm's branch stays inside the
+joint limits, tightened by margins from the singular sets (q2 = 0, q6 = 0, the stretched
+elbow) and from the limits themselves, at the target and at points along the straight
+path the vOTG will take to it (position line, orientation geodesic, psi line), without a
+joint jump between neighbouring points. Otherwise the arm angle is clamped into the
+nearest feasible interval, and then the step from the previous target is shortened by
+bisection; if nothing is feasible the previous target is kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from srs_drake.core.kinematics import IkError
+from srs_drake.core.reaction import RvgParams
+from srs_drake.core.so3 import exp_matrix, log_matrix
+
+__all__ = ["branch_limits", "feasible_target", "path_is_feasible"]
+
+
+def branch_limits(arm, branch, params: RvgParams):
+    """Joint limits of `branch` tightened by the singularity margins (and by
+    margin_limits everywhere)."""
+    lo, hi = arm.q_lower + params.margin_limits, arm.q_upper - params.margin_limits
+    g2, g4, g6 = branch
+    if g2 > 0:
+        lo[1] = max(lo[1], params.margin_q2)
+    else:
+        hi[1] = min(hi[1], -params.margin_q2)
+    if g6 > 0:
+        lo[5] = max(lo[5], params.margin_q6)
+    else:
+        hi[5] = min(hi[5], -params.margin_q6)
+    stretched = arm.sigma[3] * arm.delta
+    if g4 > 0:
+        lo[3] = max(lo[3], stretched + params.margin_q4)
+    else:
+        hi[3] = min(hi[3], stretched - params.margin_q4)
+    return lo, hi
+
+
+def _interpolate(a, b, f):
+    pa, Ra, sa = a
+    pb, Rb, sb = b
+    return pa + f * (pb - pa), exp_matrix(f * log_matrix(Rb @ Ra.T)) @ Ra, sa + f * (sb - sa)
+
+
+def _solve_within(arm, pose, branch, hint, lo, hi):
+    """IK on `branch` near `hint`, or None if unreachable, singular or beyond lo/hi."""
+    p, R, psi = pose
+    try:
+        q = np.array(arm.ik_on_branch(R, p, psi, branch, hint))
+    except IkError:
+        return None
+    if np.all(q >= lo) and np.all(q <= hi):
+        return q
+    return None
+
+
+def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -> bool:
+    """IK-feasible (tight limits) at `goal` and at path_points points on the straight
+    path (position line, orientation geodesic, psi line) from `start`, without a joint
+    jump between neighbouring points."""
+    p0, R0, s0 = start
+    p1, R1, s1 = goal
+    w = log_matrix(R1 @ R0.T)
+    q_prev = [float(x) for x in hint]
+    for i in range(1, path_points + 2):
+        f = i / (path_points + 1)
+        pose = (p0 + f * (p1 - p0), exp_matrix(f * w) @ R0, s0 + f * (s1 - s0))
+        q = _solve_within(arm, pose, branch, q_prev, lo, hi)
+        if q is None:
+            return False
+        if np.abs(q - q_prev).max() > 1.0:  # crossed a singular arm angle
+            return False
+        q_prev = q.tolist()
+    return True
+
+
+def _clamp_psi(arm, pose, branch, lo, hi, margin: float = 1e-3):
+    """psi moved into the nearest feasible interval (tight limits), or None."""
+    p, R, psi = pose
+    intervals = arm.feasible_arm_angles((R, p), branch, q_lower=lo, q_upper=hi)
+    if not intervals:
+        return None
+    w = math.remainder(psi, 2.0 * math.pi)
+    best, best_d = None, math.inf
+    for a, b in intervals:
+        if b - a <= 2 * margin:
+            continue
+        for shift in (0.0, 2.0 * math.pi, -2.0 * math.pi):
+            x = w + shift
+            if a + margin <= x <= b - margin:
+                return psi
+            c = min(max(x, a + margin), b - margin)
+            if abs(c - x) < best_d:
+                best, best_d = c - x, abs(c - x)
+    return None if best is None else psi + best
+
+
+def feasible_target(arm, branch, q_hint, command, previous, candidate, params: RvgParams):
+    """The candidate target made IK-feasible on `branch` (reaction.md section 6).
+
+    command: the vOTG's current pose command (the path starts there); previous: the last
+    target handed on; candidate: the new one. Tries the candidate, then the candidate with
+    psi clamped into the nearest feasible interval, then shrinks the step from `previous`
+    by bisection. Returns (pose, factor) with factor 1 for the unchanged candidate, the
+    bisection factor in [0, 1) otherwise, and -1 if only `previous` could be kept.
+    """
+    lo, hi = branch_limits(arm, branch, params)
+    n = params.path_points
+
+    def ok(pose):
+        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
+
+    if ok(candidate):
+        return candidate, 1.0
+    clamped_psi = _clamp_psi(arm, candidate, branch, lo, hi)
+    if clamped_psi is not None:
+        clamped = (candidate[0], candidate[1], clamped_psi)
+        if ok(clamped):
+            return clamped, 1.0
+    lo_f, hi_f = 0.0, 1.0
+    best = None
+    for _ in range(8):
+        f = 0.5 * (lo_f + hi_f)
+        pose = _interpolate(previous, candidate, f)
+        if ok(pose):
+            best, lo_f = (pose, f), f
+        else:
+            hi_f = f
+    if best is not None:
+        return best
+    return previous, -1.0

@@ -1,0 +1,175 @@
+"""Point, segment, triangle, line and primitive distances, written once for the package.
+
+Plain numpy: closest points for the reaction math (one point at a time), row-wise
+distances for whole logs and point clouds, and the signed distances of Drake's primitive
+shapes for the ground-truth clearance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "closest_point_on_segment",
+    "closest_point_on_triangle",
+    "closest_points_of_lines",
+    "cross3",
+    "cylinder_signed_distance",
+    "distance_point_to_line",
+    "segment_distances",
+    "segment_to_convex_min",
+    "sphere_signed_distance",
+    "triangle_distances",
+    "unit",
+]
+
+
+def closest_point_on_segment(a, b, p) -> np.ndarray:
+    ab = b - a
+    L2 = float(ab @ ab)
+    if L2 < 1e-24:
+        return a.copy()
+    t = min(1.0, max(0.0, float((p - a) @ ab) / L2))
+    return a + t * ab
+
+
+def segment_distances(a, b, p) -> np.ndarray:
+    """Distance of points p (N, 3) to a segment a-b: one segment (a, b of shape (3,)) for
+    all points, or one per row (a, b of shape (N, 3))."""
+    ab = np.asarray(b, float) - np.asarray(a, float)
+    ap = p - a
+    L2 = np.einsum("...i,...i->...", ab, ab)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(L2 > 0.0, np.einsum("...i,...i->...", ap, ab) / L2, 0.0)
+    t = np.clip(np.nan_to_num(t), 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+def triangle_distances(a, b, c, p) -> np.ndarray:
+    """|p - closest point of triangle a, b, c| row by row ((N, 3) each): the distance to
+    the plane where p projects inside, else to the nearest edge."""
+    n = np.cross(b - a, c - a)
+    nn = np.linalg.norm(n, axis=1)
+    edges = np.minimum.reduce(
+        [segment_distances(a, b, p), segment_distances(b, c, p), segment_distances(c, a, p)]
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = n / nn[:, None]
+        h = np.einsum("ij,ij->i", p - a, u)
+        x = p - h[:, None] * u  # projection onto the plane
+        inside = np.ones(p.shape[0], bool)
+        for v0, v1 in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ij,ij->i", np.cross(v1 - v0, x - v0), n) >= 0.0
+    inside &= nn > 0.0
+    return np.where(inside, np.abs(h), edges)
+
+
+def closest_point_on_triangle(a, b, c, p) -> np.ndarray:
+    """Closest point of the (filled) triangle abc to p (Ericson, Real-Time Collision
+    Detection, 5.1.5); a degenerate triangle falls back to its edges."""
+    ab, ac, ap = b - a, c - a, p - a
+    n = cross3(ab, ac)
+    if float(n @ n) < 1e-20 * max(float(ab @ ab), float(ac @ ac), 1e-30) ** 2:
+        cands = [closest_point_on_segment(*s, p) for s in ((a, b), (b, c), (a, c))]
+        return min(cands, key=lambda q: float((q - p) @ (q - p)))
+    d1, d2 = float(ab @ ap), float(ac @ ap)
+    if d1 <= 0 and d2 <= 0:
+        return a.copy()
+    bp = p - b
+    d3, d4 = float(ab @ bp), float(ac @ bp)
+    if d3 >= 0 and d4 <= d3:
+        return b.copy()
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return a + d1 / (d1 - d3) * ab
+    cp = p - c
+    d5, d6 = float(ab @ cp), float(ac @ cp)
+    if d6 >= 0 and d5 <= d6:
+        return c.copy()
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return a + d2 / (d2 - d6) * ac
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b)
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+def cross3(a, b) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~15 us a call)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def unit(v, eps: float = 1e-9):
+    """v / |v|, or None when |v| <= eps."""
+    n = float(np.linalg.norm(v))
+    return v / n if n > eps else None
+
+
+def cylinder_signed_distance(
+    points: np.ndarray, X_WG: np.ndarray, radius: float, length: float
+) -> np.ndarray:
+    """Signed distance of points (N, 3) to a solid cylinder (axis z of its pose X_WG,
+    4x4, centred, Drake's convention): negative inside."""
+    R, t = X_WG[:3, :3], X_WG[:3, 3]
+    p = (points - t) @ R
+    h = np.abs(p[:, 2]) - 0.5 * length
+    rho = np.hypot(p[:, 0], p[:, 1]) - radius
+    outside = np.hypot(np.maximum(h, 0.0), np.maximum(rho, 0.0))
+    inside = np.minimum(np.maximum(h, rho), 0.0)
+    return outside + inside
+
+
+def sphere_signed_distance(points: np.ndarray, center, radius: float) -> np.ndarray:
+    return np.linalg.norm(points - np.asarray(center, float), axis=1) - radius
+
+
+def segment_to_convex_min(fn, a, b, tol: float = 1e-10) -> float:
+    """min over the segment a-b of a convex function of a point (golden-section search):
+    the signed distance of a capsule's axis to a convex shape."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    lo, hi = 0.0, 1.0
+
+    def f(t):
+        return float(fn((a + t * (b - a))[None, :])[0])
+
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    while hi - lo > tol:
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = f(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = f(x2)
+    return min(f1, f2, f(0.0), f(1.0))
+
+
+def closest_points_of_lines(p1, d1, p2, d2):
+    """Closest points of two lines p + t d (unit d) and their distance."""
+    w = p1 - p2
+    b = float(d1 @ d2)
+    denom = 1.0 - b * b
+    if denom < 1e-18:  # parallel
+        t1, t2 = 0.0, float(w @ d2)
+    else:
+        d, e = float(d1 @ w), float(d2 @ w)
+        t1 = (b * e - d) / denom
+        t2 = (e - b * d) / denom
+    c1, c2 = p1 + t1 * d1, p2 + t2 * d2
+    return c1, c2, float(np.linalg.norm(c1 - c2))
+
+
+def distance_point_to_line(x, p, d) -> float:
+    """Distance of point x to the line p + t d (unit d)."""
+    w = x - p
+    return float(np.linalg.norm(w - (w @ d) * d))

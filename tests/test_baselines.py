@@ -7,7 +7,11 @@ import pytest
 
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose
-from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale, proximity_scale
+from srs_drake.systems.proximity_speed_scale import (
+    ProximitySpeedScale,
+    StopOnlyConfig,
+    proximity_scale,
+)
 from srs_drake.systems.task_pose_source import TaskPoseSource
 
 ARM = SrsArm()
@@ -28,7 +32,7 @@ def test_proximity_scale_shape():
 
 
 def test_proximity_speed_scale_takes_the_nearest_found_point_and_never_raises_the_input():
-    sys_ = ProximitySpeedScale(0.25, 1e-3, num_points=2)
+    sys_ = ProximitySpeedScale(StopOnlyConfig(0.25, 1e-3), num_points=2)
     ctx = sys_.CreateDefaultContext()
     rng = np.random.default_rng(4)
     for _ in range(500):
@@ -42,7 +46,7 @@ def test_proximity_speed_scale_takes_the_nearest_found_point_and_never_raises_th
         expected = proximity_scale(d[found].min(), 0.25, 1e-3) if found.any() else 1.0
         assert out == min(s_in, expected)
     with pytest.raises(ValueError, match="d_thr"):
-        ProximitySpeedScale(0.0)
+        ProximitySpeedScale(StopOnlyConfig(0.0))
 
 
 def test_task_pose_source_interpolates_and_holds():

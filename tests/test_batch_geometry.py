@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from srs_drake.assembly.simulate import tip_deviation
+from srs_drake.assembly.metrics import tip_deviation
 from srs_drake.core.geometry import (
     closest_point_on_segment,
     closest_point_on_triangle,

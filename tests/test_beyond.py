@@ -9,6 +9,8 @@ import pytest
 
 from srs_drake.assembly.scenario import load_scenario, load_scenarios, resolve_scenarios_path
 from srs_drake.assembly.simulate import run_method
+from srs_drake.systems.depth_sensor import DepthSensorStatus
+from srs_drake.systems.reaction_vector_generator import RvgStatus
 
 BEYOND = resolve_scenarios_path("beyond")
 # Long enough for the elbow obstacle to arrive (2.47 s) and sit on the arm for 1.5 s.
@@ -49,9 +51,9 @@ def test_noise_and_dropped_frames_stay_near_the_clean_run(name, clean_elbow):
     _, logs, m = _run(name, duration=FAULT_DURATION)
     _safe(m)
     assert m["min_clearance_m"] >= clean_elbow["min_clearance_m"] - FAULT_MARGIN_M
-    status = logs["camera_status"][1][:, -1]  # captured, delivered, dropped, ...
+    status = DepthSensorStatus(*logs["camera_status"][1][:, -1])
     if name == "elbow-dropped-frames":
-        assert status[2] > 0.15 * status[0], "frames were really dropped"
+        assert status.dropped > 0.15 * status.captured, "frames were really dropped"
 
 
 @pytest.mark.slow
@@ -134,7 +136,8 @@ def test_event_trigger_cuts_the_latency_and_stop_only_cannot_move_away():
     # One camera frame plus the extraction and 2 ms, against up to a frame and 120 ms.
     assert event["reaction_latency_s"] <= 1 / 30 + 0.004
     assert event["reaction_latency_s"] < periodic["reaction_latency_s"]
-    assert logs_e["rvg_status"][1][4, -1] > 0  # event-triggered updates happened
+    event_updates = RvgStatus(*logs_e["rvg_status"][1][:, -1]).event_updates
+    assert event_updates > 0  # event-triggered updates happened
     # The reaction per second is the periodic one's: the clearance is comparable.
     assert abs(event["min_clearance_m"] - periodic["min_clearance_m"]) < 0.02
     _, logs_s, stop = run_method(s, "stop-only", progress=False)

@@ -11,7 +11,7 @@ from srs_drake.tools.campaign import (
     COLUMNS,
     TIMING_KEYS,
     CampaignError,
-    _cell,
+    format_cell,
     load_campaign,
     read_rows,
     resolve_campaign_path,
@@ -109,10 +109,10 @@ def test_shipped_campaign_loads():
 
 
 def test_draws_are_reproducible_and_within_their_ranges():
-    from srs_drake.tools.campaign import _arm
+    from srs_drake.tools.campaign import campaign_arm
 
     config = load_campaign(resolve_campaign_path("campaign"))
-    arm = _arm(config.scenario.arm.model)
+    arm = campaign_arm(config.scenario.arm.model)
     ok = 0
     for i in range(60):
         try:
@@ -141,10 +141,10 @@ def test_draws_are_reproducible_and_within_their_ranges():
 
 def test_draw_target_lies_on_the_arm_where_it_will_be():
     from srs_drake.systems.task_pose_source import TaskPoseSource
-    from srs_drake.tools.campaign import _arm
+    from srs_drake.tools.campaign import campaign_arm
 
     config = load_campaign(resolve_campaign_path("campaign"))
-    arm = _arm(config.scenario.arm.model)
+    arm = campaign_arm(config.scenario.arm.model)
     for i in range(20):
         try:
             s, d = sample_run(config, i)
@@ -226,8 +226,8 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
     # Re-running one seed reproduces its row exactly (all but the wall clock).
     good = next(r for r in rows if r["method"] == "rvg" and not r["error"])
     again = run_one(config, good["run"], "rvg")
-    assert [_cell(again[k]) for k in COLUMNS if k not in TIMING_KEYS] == [
-        _cell(good[k]) for k in COLUMNS if k not in TIMING_KEYS
+    assert [format_cell(again[k]) for k in COLUMNS if k not in TIMING_KEYS] == [
+        format_cell(good[k]) for k in COLUMNS if k not in TIMING_KEYS
     ]
 
     table, summary = write_report(config, out)

@@ -18,11 +18,16 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose
+from srs_drake.core.pose_otg import PoseOtgLimits
 from srs_drake.core.so3 import rotation_angle_between
-from srs_drake.core.votg import PoseOtgLimits
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.models import ARM, model_path
-from srs_drake.systems.analytic_ik import HOLD_LIMITS, HOLD_NO_SOLUTION, AnalyticIk
+from srs_drake.systems.analytic_ik import (
+    HOLD_LIMITS,
+    HOLD_NO_SOLUTION,
+    AnalyticIk,
+    AnalyticIkStatus,
+)
 from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
 from srs_drake.systems.vector_otg import VectorOtg
 
@@ -159,7 +164,7 @@ def ik_context(arm, q0, command):
 
 def step(system, ctx):
     nxt = system.EvalUniquePeriodicDiscreteUpdate(ctx)
-    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+    ctx.SetDiscreteState(nxt)
 
 
 def test_psi_sweep_keeps_the_tip_pose_in_drakes_fk():
@@ -182,7 +187,7 @@ def test_psi_sweep_keeps_the_tip_pose_in_drakes_fk():
         X = tip.CalcPoseInWorld(pctx)
         assert np.abs(X.translation() - p).max() < 1e-9
         assert rotation_angle_between(X.rotation().matrix(), R) < 1e-9
-    assert ik.GetOutputPort("status").Eval(ctx)[0] == 0
+    assert AnalyticIkStatus(*ik.GetOutputPort("status").Eval(ctx)).failures == 0
 
 
 def test_unreachable_or_beyond_limits_holds_the_last_safe_command():
@@ -202,8 +207,8 @@ def test_unreachable_or_beyond_limits_holds_the_last_safe_command():
         xd = ik.GetOutputPort("desired_state").Eval(ctx)
         np.testing.assert_array_equal(xd[:7], safe)
         assert not xd[7:].any() and np.all(np.isfinite(xd))
-        status = ik.GetOutputPort("status").Eval(ctx)
-        assert status[0] == k and (code is None or status[1] == code)
+        status = AnalyticIkStatus(*ik.GetOutputPort("status").Eval(ctx))
+        assert status.failures == k and (code is None or status.code == code)
         assert ik.GetOutputPort("speed_scale").Eval(ctx)[0] == 0.0
         step(ik, ctx)  # the periodic update stores the held command
     # A reachable target whose solution breaks a joint limit.
@@ -213,7 +218,7 @@ def test_unreachable_or_beyond_limits_holds_the_last_safe_command():
     q_near = Q_TASK.copy()
     q_near[0] = arm.q_upper[0] - 0.1
     ik, ctx = ik_context(arm, q_near, pack_pose(p2, R2, arm.arm_angle(q_lim)))
-    assert ik.GetOutputPort("status").Eval(ctx)[1] == HOLD_LIMITS
+    assert AnalyticIkStatus(*ik.GetOutputPort("status").Eval(ctx)).code == HOLD_LIMITS
 
 
 def test_bad_construction():
@@ -229,7 +234,7 @@ def test_bad_construction():
 def _governed_loop(arm, q0, target, limits, governed=True):
     """VectorOtg -> AnalyticIk with the speed scale fed back (or not); logs q_d."""
     builder = DiagramBuilder()
-    otg = builder.AddSystem(VectorOtg.from_configuration(arm, q0, limits=limits))
+    otg = builder.AddSystem(VectorOtg.from_configuration(arm, q0, limits))
     ik = builder.AddSystem(AnalyticIk(arm, q0))
     src = builder.AddSystem(ConstantVectorSource(target))
     builder.Connect(src.get_output_port(), otg.GetInputPort("pose_target"))
@@ -263,7 +268,8 @@ def test_governor_keeps_joint_speeds_within_limits(case):
     assert (np.abs(free[7:]) / arm.velocity_limits[:, None]).max() > 1.2
     data, status = _governed_loop(arm, q0, target, fast)
     ratio = np.abs(data[7:]) / arm.velocity_limits[:, None]
-    assert status[3].max() > 0, "the governor never acted: the test is too gentle"
+    status = AnalyticIkStatus(*status)
+    assert status.governed_ticks.max() > 0, "the governor never acted: the test is too gentle"
     assert ratio.max() <= 1 + 1e-9, ratio.max()
-    assert status[0].max() == 0  # no IK failure
+    assert status.failures.max() == 0  # no IK failure
     np.testing.assert_allclose(data[:7, -1], free[:7, -1], atol=1e-9)  # the same end

@@ -53,7 +53,7 @@ def test_paper_experiment(paper, name):
 def test_offline_clearance_equals_the_clearance_monitor(paper):
     s = paper["elbow"]
     s.duration = 1.5
-    built = build_diagram(s, avoidance=False)
+    built = build_diagram(s, method="none")
     logs, _ = simulate(built, progress=False)
     geometry = ArmGeometry(built.plant, built.scene_graph, built.instance, built.arm)
     t, x = logs["arm_state"]

@@ -2,6 +2,7 @@
 obstacle point, hidden / touching / out-of-range obstacles, the DepthSensor's Kinect
 model, bad images, and the ground-truth clearance."""
 
+import dataclasses as dc
 import logging
 import math
 
@@ -24,6 +25,7 @@ from srs_drake.core.geometry import cylinder_signed_distance
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.perception import (
     ArmCapsules,
+    CameraConfig,
     ExtractorParams,
     kinect_axial_sigma,
 )
@@ -31,7 +33,7 @@ from srs_drake.plant.arm_plant import add_arm_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
-from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorConfig
+from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorStatus
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
 from srs_drake.systems.scripted_obstacle import (
     OBSTACLE_LABEL_BASE,
@@ -268,7 +270,7 @@ class SensorAlone:
     """A DepthSensor alone, with a constant input image, stepped frame by frame."""
 
     def __init__(self, config, value=1.0, size=(64, 48)):
-        self.s = DepthSensor(*size, config)
+        self.s = DepthSensor(dc.replace(config, width=size[0], height=size[1]))
         self.sim = Simulator(self.s)
         self.ctx = self.sim.get_mutable_context()
         self.s.GetInputPort("depth_image_in").FixValue(self.ctx, ImageDepth32F(*size, value))
@@ -283,12 +285,12 @@ class SensorAlone:
         return np.asarray(self.s.GetOutputPort("depth_image").Eval(self.ctx).data)[:, :, 0].copy()
 
     def status(self):
-        return self.s.GetOutputPort("status").Eval(self.ctx)
+        return DepthSensorStatus(*self.s.GetOutputPort("status").Eval(self.ctx))
 
 
 @pytest.mark.parametrize("z", [1.0, 2.0])
 def test_noise_sigma_matches_the_kinect_model(z):
-    s = SensorAlone(DepthSensorConfig(noise=True, seed=3), z, (320, 240))
+    s = SensorAlone(CameraConfig(noise=True, seed=3), z, (320, 240))
     s.advance()
     err = s.frame() - z
     sigma = float(np.std(err))
@@ -298,16 +300,16 @@ def test_noise_sigma_matches_the_kinect_model(z):
 def test_range_clipping_dropouts_seed_and_latency():
     # Range: outside 0.8-4.0 m, and no return (inf), read 0.
     for value, expected in [(0.5, 0.0), (5.0, 0.0), (np.inf, 0.0), (2.0, 2.0)]:
-        s = SensorAlone(DepthSensorConfig(), value)
+        s = SensorAlone(CameraConfig(), value)
         s.advance()
         assert np.all(s.frame() == expected)
-    s = SensorAlone(DepthSensorConfig(pixel_dropout=0.2, seed=1), 2.0, (320, 240))
+    s = SensorAlone(CameraConfig(pixel_dropout=0.2, seed=1), 2.0, (320, 240))
     s.advance()
     assert np.mean(s.frame() == 0.0) == pytest.approx(0.2, abs=0.01)
     # The same seed gives the same images; another seed different ones.
     images = []
     for seed in (7, 7, 8):
-        s = SensorAlone(DepthSensorConfig(noise=True, pixel_dropout=0.1, seed=seed))
+        s = SensorAlone(CameraConfig(noise=True, pixel_dropout=0.1, seed=seed))
         for _ in range(3):
             s.advance()
         images.append(s.frame())
@@ -318,7 +320,7 @@ def _rendered_sensor_run(config, duration=0.5):
     b = DiagramBuilder()
     plant, sg, inst = add_arm_plant(b, q0=Q, floor=True)
     cam, intr, R_WC, p_WC = add_depth_camera(b, sg)
-    ds = b.AddSystem(DepthSensor(intr.width, intr.height, config))
+    ds = b.AddSystem(DepthSensor(config))
     b.Connect(cam.depth_image_32F_output_port(), ds.GetInputPort("depth_image_in"))
     log = LogVectorOutput(ds.GetOutputPort("capture_time"), b, publish_period=1e-3)
     status = LogVectorOutput(ds.GetOutputPort("status"), b, publish_period=1e-3)
@@ -328,12 +330,13 @@ def _rendered_sensor_run(config, duration=0.5):
 
 
 def test_rendered_frames_at_exactly_30_hz_and_latency_delays_by_k_frames():
-    log, status = _rendered_sensor_run(DepthSensorConfig())
+    log, status = _rendered_sensor_run(CameraConfig())
     times = np.unique(log.data()[0][np.isfinite(log.data()[0])])
     np.testing.assert_allclose(np.diff(times), 1 / 30, rtol=0, atol=1e-12)
-    assert status.data()[0, -1] == 15  # t = 0, 1/30, ..., 14/30 within 0.5 s
+    captured = status.data()[DepthSensorStatus._fields.index("captured"), -1]
+    assert captured == 15  # t = 0, 1/30, ..., 14/30 within 0.5 s
     for k in (1, 3):
-        log_k, _ = _rendered_sensor_run(DepthSensorConfig(latency_frames=k))
+        log_k, _ = _rendered_sensor_run(CameraConfig(latency_frames=k))
         t, c = log_k.sample_times(), log_k.data()[0]
         # (Log samples that coincide with a frame instant are ambiguous: skipped.)
         ok = np.isfinite(c) & (np.abs(t * 30 - np.rint(t * 30)) > 1e-6)
@@ -343,7 +346,7 @@ def test_rendered_frames_at_exactly_30_hz_and_latency_delays_by_k_frames():
 
 
 def test_dropped_frames_hold_the_output():
-    s = SensorAlone(DepthSensorConfig(frame_drop=0.5, seed=2))
+    s = SensorAlone(CameraConfig(frame_drop=0.5, seed=2))
     for _ in range(200):
         s.advance()
     captured, dropped, delivered = s.status()
@@ -372,7 +375,7 @@ def test_bad_images_give_no_obstacle_and_one_warning(scene, image, kind, caplog)
     with caplog.at_level(logging.WARNING):
         for _ in range(3):
             nxt = ex.EvalUniquePeriodicDiscreteUpdate(ctx)
-            ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+            ctx.SetDiscreteState(nxt)
             ex._update(ctx, ex.AllocateDiscreteVariables())  # again, as in a long run
     assert ex.GetOutputPort("obstacle_found").Eval(ctx)[0] == 0.0
     warnings = [r for r in caplog.records if "ObstacleExtractor" in r.getMessage()]
@@ -466,10 +469,10 @@ def test_extractor_params_are_validated():
     with pytest.raises(ValueError, match="stride"):
         ExtractorParams(stride=0)
     with pytest.raises(ValueError, match="z_min"):
-        ExtractorParams(z_min=5.0)
+        CameraConfig(z_min=5.0)
     with pytest.raises(ValueError, match="radius"):
         ObstacleSpec(((0.0, 1.0, 0.0, 0.5),), radius=-0.1)
     with pytest.raises(ValueError, match="increasing"):
         ObstacleSpec(((1.0, 0, 0, 0), (0.5, 0, 0, 0)))
     with pytest.raises(ValueError, match="latency"):
-        DepthSensorConfig(latency_frames=-1)
+        CameraConfig(latency_frames=-1)

@@ -1,19 +1,22 @@
 """ReactionVectorGenerator alone: FixValue + EvalUniquePeriodicDiscreteUpdate."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose, unpack_pose
 from srs_drake.core.reaction import RvgParams, RvgState, reaction, update_target
-from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
+from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator, RvgStatus
 
 ARM = SrsArm()
 Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
 
 
 def make(params=None, num_points=1, q_meas=Q_TASK):
-    rvg = ReactionVectorGenerator(ARM, Q_TASK, params or RvgParams(), num_points=num_points)
+    params = dc.replace(params or RvgParams(), num_points=num_points)
+    rvg = ReactionVectorGenerator(ARM, Q_TASK, params)
     ctx = rvg.CreateDefaultContext()
     rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q_meas, np.zeros(7)]))
     return rvg, ctx
@@ -21,7 +24,7 @@ def make(params=None, num_points=1, q_meas=Q_TASK):
 
 def tick(rvg, ctx):
     nxt = rvg.EvalUniquePeriodicDiscreteUpdate(ctx)
-    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+    ctx.SetDiscreteState(nxt)
 
 
 def test_period_and_initial_target_is_the_task_pose():
@@ -49,7 +52,7 @@ def test_one_tick_reproduces_the_reaction_function_exactly():
     expected = update_target((p, R, ARM.arm_angle(Q_TASK)), r, (p, R, 0.0), 0.0)
     got = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))
     # The feasibility step left this moderate step unchanged.
-    assert rvg.GetOutputPort("status").Eval(ctx)[3] == 0
+    assert RvgStatus(*rvg.GetOutputPort("status").Eval(ctx)).feasibility_adjustments == 0
     np.testing.assert_array_equal(got[0], expected[0])
     np.testing.assert_array_equal(got[1], expected[1])
     assert got[2] == expected[2]
@@ -68,8 +71,14 @@ def test_no_obstacle_keeps_the_target_and_nan_points_are_counted_not_used():
     rvg.GetInputPort("obstacle_found").FixValue(ctx, [0.0])
     tick(rvg, ctx)
     np.testing.assert_array_equal(rvg.GetOutputPort("pose_target").Eval(ctx), before)
-    status = rvg.GetOutputPort("status").Eval(ctx)
-    assert list(status) == [2.0, 0.0, 1.0, 0.0, 0.0]
+    status = RvgStatus(*rvg.GetOutputPort("status").Eval(ctx))
+    assert status == RvgStatus(
+        updates=2,
+        updates_with_obstacle=0,
+        rejected_points=1,
+        feasibility_adjustments=0,
+        event_updates=0,
+    )
 
 
 def test_arm_only_mode_moves_only_the_arm_angle():
@@ -86,24 +95,24 @@ def test_arm_only_mode_moves_only_the_arm_angle():
 
 
 def test_two_points_and_bad_construction():
-    rvg, ctx = make(RvgParams(weights=(1.0, 0.5)), num_points=2)
+    rvg, ctx = make(RvgParams(weights=(1.0, 0.5), num_points=2), num_points=2)
     pts = ARM.points(Q_TASK)
     rvg.GetInputPort("obstacle_points").FixValue(
         ctx, np.concatenate([pts["T"] + [0.1, 0, 0], pts["E"] + [0, 0.1, 0]])
     )
     rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0, 1.0])
     tick(rvg, ctx)
-    assert rvg.GetOutputPort("status").Eval(ctx)[1] == 1
+    assert RvgStatus(*rvg.GetOutputPort("status").Eval(ctx)).updates_with_obstacle == 1
     with pytest.raises(ValueError, match="weights has 2 entries for 1"):
         ReactionVectorGenerator(ARM, Q_TASK, RvgParams(weights=(1.0, 0.5)))
     with pytest.raises(ValueError, match="period"):
-        ReactionVectorGenerator(ARM, Q_TASK, period=0.0)
+        ReactionVectorGenerator(ARM, Q_TASK, RvgParams(period=0.0))
 
 
 def _simulated(trigger="event", params=None):
     from pydrake.systems.analysis import Simulator
 
-    rvg = ReactionVectorGenerator(ARM, Q_TASK, params or RvgParams(), trigger=trigger)
+    rvg = ReactionVectorGenerator(ARM, Q_TASK, dc.replace(params or RvgParams(), trigger=trigger))
     sim = Simulator(rvg)
     ctx = sim.get_mutable_context()
     rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([Q_TASK, np.zeros(7)]))
@@ -118,14 +127,14 @@ def test_event_trigger_updates_only_while_the_threat_rises():
     rvg.GetInputPort("obstacle_points").FixValue(ctx, far)
     rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
     sim.AdvanceTo(0.05)  # periodic update at 0; frames at 2 ms and 35.3 ms: same threat
-    status = rvg.GetOutputPort("status").Eval(ctx)
-    assert status[0] == 1 and status[4] == 0
+    status = RvgStatus(*rvg.GetOutputPort("status").Eval(ctx))
+    assert status.updates == 1 and status.event_updates == 0
     before = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))[0]
     near = T + np.array([0.0, 0.20, 0.0])
     rvg.GetInputPort("obstacle_points").FixValue(ctx, near)
     sim.AdvanceTo(0.07)  # the frame at 68.7 ms sees the nearer point
-    status = rvg.GetOutputPort("status").Eval(ctx)
-    assert status[0] == 2 and status[4] == 1
+    status = RvgStatus(*rvg.GetOutputPort("status").Eval(ctx))
+    assert status.updates == 2 and status.event_updates == 1
     # The event update applies the elapsed share of a period of the reaction.
     pts = ARM.points(Q_TASK)
     R_meas, _ = ARM.tip_pose_matrix(Q_TASK)
@@ -134,7 +143,7 @@ def test_event_trigger_updates_only_while_the_threat_rises():
     after = unpack_pose(rvg.GetOutputPort("pose_target").Eval(ctx))[0]
     np.testing.assert_allclose(after - before, fraction * r.dp_WT, atol=1e-12)
     sim.AdvanceTo(0.11)  # the next frame (102 ms): the same point, no rise, no update
-    assert rvg.GetOutputPort("status").Eval(ctx)[4] == 1
+    assert RvgStatus(*rvg.GetOutputPort("status").Eval(ctx)).event_updates == 1
 
 
 def test_periodic_trigger_ignores_frames():
@@ -142,8 +151,8 @@ def test_periodic_trigger_ignores_frames():
     rvg.GetInputPort("obstacle_points").FixValue(ctx, ARM.points(Q_TASK)["T"] + [0, 0.2, 0])
     rvg.GetInputPort("obstacle_found").FixValue(ctx, [1.0])
     sim.AdvanceTo(0.25)
-    status = rvg.GetOutputPort("status").Eval(ctx)
-    assert status[0] == 3 and status[4] == 0  # at 0, 0.12, 0.24
+    status = RvgStatus(*rvg.GetOutputPort("status").Eval(ctx))
+    assert status.updates == 3 and status.event_updates == 0  # at 0, 0.12, 0.24
 
 
 def _with_moving_task(rows):
@@ -182,7 +191,7 @@ def test_the_target_follows_a_moving_task_without_an_obstacle():
 
 def test_bad_trigger_is_refused():
     with pytest.raises(ValueError, match="trigger"):
-        ReactionVectorGenerator(ARM, Q_TASK, RvgParams(), trigger="sometimes")
+        ReactionVectorGenerator(ARM, Q_TASK, RvgParams(trigger="sometimes"))
 
 
 def test_a_task_moving_out_of_reach_does_not_carry_the_target_with_it():

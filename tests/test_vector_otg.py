@@ -10,9 +10,9 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.core.pose import pack_pose, unpack_pose
+from srs_drake.core.pose_otg import PoseOtg, PoseOtgLimits
 from srs_drake.core.so3 import rotation_exp, rotation_log
-from srs_drake.core.votg import PoseOtg, PoseOtgLimits
-from srs_drake.systems.vector_otg import VectorOtg
+from srs_drake.systems.vector_otg import VectorOtg, VectorOtgStatus
 
 P0, R0, PSI0 = np.array([0.5, 0.1, 0.8]), np.eye(3), 0.3
 
@@ -34,14 +34,15 @@ def test_one_tick_alone_matches_the_pose_generator():
     ref.set_target(target[0:3], target[3:12], target[12])
     for _ in range(5):
         nxt = otg.EvalUniquePeriodicDiscreteUpdate(ctx)
-        ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+        ctx.SetDiscreteState(nxt)
         p, R, psi = ref.step(0.7)
         x = otg.GetOutputPort("pose_command").Eval(ctx)
         np.testing.assert_array_equal(x, pack_pose(p, np.array(R).reshape(3, 3), psi))
     rates = otg.GetOutputPort("pose_rates").Eval(ctx)
     np.testing.assert_allclose(rates[0:3], ref.position.velocity, rtol=0, atol=1e-15)
-    status = otg.GetOutputPort("status").Eval(ctx)
-    assert list(status[:3]) == [1.0, 1.0, 1.0] and status[3] == 5 and status[4] == 0
+    status = VectorOtgStatus(*otg.GetOutputPort("status").Eval(ctx))
+    assert list(status[:3]) == [1.0, 1.0, 1.0]  # moving: position, orientation, arm angle
+    assert status.scaled_ticks == 5 and status.rejected_targets == 0
 
 
 def test_nan_and_non_rotation_targets_are_ignored_and_counted():
@@ -51,12 +52,12 @@ def test_nan_and_non_rotation_targets_are_ignored_and_counted():
     bad[1] = np.nan
     otg.GetInputPort("pose_target").FixValue(ctx, bad)
     nxt = otg.EvalUniquePeriodicDiscreteUpdate(ctx)
-    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
+    ctx.SetDiscreteState(nxt)
     skew = pack_pose(P0, R0 * 1.5, PSI0)
     otg.GetInputPort("pose_target").FixValue(ctx, skew)
     nxt = otg.EvalUniquePeriodicDiscreteUpdate(ctx)
-    ctx.SetDiscreteState(nxt.get_vector(0).value().copy())
-    assert otg.GetOutputPort("status").Eval(ctx)[4] == 2
+    ctx.SetDiscreteState(nxt)
+    assert VectorOtgStatus(*otg.GetOutputPort("status").Eval(ctx)).rejected_targets == 2
     np.testing.assert_array_equal(
         otg.GetOutputPort("pose_command").Eval(ctx), pack_pose(P0, R0, PSI0)
     )

@@ -6,12 +6,11 @@ import math
 import numpy as np
 import pytest
 
+from srs_drake.core.pose_otg import PoseOtg, PoseOtgLimits
 from srs_drake.core.so3 import rotation_exp, rotation_log
 from srs_drake.core.votg import (
     LinearGroup,
     OrientationGroup,
-    PoseOtg,
-    PoseOtgLimits,
     paper_algorithm1,
     votg_step,
 )

@@ -1,4 +1,4 @@
-"""build_diagram(scenario): the whole RVG pipeline around the arm plant (ARCHITECTURE.md 1).
+"""build_diagram(scenario): the whole RVG pipeline around the arm plant.
 
 ScriptedObstacle -> SceneGraph -> RgbdSensor (depth) -> DepthSensor (30 Hz) ->
 ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> VectorOtg (1 ms) ->
@@ -7,47 +7,63 @@ fed back from AnalyticIk to VectorOtg, ClearanceMonitor on SceneGraph, and logge
 every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
 moving along the scenario's task waypoints) to the RVG's attraction.
 
-The method (srs_drake.assembly.scenario.METHODS) selects what reacts: "rvg" and "rvg-event" (the
-event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
+The method (METHODS) is the one switch, and it selects what reacts: "rvg" and "rvg-event"
+(the event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
 camera and extractor but no RVG: the vOTG follows the task and ProximitySpeedScale slows
-it near the perceived obstacle; "none" (the baseline) leaves perception and reaction
-out: the arm follows the task while the same obstacles move, and its clearance is
-measured the same way.
+it near the perceived obstacle; "none" (the baseline) leaves perception and reaction out:
+the arm follows the task while the same obstacles move, and its clearance is measured
+the same way. The scenario's parameter classes are handed to the systems as they are.
 """
 
-from __future__ import annotations
-
-import math
+import dataclasses as dc
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
 
 from srs_drake.assembly.scenario import METHODS, Scenario
 from srs_drake.core.kinematics import SrsArm
-from srs_drake.core.perception import ExtractorParams
 from srs_drake.core.reaction import RvgParams
-from srs_drake.core.votg import PoseOtgLimits
+from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
-from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorConfig
+from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
 from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
 from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
-from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
 from srs_drake.systems.vector_otg import VectorOtg
+
+
+@dataclass(frozen=True)
+class MethodPlan:
+    """What a method puts in the diagram."""
+
+    perceives: bool  # camera, depth sensor and extractor
+    reacts: bool  # the RVG sets the vOTG's target (else the task does)
+    scales_speed: bool  # ProximitySpeedScale between the IK's governor and the vOTG
+
+
+PLANS = {
+    "rvg": MethodPlan(True, True, False),
+    "rvg-event": MethodPlan(True, True, False),
+    "tip-only": MethodPlan(True, True, False),
+    "stop-only": MethodPlan(True, False, True),
+    "none": MethodPlan(False, False, False),
+}
+assert tuple(PLANS) == METHODS
 
 
 @dataclass
 class BuiltDiagram:
     diagram: object
     scenario: Scenario
-    avoidance: bool  # whether anything reacts to the obstacle (method != "none")
+    method: str
     arm: SrsArm
     plant: object
     instance: object
@@ -55,272 +71,225 @@ class BuiltDiagram:
     systems: dict = field(default_factory=dict)
     loggers: dict = field(default_factory=dict)
     visualizer: object = None
-    method: str = "rvg"
+
+    @property
+    def avoidance(self) -> bool:
+        """Whether anything reacts to the obstacle (method != "none")."""
+        return self.method != "none"
 
 
 def rvg_params(s: Scenario, method: str = "rvg") -> RvgParams:
-    """The RVG parameters of a scenario; method "tip-only" sets Gamma = {tip}."""
-    r = s.reaction
-    return RvgParams(
-        d_max=r.d_max,
-        rho=r.rho,
-        k_theta=r.k_theta,
-        k_psi=r.k_psi,
-        shape=r.shape,
-        tip_point=r.tip_point,
-        modes=("tip",) if method == "tip-only" else tuple(r.modes),
-        attraction=r.attraction,
-        omega_max=r.omega_max,
-        psi_step_max=r.psi_step_max,
-        signs=r.signs,
-        weights=tuple(r.weights),
-    )
-
-
-def obstacle_specs(s: Scenario) -> list[ObstacleSpec]:
-    """The scenario's obstacles (`obstacles`, or the single `obstacle`)."""
-    return [
-        ObstacleSpec(
-            waypoints=tuple(tuple(float(x) for x in w) for w in o.waypoints),
-            radius=o.radius,
-            shape=o.shape,
-            length=o.length,
-            rpy=tuple(math.radians(a) for a in o.rpy_deg),
-        )
-        for o in (s.obstacles or [s.obstacle])
-    ]
-
-
-def rvg_trigger(s: Scenario, method: str) -> str:
-    return "event" if method == "rvg-event" else s.reaction.trigger
+    """The scenario's RVG parameters as the method runs them: "rvg-event" sets the event
+    trigger, "tip-only" Gamma = {tip}."""
+    if method == "rvg-event":
+        return dc.replace(s.reaction, trigger="event")
+    if method == "tip-only":
+        return dc.replace(s.reaction, modes=["tip"])
+    return s.reaction
 
 
 def build_diagram(
-    scenario: Scenario,
-    avoidance: bool = True,
-    meshcat=None,
-    log_period: float = 1e-3,
-    method: str | None = None,
+    scenario: Scenario, meshcat=None, log_period: float = 1e-3, method: str | None = None
 ) -> BuiltDiagram:
-    """The diagram of one scenario. method: one of METHODS (default: the scenario's, or
-    "none" with avoidance=False). meshcat: a pydrake Meshcat to visualise in (or None)."""
-    s = scenario
-    method = method or (s.method if avoidance else "none")
+    """The diagram of one scenario. method: one of METHODS (default: the scenario's).
+    meshcat: a pydrake Meshcat to visualise in (or None)."""
+    method = method or scenario.method
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
-    perceive = method != "none"
-    react = method in ("rvg", "rvg-event", "tip-only")
-    q_task = np.asarray(s.arm.q_task, float)
-    builder = DiagramBuilder()
-    plant, scene_graph, instance = add_arm_plant(
-        builder, time_step=s.arm.time_step, model=s.arm.model, q0=q_task, floor=True
-    )
-    plant.set_name("plant")
-    scene_graph.set_name("scene_graph")
-    arm = SrsArm.from_plant(plant, instance)
-    if not arm.within_limits(q_task):
-        raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
-    systems = {}
+    plan = PLANS[method]
+    a = _Assembly(scenario, method, log_period)
+    a.add_plant()
+    a.add_obstacles()
+    a.add_joint_control()
+    if plan.perceives:
+        a.add_perception()
+    if plan.reacts:
+        a.add_reaction()
+    else:
+        a.builder.Connect(a.task.get_output_port(), a.otg.GetInputPort("pose_target"))
+    a.connect_joint_control(plan.scales_speed)
+    a.add_loggers()
+    if meshcat is not None:
+        a.add_meshcat(meshcat)
+    return a.build()
 
-    def add(name, system):
-        systems[name] = builder.AddNamedSystem(name, system)
-        return systems[name]
 
-    obstacle = add("scripted_obstacle", ScriptedObstacle(scene_graph, obstacle_specs(s)))
-    builder.Connect(
-        obstacle.GetOutputPort("geometry_pose"),
-        scene_graph.get_source_pose_port(obstacle.source_id),
-    )
-    v = s.votg
-    limits = PoseOtgLimits(
-        v.position_a_max,
-        v.position_v_max,
-        v.orientation_a_max,
-        v.orientation_v_max,
-        v.arm_angle_a_max,
-        v.arm_angle_v_max,
-    )
-    otg = add(
-        "vector_otg",
-        VectorOtg.from_configuration(
-            arm, q_task, limits=limits, period=v.period, synchronized=v.synchronized
-        ),
-    )
-    ik = add("analytic_ik", AnalyticIk(arm, q_task, period=v.period))
-    controller = add(
-        "impedance_controller",
-        ImpedanceController(
-            make_controller_plant(s.arm.model), s.arm.stiffness, s.arm.damping_ratio
-        ),
-    )
-    monitor = add("clearance_monitor", ClearanceMonitor(scene_graph, plant, instance, obstacle))
-    builder.Connect(scene_graph.get_query_output_port(), monitor.GetInputPort("geometry_query"))
-    state = plant.get_state_output_port(instance)
-    loggers = {}
+class _Assembly:
+    """The builder of one diagram, step by step (the steps of build_diagram)."""
 
-    def log(name, port, period=log_period):
-        loggers[name] = LogVectorOutput(port, builder, publish_period=period)
-        loggers[name].set_name(f"log_{name}")
+    def __init__(self, s: Scenario, method: str, log_period: float):
+        self.s, self.method, self.log_period = s, method, log_period
+        self.q_task = np.asarray(s.arm.q_task, float)
+        self.builder = DiagramBuilder()
+        self.systems, self.loggers = {}, {}
+        self.visualizer = None
 
-    task = add("task_pose", TaskPoseSource(arm, q_task, s.task.waypoints))
-    K = s.reaction.num_points
+    def add(self, name, system):
+        self.systems[name] = self.builder.AddNamedSystem(name, system)
+        return self.systems[name]
 
-    if perceive:
-        c = s.camera
+    def log(self, name, port, period=None):
+        logger = LogVectorOutput(port, self.builder, publish_period=period or self.log_period)
+        logger.set_name(f"log_{name}")
+        self.loggers[name] = logger
+
+    def add_plant(self):
+        s = self.s
+        self.plant, self.scene_graph, self.instance = add_arm_plant(
+            self.builder, time_step=s.arm.time_step, model=s.arm.model, q0=self.q_task, floor=True
+        )
+        self.plant.set_name("plant")
+        self.scene_graph.set_name("scene_graph")
+        self.arm = SrsArm.from_plant(self.plant, self.instance)
+        if not self.arm.within_limits(self.q_task):
+            raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
+        self.state = self.plant.get_state_output_port(self.instance)
+
+    def add_obstacles(self):
+        specs = self.s.obstacles or [self.s.obstacle]
+        self.obstacle = self.add("scripted_obstacle", ScriptedObstacle(self.scene_graph, specs))
+        self.builder.Connect(
+            self.obstacle.GetOutputPort("geometry_pose"),
+            self.scene_graph.get_source_pose_port(self.obstacle.source_id),
+        )
+
+    def add_joint_control(self):
+        s, arm, q = self.s, self.arm, self.q_task
+        self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, s.votg))
+        self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
+        controller_plant = make_controller_plant(s.arm.model)
+        self.controller = self.add(
+            "impedance_controller",
+            ImpedanceController(controller_plant, s.arm.stiffness, s.arm.damping_ratio),
+        )
+        self.monitor = self.add(
+            "clearance_monitor",
+            ClearanceMonitor(self.scene_graph, self.plant, self.instance, self.obstacle),
+        )
+        self.builder.Connect(
+            self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
+        )
+        self.task = self.add("task_pose", TaskPoseSource(arm, q, self.s.task.waypoints))
+
+    def add_perception(self):
+        s, b = self.s, self.builder
         camera, intr, R_WC, p_WC = add_depth_camera(
-            builder,
-            scene_graph,
-            c.position,
-            c.target,
-            c.width,
-            c.height,
-            math.radians(c.fov_y_deg),
-            name="rgbd_sensor",
+            b, self.scene_graph, s.camera, name="rgbd_sensor"
         )
-        systems["rgbd_sensor"] = camera
-        sensor = add(
-            "depth_sensor",
-            DepthSensor(
-                c.width,
-                c.height,
-                DepthSensorConfig(
-                    period=c.period,
-                    z_min=c.z_min,
-                    z_max=c.z_max,
-                    noise=c.noise,
-                    pixel_dropout=c.pixel_dropout,
-                    frame_drop=c.frame_drop,
-                    latency_frames=c.latency_frames,
-                    seed=c.seed,
-                ),
-            ),
-        )
-        builder.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
-        extractor = add(
+        self.systems["rgbd_sensor"] = camera
+        sensor = self.add("depth_sensor", DepthSensor(s.camera))
+        b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+        radii = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm).capsule_radii()
+        self.extractor = self.add(
             "obstacle_extractor",
             ObstacleExtractor(
-                arm,
-                intr,
-                R_WC,
-                p_WC,
-                ExtractorParams(
-                    z_min=c.z_min,
-                    z_max=c.z_max,
-                    stride=c.stride,
-                    self_margin=c.self_margin,
-                    num_clusters=K,
-                ),
-                period=c.period,
+                self.arm, intr, R_WC, p_WC, s.camera, s.extractor, s.reaction.num_points, radii
             ),
         )
-        builder.Connect(sensor.GetOutputPort("depth_image"), extractor.GetInputPort("depth_image"))
-        builder.Connect(state, extractor.GetInputPort("arm_state"))
-    if react:
-        rvg = add(
+        b.Connect(sensor.GetOutputPort("depth_image"), self.extractor.GetInputPort("depth_image"))
+        b.Connect(self.state, self.extractor.GetInputPort("arm_state"))
+
+    def add_reaction(self):
+        b = self.builder
+        params = rvg_params(self.s, self.method)
+        rvg = self.add(
             "reaction_vector_generator",
-            ReactionVectorGenerator(
-                arm,
-                q_task,
-                rvg_params(s, method),
-                period=s.reaction.period,
-                num_points=K,
-                trigger=rvg_trigger(s, method),
-                frame_period=s.camera.period,
-            ),
+            ReactionVectorGenerator(self.arm, self.q_task, params, self.s.camera.period),
         )
         for name in ("obstacle_points", "obstacle_found"):
-            builder.Connect(extractor.GetOutputPort(name), rvg.GetInputPort(name))
-        builder.Connect(state, rvg.GetInputPort("arm_state"))
-        builder.Connect(task.get_output_port(), rvg.GetInputPort("task_pose"))
-        builder.Connect(otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
-        builder.Connect(rvg.GetOutputPort("pose_target"), otg.GetInputPort("pose_target"))
-    else:
-        builder.Connect(task.get_output_port(), otg.GetInputPort("pose_target"))
-    speed_scale = ik.GetOutputPort("speed_scale")
-    if method == "stop-only":
-        scale = add(
-            "proximity_speed_scale",
-            ProximitySpeedScale(s.stop_only.d_thr, s.stop_only.scale_at_contact, K),
+            b.Connect(self.extractor.GetOutputPort(name), rvg.GetInputPort(name))
+        b.Connect(self.state, rvg.GetInputPort("arm_state"))
+        b.Connect(self.task.get_output_port(), rvg.GetInputPort("task_pose"))
+        b.Connect(self.otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
+        b.Connect(rvg.GetOutputPort("pose_target"), self.otg.GetInputPort("pose_target"))
+
+    def connect_joint_control(self, scales_speed: bool):
+        b = self.builder
+        speed_scale = self.ik.GetOutputPort("speed_scale")
+        if scales_speed:
+            scale = self.add(
+                "proximity_speed_scale",
+                ProximitySpeedScale(self.s.stop_only, self.s.reaction.num_points),
+            )
+            b.Connect(speed_scale, scale.GetInputPort("speed_scale_in"))
+            for name in ("obstacle_distance", "obstacle_found"):
+                b.Connect(self.extractor.GetOutputPort(name), scale.GetInputPort(name))
+            speed_scale = scale.GetOutputPort("speed_scale")
+            self.log("speed_scale", speed_scale)
+        b.Connect(self.otg.GetOutputPort("pose_command"), self.ik.GetInputPort("pose_command"))
+        b.Connect(speed_scale, self.otg.GetInputPort("speed_scale"))
+        for name in ("desired_state", "desired_acceleration"):
+            b.Connect(self.ik.GetOutputPort(name), self.controller.GetInputPort(name))
+        b.Connect(self.state, self.controller.GetInputPort("estimated_state"))
+        b.Connect(
+            self.controller.GetOutputPort("actuation"),
+            self.plant.get_actuation_input_port(self.instance),
         )
-        builder.Connect(speed_scale, scale.GetInputPort("speed_scale_in"))
-        for name in ("obstacle_distance", "obstacle_found"):
-            builder.Connect(extractor.GetOutputPort(name), scale.GetInputPort(name))
-        speed_scale = scale.GetOutputPort("speed_scale")
-        log("speed_scale", speed_scale)
 
-    builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
-    builder.Connect(speed_scale, otg.GetInputPort("speed_scale"))
-    builder.Connect(ik.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    builder.Connect(
-        ik.GetOutputPort("desired_acceleration"), controller.GetInputPort("desired_acceleration")
-    )
-    builder.Connect(state, controller.GetInputPort("estimated_state"))
-    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port(instance))
+    def add_loggers(self):
+        self.log("arm_state", self.state)
+        self.log("pose_command", self.otg.GetOutputPort("pose_command"))
+        self.log("ik_status", self.ik.GetOutputPort("status"))
+        self.log("obstacle_center", self.obstacle.GetOutputPort("p_WO"))
+        self.log("task_pose", self.task.get_output_port())
+        # Sampled every 10 ms: the exact clearance at every plant step is computed from the
+        # state log afterwards (plant.arm_geometry); these are for plots and cross-checks.
+        self.log("clearance", self.monitor.GetOutputPort("clearance"), 0.01)
+        self.log("saturation", self.controller.GetOutputPort("saturation"), 0.01)
+        rvg = self.systems.get("reaction_vector_generator")
+        if rvg is not None:
+            for name, port in (("pose_target", "pose_target"), ("rvg_status", "status")):
+                self.log(name, rvg.GetOutputPort(port))
+            self.log("reaction", rvg.GetOutputPort("reaction"))
+        if "obstacle_extractor" in self.systems:
+            for name in ("obstacle_points", "obstacle_found"):
+                self.log(name, self.extractor.GetOutputPort(name))
+            self.log("camera_status", self.systems["depth_sensor"].GetOutputPort("status"))
 
-    log("arm_state", state)
-    log("pose_command", otg.GetOutputPort("pose_command"))
-    log("ik_status", ik.GetOutputPort("status"))
-    log("obstacle_center", obstacle.GetOutputPort("p_WO"))
-    log("task_pose", task.get_output_port())
-    # Sampled every 10 ms: the exact clearance at every plant step is computed from the
-    # state log afterwards (srs_drake.plant.arm_geometry); these are for plots and cross-checks.
-    log("clearance", monitor.GetOutputPort("clearance"), 0.01)
-    log("saturation", controller.GetOutputPort("saturation"), 0.01)
-    if react:
-        log("pose_target", systems["reaction_vector_generator"].GetOutputPort("pose_target"))
-        log("rvg_status", systems["reaction_vector_generator"].GetOutputPort("status"))
-        log("reaction", systems["reaction_vector_generator"].GetOutputPort("reaction"))
-    if perceive:
-        log("obstacle_points", systems["obstacle_extractor"].GetOutputPort("obstacle_points"))
-        log("obstacle_found", systems["obstacle_extractor"].GetOutputPort("obstacle_found"))
-        log("camera_status", systems["depth_sensor"].GetOutputPort("status"))
-    visualizer = None
-    if meshcat is not None:
+    def add_meshcat(self, meshcat):
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
         from srs_drake.systems.replay_markers import ReplayMarkers
 
-        markers = add("replay_markers", ReplayMarkers(scene_graph, K if perceive else 1))
-        builder.Connect(
+        b = self.builder
+        perceives = "obstacle_extractor" in self.systems
+        num_points = self.s.reaction.num_points if perceives else 1
+        markers = self.add("replay_markers", ReplayMarkers(self.scene_graph, num_points))
+        b.Connect(
             markers.GetOutputPort("geometry_pose"),
-            scene_graph.get_source_pose_port(markers.source_id),
+            self.scene_graph.get_source_pose_port(markers.source_id),
         )
-        builder.Connect(otg.GetOutputPort("pose_command"), markers.GetInputPort("pose_command"))
-        if perceive:
-            ex = systems["obstacle_extractor"]
-            builder.Connect(
-                ex.GetOutputPort("obstacle_points"), markers.GetInputPort("obstacle_points")
-            )
-            builder.Connect(
-                ex.GetOutputPort("obstacle_found"), markers.GetInputPort("obstacle_found")
-            )
+        b.Connect(self.otg.GetOutputPort("pose_command"), markers.GetInputPort("pose_command"))
+        if perceives:
+            points = self.extractor.GetOutputPort("obstacle_points")
+            found = self.extractor.GetOutputPort("obstacle_found")
         else:
-            none = add("no_obstacle_point", ConstantVectorSource(np.zeros(4)))
-            from pydrake.systems.primitives import Demultiplexer
-
-            split = add("no_obstacle_split", Demultiplexer([3, 1]))
-            builder.Connect(none.get_output_port(), split.get_input_port())
-            builder.Connect(split.get_output_port(0), markers.GetInputPort("obstacle_points"))
-            builder.Connect(split.get_output_port(1), markers.GetInputPort("obstacle_found"))
-
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder,
-            scene_graph,
+            none = self.add("no_obstacle_point", ConstantVectorSource(np.zeros(4)))
+            split = self.add("no_obstacle_split", Demultiplexer([3, 1]))
+            b.Connect(none.get_output_port(), split.get_input_port())
+            points, found = split.get_output_port(0), split.get_output_port(1)
+        b.Connect(points, markers.GetInputPort("obstacle_points"))
+        b.Connect(found, markers.GetInputPort("obstacle_found"))
+        self.visualizer = MeshcatVisualizer.AddToBuilder(
+            b,
+            self.scene_graph,
             meshcat,
             MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
         )
-    diagram = builder.Build()
-    diagram.set_name("srs_drake" if method == "rvg" else f"srs_drake_{method.replace('-', '_')}")
-    return BuiltDiagram(
-        diagram,
-        s,
-        method != "none",
-        arm,
-        plant,
-        instance,
-        scene_graph,
-        systems,
-        loggers,
-        visualizer,
-        method,
-    )
+
+    def build(self) -> BuiltDiagram:
+        diagram = self.builder.Build()
+        m = self.method
+        diagram.set_name("srs_drake" if m == "rvg" else f"srs_drake_{m.replace('-', '_')}")
+        return BuiltDiagram(
+            diagram,
+            self.s,
+            m,
+            self.arm,
+            self.plant,
+            self.instance,
+            self.scene_graph,
+            self.systems,
+            self.loggers,
+            self.visualizer,
+        )

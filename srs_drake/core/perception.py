@@ -7,23 +7,82 @@ the segment (a capsule around S-E, E-W, W-T and the base column), computed from 
 measured joint state. Unlike a label image this works on a real sensor too.
 """
 
-from __future__ import annotations
-
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from srs_drake.core.checks import require
 from srs_drake.core.geometry import segment_distances
 
+# The extractor processes each frame this long after the camera captured it (s), so that
+# it works on the newest one; the event-triggered RVG runs after it.
+EXTRACTION_OFFSET = 1e-3
+
 __all__ = [
+    "EXTRACTION_OFFSET",
     "ArmCapsules",
+    "CameraConfig",
     "CameraIntrinsics",
     "ExtractorParams",
     "extract_obstacles",
     "kinect_axial_sigma",
     "look_at",
 ]
+
+
+@dataclass
+class CameraConfig:
+    """The depth camera: where it is, its image, its rate and its Kinect v1 sensor model.
+    Defaults: the paper's Kinect, 1.85 m from the base horizontally and 1 m high, looking
+    at the arm's workspace, 640x480 with a 43 degree vertical field of view, 30 Hz, valid
+    from 0.8 to 4.0 m. Every fault is off by default and seeded when on."""
+
+    position: list[float] = field(default_factory=lambda: [1.85, 0.0, 1.0])  # p_WC (m)
+    target: list[float] = field(default_factory=lambda: [0.35, 0.0, 0.65])  # looked at (m)
+    width: int = 640
+    height: int = 480
+    fov_y_deg: float = 43.0
+    period: float = 1.0 / 30.0  # frame period (s)
+    z_min: float = 0.8  # valid range (m); outside it a pixel reads 0 (no return)
+    z_max: float = 4.0
+    noise: bool = False  # axial noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2
+    pixel_dropout: float = 0.0  # probability that a pixel reads 0
+    frame_drop: float = 0.0  # probability that a frame is lost (the output holds)
+    latency_frames: int = 0  # the output is the frame captured k periods earlier
+    seed: int = 0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+
+        def req(ok, name, reason):
+            require(ok, "CameraConfig", name, reason)
+
+        req(
+            len(self.position) == 3 and len(self.target) == 3,
+            "position",
+            "and target need 3 numbers",
+        )
+        req(self.width > 0 and self.height > 0, "width", "and height must be > 0")
+        req(0.0 < self.fov_y_deg < 180.0, "fov_y_deg", f"must be in (0, 180), got {self.fov_y_deg}")
+        req(self.period > 0.0, "period", f"must be > 0, got {self.period}")
+        req(
+            0.0 < self.z_min < self.z_max,
+            "z_min",
+            f"must satisfy 0 < z_min < z_max, got {self.z_min}, {self.z_max}",
+        )
+        for name in ("pixel_dropout", "frame_drop"):
+            req(0.0 <= getattr(self, name) < 1.0, name, "must be in [0, 1)")
+        ok = int(self.latency_frames) == self.latency_frames and self.latency_frames >= 0
+        req(ok, "latency_frames", "must be a whole number >= 0")
+
+    @property
+    def fov_y(self) -> float:
+        """The vertical field of view (rad)."""
+        return math.radians(self.fov_y_deg)
 
 
 @dataclass(frozen=True)
@@ -36,13 +95,13 @@ class CameraIntrinsics:
     cy: float
 
     @classmethod
-    def from_fov_y(cls, width: int, height: int, fov_y: float) -> CameraIntrinsics:
+    def from_fov_y(cls, width: int, height: int, fov_y: float) -> "CameraIntrinsics":
         """Square pixels, principal point at the centre (Drake's CameraInfo(w, h, fov_y))."""
         f = 0.5 * height / math.tan(0.5 * fov_y)
         return cls(width, height, f, f, 0.5 * width - 0.5, 0.5 * height - 0.5)
 
     @classmethod
-    def from_camera_info(cls, info) -> CameraIntrinsics:
+    def from_camera_info(cls, info) -> "CameraIntrinsics":
         return cls(
             info.width(),
             info.height(),
@@ -73,6 +132,10 @@ def kinect_axial_sigma(z):
 
 # ---------------------------------------------------------------- arm capsules
 
+# Capsule radii (base column, upper arm, forearm, hand) of the shipped models: the largest
+# collision primitive on each segment (m).
+SHIPPED_CAPSULE_RADII = (0.085, 0.075, 0.07, 0.065)
+
 
 @dataclass(frozen=True)
 class ArmCapsules:
@@ -82,19 +145,16 @@ class ArmCapsules:
     b: np.ndarray  # (n, 3)
     r: np.ndarray  # (n,)
 
-    # Radii that cover the shipped models' cylinders and spheres (m).
-    BASE_RADIUS = 0.085
-    UPPER_RADIUS = 0.075
-    FORE_RADIUS = 0.07
-    HAND_RADIUS = 0.065
-
     @classmethod
-    def from_points(cls, pts, p_W_base=(0.0, 0.0, 0.0)) -> ArmCapsules:
+    def from_points(cls, pts, p_W_base=(0.0, 0.0, 0.0), radii=None) -> "ArmCapsules":
+        """Capsules base-S, S-E, E-W, W-T with `radii` (4 numbers, m): those of the arm's
+        collision geometry (plant.arm_geometry.ArmGeometry.capsule_radii); the default
+        covers the shipped models."""
         S, E, W, T = (np.asarray(pts[k], float) for k in ("S", "E", "W", "T"))
         base = np.asarray(p_W_base, float)
         a = np.array([base, S, E, W])
         b = np.array([S, E, W, T])
-        r = np.array([cls.BASE_RADIUS, cls.UPPER_RADIUS, cls.FORE_RADIUS, cls.HAND_RADIUS])
+        r = np.asarray(SHIPPED_CAPSULE_RADII if radii is None else radii, float)
         return cls(a, b, r)
 
     def surface_distance(self, points: np.ndarray) -> np.ndarray:
@@ -108,29 +168,41 @@ class ArmCapsules:
 # ---------------------------------------------------------------- extraction
 
 
-@dataclass(frozen=True)
+@dataclass
 class ExtractorParams:
-    """Obstacle extraction settings."""
+    """Obstacle extraction settings (the camera's valid range comes from CameraConfig, the
+    number of clusters from how many obstacle points the RVG reacts to)."""
 
-    z_min: float = 0.8  # valid depth range of the sensor (m)
-    z_max: float = 4.0
-    box_min: tuple[float, float, float] = (-1.5, -1.5, 0.03)  # workspace box, world (m);
-    box_max: tuple[float, float, float] = (1.5, 1.5, 2.0)  # z_min above the floor
+    # Workspace box, world frame (m); its z_min is above the floor.
+    box_min: list[float] = field(default_factory=lambda: [-1.5, -1.5, 0.03])
+    box_max: list[float] = field(default_factory=lambda: [1.5, 1.5, 2.0])
     self_margin: float = 0.03  # points this close to an arm capsule are the arm's (m)
     stride: int = 1  # use every stride-th pixel in both directions
-    num_clusters: int = 1  # k nearest clusters reported
     cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
     min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
 
     def __post_init__(self):
-        if not 0.0 < self.z_min < self.z_max:
-            raise ValueError("ExtractorParams: need 0 < z_min < z_max")
-        if int(self.stride) != self.stride or self.stride < 1:
-            raise ValueError("ExtractorParams.stride must be a whole number >= 1")
-        if self.num_clusters < 1 or self.min_points < 1:
-            raise ValueError("ExtractorParams: num_clusters and min_points must be >= 1")
-        if self.self_margin < 0.0 or self.cluster_radius <= 0.0:
-            raise ValueError("ExtractorParams: self_margin >= 0 and cluster_radius > 0")
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+
+        def req(ok, name, reason):
+            require(ok, "ExtractorParams", name, reason)
+
+        req(
+            len(self.box_min) == 3 and len(self.box_max) == 3,
+            "box_min",
+            "and box_max need 3 numbers",
+        )
+        req(
+            int(self.stride) == self.stride and self.stride >= 1,
+            "stride",
+            "must be a whole number >= 1",
+        )
+        req(self.min_points >= 1, "min_points", "must be >= 1")
+        req(self.self_margin >= 0.0, "self_margin", "must be >= 0")
+        req(self.cluster_radius > 0.0, "cluster_radius", "must be > 0")
 
 
 class _RayCache:
@@ -163,7 +235,9 @@ def extract_obstacles(
     R_WC,
     p_WC,
     arm: ArmCapsules,
-    params: ExtractorParams = ExtractorParams(),
+    params: ExtractorParams | None = None,
+    camera: CameraConfig | None = None,
+    num_clusters: int = 1,
 ):
     """Obstacle points closest to the arm from one depth image (h, w) in metres.
 
@@ -173,6 +247,8 @@ def extract_obstacles(
     point's distance to the arm's surface. Returns (points (k', 3), distances (k',)),
     nearest first; empty when nothing survives.
     """
+    params = params or ExtractorParams()
+    camera = camera or CameraConfig()
     s = params.stride
     R_WC = np.asarray(R_WC, float)
     p_WC = np.asarray(p_WC, float)
@@ -182,7 +258,7 @@ def extract_obstacles(
     with np.errstate(invalid="ignore"):
         # The world height first: it removes the floor (most valid pixels) cheaply.
         z_W = d * rz + p_WC[2]
-        keep = (d >= params.z_min) & (d <= params.z_max) & (z_W >= lo[2]) & (z_W <= hi[2])
+        keep = (d >= camera.z_min) & (d <= camera.z_max) & (z_W >= lo[2]) & (z_W <= hi[2])
     z = d[keep].astype(np.float64)
     if z.size < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)
@@ -200,7 +276,7 @@ def extract_obstacles(
         return np.zeros((0, 3)), np.zeros(0)
     points, distances = [], []
     r2 = params.cluster_radius**2
-    for _ in range(params.num_clusters):
+    for _ in range(num_clusters):
         if p_W.shape[0] < params.min_points:
             break
         i = int(np.argmin(dist))

@@ -11,13 +11,12 @@ Vectors "OX" point from the obstacle to the point: OX = X - O. Numpy throughout:
 runs at 8.3 Hz.
 """
 
-from __future__ import annotations
-
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from srs_drake.core.checks import ParameterError, require
 from srs_drake.core.geometry import (
     closest_point_on_segment,
     closest_point_on_triangle,
@@ -44,9 +43,13 @@ _EPS = 1e-9
 # ---------------------------------------------------------------- parameters
 
 
-@dataclass(frozen=True)
+TRIGGERS = ("periodic", "event")
+
+
+@dataclass
 class RvgParams:
-    """RVG parameters (reaction.md section 7); paper values where it gives them."""
+    """RVG parameters; the paper's values where it gives them ([paper]), extensions marked
+    [ext]. The same class is the scenario's `reaction` section."""
 
     d_max: float = 0.8  # D_max, maximum admissible displacement per update (m) [paper]
     rho: float = 0.25  # shaping factor rho (m) [paper]
@@ -54,13 +57,13 @@ class RvgParams:
     k_psi: float = 1.0  # rad/m, eq. (7) [ext: the paper gives none]
     shape: str = "printed"  # "printed" eq. (2) | "normalized" (the text's description)
     tip_point: str = "segment"  # "segment": nearest point of W-T | "tip": T (the paper)
-    modes: tuple[str, ...] = MODES  # Gamma, the applied rectifications [paper]
+    modes: list[str] = field(default_factory=lambda: list(MODES))  # Gamma [paper]
     attraction: float = 0.0  # lambda: 0 is the paper's eq. (9); 0.2 for new scenarios
     omega_max: float = math.pi / 6  # cap on the tool rotation per update (rad) [ext]
     psi_step_max: float = 0.5  # cap on |delta psi| per update (rad) [ext]
     psi_sign_threshold: float = 0.05  # |cos| below which the psi sign is kept [ext]
-    signs: str = "fixed"  # "fixed" (reaction.md) | "paper" (as printed: toward obstacle)
-    weights: tuple[float, ...] = ()  # K, one per obstacle point; () means all 1 [paper]
+    signs: str = "fixed"  # "fixed" (away from the obstacle) | "paper" (as printed: toward)
+    weights: list[float] = field(default_factory=list)  # K per obstacle point; [] = all 1
     margin_q2: float = 0.1  # |q2| >= margin on the branch (rad) [ext]
     margin_q6: float = 0.1  # |q6| >= margin (rad) [ext]
     margin_q4: float = 0.3  # |q4 - stretched| >= margin (rad) [ext]
@@ -68,52 +71,75 @@ class RvgParams:
     # between them stays inside (rad) [ext].
     margin_limits: float = 0.02
     path_points: int = 8  # feasibility checks along the vOTG's path [ext]
+    period: float = 0.12  # update period (s) [paper]
+    num_points: int = 1  # obstacle points (the extractor's k nearest clusters) [ext]
+    # "periodic": every period (the paper); "event": also on each new camera frame while
+    # the threat rises (the nearest obstacle point comes closer) [ext].
+    trigger: str = "periodic"
 
     def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+
+        def req(ok, name, reason):
+            require(ok, "RvgParams", name, reason)
+
         for name in ("d_max", "k_theta", "k_psi", "omega_max", "psi_step_max"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"RvgParams.{name} must be a finite number >= 0, got {v!r}")
-        if not (math.isfinite(self.rho) and self.rho > 0.0):
-            raise ValueError(f"RvgParams.rho must be > 0, got {self.rho!r}")
-        if self.shape not in ("printed", "normalized"):
-            raise ValueError(
-                f"RvgParams.shape must be 'printed' or 'normalized', got {self.shape!r}"
-            )
-        if self.tip_point not in ("segment", "tip"):
-            raise ValueError(
-                f"RvgParams.tip_point must be 'segment' or 'tip', got {self.tip_point!r}"
-            )
-        if self.signs not in ("fixed", "paper"):
-            raise ValueError(f"RvgParams.signs must be 'fixed' or 'paper', got {self.signs!r}")
-        modes = tuple(self.modes)
-        unknown = [m for m in modes if m not in MODES]
-        if unknown:
-            raise ValueError(f"RvgParams.modes: unknown mode(s) {unknown}; known: {list(MODES)}")
-        object.__setattr__(self, "modes", modes)
-        if not (0.0 <= self.attraction <= 1.0):
-            raise ValueError(f"RvgParams.attraction must be in [0, 1], got {self.attraction!r}")
-        if not (0.0 <= self.psi_sign_threshold < 1.0):
-            raise ValueError("RvgParams.psi_sign_threshold must be in [0, 1)")
-        w = tuple(float(x) for x in self.weights)
-        if any(not (math.isfinite(x) and x >= 0.0) for x in w):
-            raise ValueError(f"RvgParams.weights must be finite and >= 0, got {self.weights!r}")
-        object.__setattr__(self, "weights", w)
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
+            req(ok, name, f"must be a finite number >= 0, got {v!r}")
+        req(math.isfinite(self.rho) and self.rho > 0.0, "rho", f"must be > 0, got {self.rho!r}")
+        for name, allowed in (
+            ("shape", ("printed", "normalized")),
+            ("tip_point", ("segment", "tip")),
+            ("signs", ("fixed", "paper")),
+            ("trigger", TRIGGERS),
+        ):
+            v = getattr(self, name)
+            req(v in allowed, name, f"must be {' or '.join(map(repr, allowed))}, got {v!r}")
+        unknown = [m for m in self.modes if m not in MODES]
+        req(not unknown, "modes", f"has unknown mode(s) {unknown}; known: {', '.join(MODES)}")
+        req(
+            0.0 <= self.attraction <= 1.0,
+            "attraction",
+            f"must be in [0, 1], got {self.attraction!r}",
+        )
+        req(0.0 <= self.psi_sign_threshold < 1.0, "psi_sign_threshold", "must be in [0, 1)")
+        w = [float(x) for x in self.weights]
+        req(
+            all(math.isfinite(x) and x >= 0.0 for x in w),
+            "weights",
+            f"must be finite and >= 0, got {self.weights!r}",
+        )
         for name in ("margin_q2", "margin_q6", "margin_q4", "margin_limits"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"RvgParams.{name} must be >= 0")
-        if int(self.path_points) != self.path_points or self.path_points < 0:
-            raise ValueError("RvgParams.path_points must be a whole number >= 0")
+            req(getattr(self, name) >= 0.0, name, "must be >= 0")
+        req(
+            int(self.path_points) == self.path_points and self.path_points >= 0,
+            "path_points",
+            "must be a whole number >= 0",
+        )
+        req(
+            math.isfinite(self.period) and self.period > 0.0,
+            "period",
+            f"must be > 0, got {self.period!r}",
+        )
+        req(
+            int(self.num_points) == self.num_points and self.num_points >= 1,
+            "num_points",
+            f"must be >= 1, got {self.num_points!r}",
+        )
 
     def weights_for(self, n: int) -> tuple[float, ...]:
         """The weights K for n obstacle points; ValueError if they do not match."""
         if not self.weights:
             return (1.0,) * n
         if len(self.weights) != n:
-            raise ValueError(
-                f"RvgParams.weights has {len(self.weights)} entries for {n} obstacle points"
+            raise ParameterError(
+                "RvgParams", "weights", f"has {len(self.weights)} entries for {n} obstacle points"
             )
-        return self.weights
+        return tuple(float(x) for x in self.weights)
 
     def cutoff_distance(self) -> float:
         """Distance beyond which rv(d) is exactly 0."""
@@ -178,7 +204,7 @@ class Reaction:
     psi_sign: int = 0  # the sign used for delta psi (after hysteresis and latch)
 
     @staticmethod
-    def none() -> Reaction:
+    def none() -> "Reaction":
         return Reaction(np.zeros(3), np.eye(3), 0.0, np.zeros(3), 0.0)
 
 

@@ -28,20 +28,18 @@ from srs_drake.core.so3 import (
     matmul9,
     matmul9_transpose,
     require_rotation,
-    rotation_error,
     rotation_exp,
     rotation_log,
 )
 
 __all__ = [
+    "DEFAULT_TOLERANCE",
     "LinearGroup",
-    "rotation_error",
     "OrientationGroup",
-    "PoseOtg",
-    "PoseOtgLimits",
+    "check_positive",
+    "check_speed",
     "paper_algorithm1",
-    "rotation_exp",
-    "rotation_log",
+    "tick",
     "votg_step",
 ]
 
@@ -51,14 +49,14 @@ DEFAULT_TOLERANCE = 1e-12
 # ---------------------------------------------------------------- validation
 
 
-def _check_positive(name: str, value) -> float:
+def check_positive(name: str, value) -> float:
     x = float(value)
     if not x > 0.0 or x == math.inf:  # also refuses NaN
         raise ValueError(f"{name} must be a positive finite number, got {value}")
     return x
 
 
-def _check_speed(name: str, value) -> float:
+def check_speed(name: str, value) -> float:
     x = float(value)
     if not x >= 0.0:  # refuses NaN and negatives; inf means "no limit"
         raise ValueError(f"{name} must be >= 0 (inf for no limit), got {value}")
@@ -87,7 +85,7 @@ def _check_vector(name: str, values, n: int | None = None) -> list[float]:
     return v
 
 
-def _check_tolerance(tol: float, a: float) -> float:
+def check_tolerance(tol: float, a: float) -> float:
     tol = float(tol)
     if not tol >= 0.0:
         raise ValueError(f"tol must be >= 0, got {tol}")
@@ -115,7 +113,7 @@ def _braking_speed(d: float, a: float) -> float:
     return d / (m + 1) + a * m * 0.5
 
 
-def _tick(e: list[float], V: list[float], a: float, v: float, tol: float):
+def tick(e: list[float], V: list[float], a: float, v: float, tol: float):
     """One corrected vOTG tick in per-tick units.
 
     Returns (V_next, arrived) with arrived = True when the step is the dead-beat one
@@ -222,11 +220,11 @@ def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT
     """
     a_max, dt, v_max = float(a_max), float(dt), float(v_max)
     if not 0.0 < a_max < math.inf:
-        _check_positive("a_max", a_max)
+        check_positive("a_max", a_max)
     if not 0.0 < dt < math.inf:
-        _check_positive("dt", dt)
+        check_positive("dt", dt)
     if not v_max >= 0.0:
-        _check_speed("v_max", v_max)
+        check_speed("v_max", v_max)
     P, P_t, Vsi = _floats(position), _floats(target), _floats(velocity)
     n = len(P)
     if len(P_t) != n or len(Vsi) != n:
@@ -238,7 +236,7 @@ def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT
         _check_vector("velocity", Vsi)
     a = a_max * dt * dt
     if tol != DEFAULT_TOLERANCE or a <= 1e3 * DEFAULT_TOLERANCE:
-        tol = _check_tolerance(tol, a)
+        tol = check_tolerance(tol, a)
     if n == 3:
         out = _tick3(
             (P_t[0] - P[0], P_t[1] - P[1], P_t[2] - P[2]),
@@ -248,7 +246,7 @@ def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT
             tol,
         )
     else:
-        out = _TICKS.get(n, _tick)(
+        out = _TICKS.get(n, tick)(
             [x - y for x, y in zip(P_t, P)], [x * dt for x in Vsi], a, v_max * dt, tol
         )
     if out is None:
@@ -274,20 +272,20 @@ class LinearGroup:
     """
 
     def __init__(self, position, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
-        self.dt = _check_positive("dt", dt)
+        self.dt = check_positive("dt", dt)
         self.P = _check_vector("position", position)
         self.n = len(self.P)
         self.target = list(self.P)
         self.V = [0.0] * self.n
         self.moving = False
-        self._tick = _TICKS.get(self.n, _tick)
+        self._tick = _TICKS.get(self.n, tick)
         self.set_limits(a_max, v_max)
-        self.tol = _check_tolerance(tol, self.a)
+        self.tol = check_tolerance(tol, self.a)
 
     def set_limits(self, a_max, v_max=math.inf) -> None:
         """New limits from the next tick on; a faster motion brakes at a_max to v_max."""
-        self.a_max = _check_positive("a_max", a_max)
-        self.v_max = _check_speed("v_max", v_max)
+        self.a_max = check_positive("a_max", a_max)
+        self.v_max = check_speed("v_max", v_max)
         self.a = self.a_max * self.dt * self.dt
         self.v = self.v_max * self.dt
 
@@ -336,13 +334,13 @@ class OrientationGroup:
     """
 
     def __init__(self, R, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
-        self.dt = _check_positive("dt", dt)
+        self.dt = check_positive("dt", dt)
         self.R = require_rotation("R", R)
         self.target = self.R
         self.V = [0.0, 0.0, 0.0]
         self.moving = False
         self.set_limits(a_max, v_max)
-        self.tol = _check_tolerance(tol, self.a)
+        self.tol = check_tolerance(tol, self.a)
 
     set_limits = LinearGroup.set_limits
 
@@ -370,10 +368,10 @@ class OrientationGroup:
             V = [speed_scale * x for x in V]
             v *= speed_scale
         out = _tick3(self.remaining(), V, self.a, v, self.tol)
-        self._apply(out)
+        self.apply_step(out)
         return self.R, self.V, self.moving
 
-    def _apply(self, out) -> None:
+    def apply_step(self, out) -> None:
         if out is None:
             self.R = self.target
             self.V = [0.0, 0.0, 0.0]
@@ -385,161 +383,6 @@ class OrientationGroup:
     @property
     def angular_velocity(self) -> list[float]:
         return [x / self.dt for x in self.V]
-
-
-# ---------------------------------------------------------------- the pose generator
-
-
-class PoseOtgLimits:
-    """Per-group limits of the pose generator (votg.md section 2 defaults)."""
-
-    def __init__(
-        self,
-        position_a_max=2.0,
-        position_v_max=0.5,
-        orientation_a_max=4.0,
-        orientation_v_max=1.5,
-        arm_angle_a_max=4.0,
-        arm_angle_v_max=1.5,
-    ):
-        self.position_a_max = _check_positive("position_a_max", position_a_max)
-        self.position_v_max = _check_speed("position_v_max", position_v_max)
-        self.orientation_a_max = _check_positive("orientation_a_max", orientation_a_max)
-        self.orientation_v_max = _check_speed("orientation_v_max", orientation_v_max)
-        self.arm_angle_a_max = _check_positive("arm_angle_a_max", arm_angle_a_max)
-        self.arm_angle_v_max = _check_speed("arm_angle_v_max", arm_angle_v_max)
-
-
-class PoseOtg:
-    """The vOTG of the commanded pose x = (p_WT, R_WT, psi): three groups.
-
-    Independent mode (the paper's): each group moves on its own straight line or geodesic
-    with its own a_max and v_max. Synchronised mode (votg.md section 6): one vOTG on the
-    stacked normalised displacement, so all groups arrive on the same tick, each within
-    its own limits.
-
-    step(speed_scale) applies the joint-speed governor (votg.md section 4a): v_max and the
-    current velocity of every group are scaled by speed_scale in [0, 1] before the update;
-    0 (the IK is holding) stops the command where it is.
-    """
-
-    def __init__(
-        self,
-        p_WT,
-        R_WT,
-        psi,
-        limits: PoseOtgLimits | None = None,
-        dt: float = 1e-3,
-        synchronized: bool = False,
-        tol: float = DEFAULT_TOLERANCE,
-    ):
-        lim = limits or PoseOtgLimits()
-        self.limits = lim
-        self.dt = _check_positive("dt", dt)
-        self.position = LinearGroup(p_WT, lim.position_a_max, dt, lim.position_v_max, tol)
-        if self.position.n != 3:
-            raise ValueError(f"p_WT must have 3 components, got {self.position.n}")
-        self.orientation = OrientationGroup(
-            R_WT, lim.orientation_a_max, dt, lim.orientation_v_max, tol
-        )
-        self.arm_angle = LinearGroup([psi], lim.arm_angle_a_max, dt, lim.arm_angle_v_max, tol)
-        self.synchronized = bool(synchronized)
-        self.tol = tol
-        self.scaled_ticks = 0  # ticks on which the speed governor slowed the command
-
-    @property
-    def moving(self) -> bool:
-        return self.position.moving or self.orientation.moving or self.arm_angle.moving
-
-    def set_target(self, p_WT, R_WT, psi) -> bool:
-        """New target; resending the same one is a no-op. Returns True if anything changed."""
-        changed = self.position.set_target(p_WT)
-        changed |= self.orientation.set_target(R_WT)
-        changed |= self.arm_angle.set_target([psi])
-        return changed
-
-    def step(self, speed_scale: float = 1.0):
-        """One tick. Returns (p, R (9 floats), psi)."""
-        s = float(speed_scale)
-        if not 0.0 <= s <= 1.0:  # NaN or out of range: no scaling beyond [0, 1]
-            s = 0.0 if s < 0.0 else 1.0
-        if s < 1.0 and self.moving:
-            self.scaled_ticks += 1
-        if self.synchronized:
-            self._step_synchronized(s)
-        else:
-            self.position.step(s)
-            self.orientation.step(s)
-            self.arm_angle.step(s)
-        return self.position.P, self.orientation.R, self.arm_angle.P[0]
-
-    def _step_synchronized(self, s: float) -> None:
-        p, o, q = self.position, self.orientation, self.arm_angle
-        if not self.moving:
-            p.step(), o.step(), q.step()
-            return
-        scales = (p.a, o.a, q.a)
-        e = (
-            [(x - y) / p.a for x, y in zip(p.target, p.P)]
-            + [x / o.a for x in o.remaining()]
-            + [(q.target[0] - q.P[0]) / q.a]
-        )
-        V = [x / p.a for x in p.V] + [x / o.a for x in o.V] + [q.V[0] / q.a]
-        v = min(p.v / p.a, o.v / o.a, q.v / q.a)
-        if s < 1.0:
-            V = [s * x for x in V]
-            v *= s
-        # The normalised problem has a = 1; its tolerance is the tightest group's.
-        out = _tick(e, V, 1.0, v, self.tol / max(scales))
-        if out is None:
-            for g in (p, q):
-                g.P, g.V, g.moving = list(g.target), [0.0] * g.n, False
-            o._apply(None)
-            return
-        Vn, arrived = out
-        p.V = [x * p.a for x in Vn[0:3]]
-        q.V = [Vn[6] * q.a]
-        o._apply(([x * o.a for x in Vn[3:6]], arrived))
-        for g in (p, q):
-            g.P = list(g.target) if arrived else [x + y for x, y in zip(g.P, g.V)]
-        p.moving = q.moving = o.moving = True
-
-    def velocity(self):
-        """(v_WT (3), w_WT (3), psi_dot) in SI units."""
-        return self.position.velocity, self.orientation.angular_velocity, self.arm_angle.velocity[0]
-
-    # The whole state as one flat list, so a Drake system can keep it in its context.
-    STATE_SIZE = 3 + 9 + 1 + 3 + 3 + 1 + 3 + 9 + 1 + 3 + 1
-
-    def state_vector(self) -> list[float]:
-        """[P_p, R, psi, V_p, V_R, V_psi, target p, target R, target psi, moving x3,
-        scaled_ticks] (V per tick)."""
-        p, o, q = self.position, self.orientation, self.arm_angle
-        return [
-            *p.P,
-            *o.R,
-            q.P[0],
-            *p.V,
-            *o.V,
-            q.V[0],
-            *p.target,
-            *o.target,
-            q.target[0],
-            float(p.moving),
-            float(o.moving),
-            float(q.moving),
-            float(self.scaled_ticks),
-        ]
-
-    def load_state_vector(self, x) -> None:
-        """Inverse of state_vector (no validation: the vector came from state_vector)."""
-        x = x.tolist() if hasattr(x, "tolist") else list(x)
-        p, o, q = self.position, self.orientation, self.arm_angle
-        p.P, o.R, q.P = x[0:3], tuple(x[3:12]), [x[12]]
-        p.V, o.V, q.V = x[13:16], x[16:19], [x[19]]
-        p.target, o.target, q.target = x[20:23], tuple(x[23:32]), [x[32]]
-        p.moving, o.moving, q.moving = x[33] != 0.0, x[34] != 0.0, x[35] != 0.0
-        self.scaled_ticks = int(x[36])
 
 
 # ---------------------------------------------------------------- the paper, as printed

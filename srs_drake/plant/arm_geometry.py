@@ -57,7 +57,16 @@ class ArmGeometry:
                     self.shapes.append((moved_by, "cylinder", (shape.radius(), shape.length()), X0))
                 elif isinstance(shape, Sphere):
                     self.shapes.append((moved_by, "sphere", (shape.radius(),), X0))
-        self._positions = np.asarray(arm.position_indices)
+
+    def capsule_radii(self) -> tuple[float, float, float, float]:
+        """Radii of the capsules that cover the arm for the self-filter: the largest
+        primitive radius on the base column (moved by at most joint 1), the upper arm
+        (joints 2-3), the forearm (4-5) and the hand (6-7); 0 where a part has none."""
+        radii = [0.0, 0.0, 0.0, 0.0]
+        for moved_by, _, dims, _ in self.shapes:
+            part = min(3, moved_by // 2)
+            radii[part] = max(radii[part], float(dims[0]))
+        return tuple(radii)
 
     def joint_transforms(self, q: np.ndarray) -> np.ndarray:
         """Cumulative joint motions T_k(q) = exp(xi_1 q_1) ... exp(xi_k q_k), (N, 8, 4, 4)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
@@ -46,10 +49,8 @@ class AnalyticIk(LeafSystem):
         - speed_scale
         - status
 
-    desired_state is [q_d, v_d] (14), desired_acceleration a_d (7); status is
-    [failures, code (0 ok, 1 bad input, 2 no solution, 3 limits, 4 jump), joint-speed
-    ratio r of the step, governed ticks] for the step being emitted (the counts include
-    it).
+    desired_state is [q_d, v_d] (14), desired_acceleration a_d (7); status has the
+    fields of AnalyticIkStatus.
     """
 
     def __init__(
@@ -76,24 +77,34 @@ class AnalyticIk(LeafSystem):
         self._lo, self._hi = arm.q_lower.copy(), arm.q_upper.copy()
         self._v_lim_dt = (arm.velocity_limits * self._period).tolist()
         self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
-        # State (the last emitted step): q_d, v_d, a_d, speed_scale, failures, code,
-        # ratio, governed ticks, and the ratio growth of the last unscaled step.
-        x0 = np.concatenate([q0, np.zeros(14), [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
-        self._state = self.DeclareDiscreteState(BasicVector(x0))
+        # State: the last emitted step, in named groups.
+        zeros = np.zeros(7)
+        self._groups = {
+            "q_d": self.DeclareDiscreteState(BasicVector(q0)),
+            "v_d": self.DeclareDiscreteState(BasicVector(zeros)),
+            "a_d": self.DeclareDiscreteState(BasicVector(zeros)),
+            # speed_scale, joint-speed ratio, and the ratio growth of the last unscaled step
+            "governor": self.DeclareDiscreteState(BasicVector(np.array([1.0, 0.0, 0.0]))),
+            # failures, code, governed ticks
+            "counters": self.DeclareDiscreteState(BasicVector(np.zeros(3))),
+        }
         self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
         self._step = self.DeclareCacheEntry(
             description="ik_step",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros(27)), calc=self._calc_step
+                allocate=lambda: AbstractValue.Make(IkStep.initial(q0)), calc=self._calc_step
             ),
             prerequisites_of_calc={self._command.ticket(), self.xd_ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         deps = {self._step.ticket()}
-        self.DeclareVectorOutputPort("desired_state", 14, self._slice(0, 14), deps)
-        self.DeclareVectorOutputPort("desired_acceleration", 7, self._slice(14, 21), deps)
-        self.DeclareVectorOutputPort("speed_scale", 1, self._slice(21, 22), deps)
-        self.DeclareVectorOutputPort("status", 4, self._slice(22, 26), deps)
+        for name, size, calc in (
+            ("desired_state", 14, lambda s: s.q + s.v),
+            ("desired_acceleration", 7, lambda s: s.a),
+            ("speed_scale", 1, lambda s: [s.speed_scale]),
+            ("status", len(AnalyticIkStatus._fields), lambda s: list(s.status())),
+        ):
+            self.DeclareVectorOutputPort(name, size, self._output(calc), deps)
 
     @property
     def branch(self):
@@ -103,9 +114,9 @@ class AnalyticIk(LeafSystem):
     def period(self) -> float:
         return self._period
 
-    def _slice(self, a, b):
+    def _output(self, field_of_step):
         def calc(context, output):
-            output.SetFromVector(self._step.Eval(context)[a:b])
+            output.SetFromVector(field_of_step(self._step.Eval(context)))
 
         return calc
 
@@ -133,19 +144,36 @@ class AnalyticIk(LeafSystem):
                 return None, HOLD_JUMP
         return q, OK
 
+    def _last_step(self, context) -> IkStep:
+        def group(name):
+            return context.get_discrete_state(self._groups[name]).value().tolist()
+
+        scale, ratio, growth = group("governor")
+        failures, code, governed = group("counters")
+        return IkStep(
+            group("q_d"), group("v_d"), group("a_d"), scale, failures, code, ratio, governed, growth
+        )
+
     @timed
     def _calc_step(self, context, abstract_value):
-        x = context.get_discrete_state(self._state).value().tolist()
-        q_prev, v_prev = x[0:7], x[7:14]
-        failures, governed = x[22], x[25]
-        try:
+        last = self._last_step(context)
+        q_prev, v_prev = last.q, last.v
+        if self._command.HasValue(context):
             q, code = self._solve(self._command.Eval(context), q_prev)
-        except RuntimeError:  # pose_command unconnected
+        else:
             q, code = None, HOLD_BAD_INPUT
-        if q is None:
-            x[7:21] = [0.0] * 14  # hold q_d with v_d = a_d = 0
-            x[21] = 0.0  # and stop the vOTG
-            x[22:26] = [failures + 1, code, 0.0, governed]
+        if q is None:  # hold q_d with v_d = a_d = 0, and stop the vOTG
+            step = IkStep(
+                q_prev,
+                [0.0] * 7,
+                [0.0] * 7,
+                0.0,
+                last.failures + 1,
+                code,
+                0.0,
+                last.governed,
+                last.growth,
+            )
         else:
             inv = 1.0 / self._period
             v = [(a - b) * inv for a, b in zip(q, q_prev)]
@@ -153,18 +181,53 @@ class AnalyticIk(LeafSystem):
             # The vOTG adds up to one acceleration step on top of the scaled velocity: its
             # size in joint-speed ratio is the growth measured on the last unscaled step
             # (a scaled step hides it). Scale so that r + growth lands on the margin
-            # (0.98 / r, as in votg.md, when r is steady).
-            growth = max(0.0, ratio - x[24]) if x[21] == 1.0 else x[26]
-            x[26] = growth
-            scale = 1.0
+            # (0.98 / r when r is steady).
+            growth = max(0.0, ratio - last.ratio) if last.speed_scale == 1.0 else last.growth
+            scale, governed = 1.0, last.governed
             if ratio + growth > 1.0:
                 scale = min(1.0, max(0.0, (self._margin - growth) / ratio))
                 governed += 1
-            x[0:7], x[7:14] = q, v
-            x[14:21] = [(a - b) * inv for a, b in zip(v, v_prev)]
-            x[21] = scale
-            x[22:26] = [failures, OK, ratio, governed]
-        abstract_value.set_value(np.array(x))
+            a = [(x - y) * inv for x, y in zip(v, v_prev)]
+            step = IkStep(list(q), v, a, scale, last.failures, OK, ratio, governed, growth)
+        abstract_value.set_value(step)
 
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector(self._state).SetFromVector(self._step.Eval(context))
+        s = self._step.Eval(context)
+        g = self._groups
+        discrete_state.set_value(g["q_d"], s.q)
+        discrete_state.set_value(g["v_d"], s.v)
+        discrete_state.set_value(g["a_d"], s.a)
+        discrete_state.set_value(g["governor"], [s.speed_scale, s.ratio, s.growth])
+        discrete_state.set_value(g["counters"], [s.failures, s.code, s.governed])
+
+
+@dataclass
+class IkStep:
+    """The step AnalyticIk emits: joint commands, the governor's speed scale and counters."""
+
+    q: list  # q_d (7)
+    v: list  # v_d (7): the first difference of q_d
+    a: list  # a_d (7): the second difference
+    speed_scale: float
+    failures: float  # ticks held so far (this one included)
+    code: float  # OK or the HOLD_* reason of this tick
+    ratio: float  # joint-speed ratio r of this step
+    governed: float  # ticks the governor has slowed so far
+    growth: float  # the ratio growth of the last unscaled step
+
+    @staticmethod
+    def initial(q0) -> IkStep:
+        return IkStep(list(q0), [0.0] * 7, [0.0] * 7, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def status(self) -> AnalyticIkStatus:
+        return AnalyticIkStatus(self.failures, self.code, self.ratio, self.governed)
+
+
+class AnalyticIkStatus(NamedTuple):
+    """The fields of AnalyticIk's status port, in port order (for the step being emitted;
+    the counts include it)."""
+
+    failures: float
+    code: float  # 0 ok, 1 bad input, 2 no solution, 3 limits, 4 jump
+    joint_speed_ratio: float
+    governed_ticks: float

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -12,32 +12,15 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from srs_drake.core.callback_timing import record, timed
-from srs_drake.core.perception import kinect_axial_sigma
+from srs_drake.core.perception import CameraConfig, kinect_axial_sigma
 
 
-@dataclass(frozen=True)
-class DepthSensorConfig:
-    """Kinect v1 characteristics; every fault is off by default and seeded when on."""
+class DepthSensorStatus(NamedTuple):
+    """The fields of the sensor's status port, in port order (counts since the start)."""
 
-    period: float = 1.0 / 30.0  # frame period (s)
-    z_min: float = 0.8  # valid range (m); outside it a pixel reads 0 (no return)
-    z_max: float = 4.0
-    noise: bool = False  # axial noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2
-    pixel_dropout: float = 0.0  # probability that a pixel reads 0
-    frame_drop: float = 0.0  # probability that a frame is lost (the output holds)
-    latency_frames: int = 0  # the output is the frame captured k periods earlier
-    seed: int = 0
-
-    def __post_init__(self):
-        if not self.period > 0.0:
-            raise ValueError(f"DepthSensorConfig.period must be > 0, got {self.period}")
-        if not 0.0 < self.z_min < self.z_max:
-            raise ValueError("DepthSensorConfig: need 0 < z_min < z_max")
-        for name in ("pixel_dropout", "frame_drop"):
-            if not 0.0 <= getattr(self, name) < 1.0:
-                raise ValueError(f"DepthSensorConfig.{name} must be in [0, 1)")
-        if int(self.latency_frames) != self.latency_frames or self.latency_frames < 0:
-            raise ValueError("DepthSensorConfig.latency_frames must be a whole number >= 0")
+    captured: float
+    dropped: float
+    delivered: float
 
 
 class DepthSensor(LeafSystem):
@@ -58,13 +41,15 @@ class DepthSensor(LeafSystem):
         - capture_time
         - status
 
-    status is [frames captured, frames dropped, frames delivered].
+    status has the fields of DepthSensorStatus. The image size, rate, valid range and
+    faults are those of the CameraConfig.
     """
 
-    def __init__(self, width: int, height: int, config: DepthSensorConfig | None = None):
+    def __init__(self, config: CameraConfig | None = None):
         super().__init__()
-        self._cfg = config or DepthSensorConfig()
-        self._w, self._h = int(width), int(height)
+        self._cfg = config or CameraConfig()
+        self._cfg.validate()
+        self._w, self._h = int(self._cfg.width), int(self._cfg.height)
         self._in = self.DeclareAbstractInputPort(
             "depth_image_in", AbstractValue.Make(ImageDepth32F(self._w, self._h))
         )
@@ -88,10 +73,12 @@ class DepthSensor(LeafSystem):
             deps,
         )
         self.DeclareVectorOutputPort("capture_time", 1, self._calc_time, deps)
-        self.DeclareVectorOutputPort("status", 3, self._calc_status, deps)
+        self.DeclareVectorOutputPort(
+            "status", len(DepthSensorStatus._fields), self._calc_status, deps
+        )
 
     @property
-    def config(self) -> DepthSensorConfig:
+    def config(self) -> CameraConfig:
         return self._cfg
 
     @timed

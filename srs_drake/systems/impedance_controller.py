@@ -21,9 +21,44 @@ def impedance_gains(stiffness, damping_ratio):
     return K, 2.0 * zeta * np.sqrt(K)
 
 
+class _ImpedanceLaw:
+    """The controller's computations, shared by every scalar type of ImpedanceController_."""
+
+    @property
+    def gains(self):
+        return self._K.copy(), self._D.copy()
+
+    def _unclamped(self, context):
+        n = self._n
+        x = self._x.Eval(context)
+        xd = self._xd.Eval(context)
+        ad = self._ad.Eval(context) if self._ad.HasValue(context) else np.zeros(n)
+        self._plant.SetPositionsAndVelocities(self._ctx, x)
+        vdot = ad + self._K * (xd[:n] - x[:n]) + self._D * (xd[n:] - x[n:])
+        self._plant.CalcForceElementsContribution(self._ctx, self._forces)
+        return self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
+
+    @timed
+    def _calc_tau(self, context, output):
+        tau = self._unclamped(context)
+        if self._clamp:
+            tau = np.array(
+                [
+                    t if abs(_value(t)) <= lim else type(t)(np.sign(_value(t)) * lim)
+                    for t, lim in zip(tau, self._limits)
+                ]
+            )
+        output.SetFromVector(tau)
+
+    def _calc_saturation(self, context, output):
+        tau = self._unclamped(context)
+        sat = [1.0 if abs(_value(t)) > lim else 0.0 for t, lim in zip(tau, self._limits)]
+        output.SetFromVector(np.array([self._T(s) for s in sat]) if self._T is not float else sat)
+
+
 @TemplateSystem.define("ImpedanceController_", T_list=[float, AutoDiffXd])
 def ImpedanceController_(T):
-    class Impl(LeafSystem_[T]):
+    class Impl(LeafSystem_[T], _ImpedanceLaw):
         """tau = ID(q, v, a_d + K (q_d - q) + D (v_d - v)), gravity included, every step.
 
         The plant's own inverse dynamics (CalcForceElementsContribution, so gravity and
@@ -54,6 +89,7 @@ def ImpedanceController_(T):
             if not plant.is_finalized():
                 raise ValueError("ImpedanceController needs a finalized plant")
             self._plant_f = plant
+            self._T = T
             self._plant = plant if T is float else plant.ToScalarType[T]()
             self._ctx = self._plant.CreateDefaultContext()
             self._forces = MultibodyForces_[T](self._plant)
@@ -86,40 +122,6 @@ def ImpedanceController_(T):
                 other._clamp,
                 converter=converter,
             )
-
-        @property
-        def gains(self):
-            return self._K.copy(), self._D.copy()
-
-        def _unclamped(self, context):
-            n = self._n
-            x = self._x.Eval(context)
-            xd = self._xd.Eval(context)
-            try:  # cheaper than HasValue, which evaluates the upstream port
-                ad = self._ad.Eval(context)
-            except RuntimeError:  # unconnected: no feedforward acceleration
-                ad = np.zeros(n)
-            self._plant.SetPositionsAndVelocities(self._ctx, x)
-            vdot = ad + self._K * (xd[:n] - x[:n]) + self._D * (xd[n:] - x[n:])
-            self._plant.CalcForceElementsContribution(self._ctx, self._forces)
-            return self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
-
-        @timed
-        def _calc_tau(self, context, output):
-            tau = self._unclamped(context)
-            if self._clamp:
-                tau = np.array(
-                    [
-                        t if abs(_value(t)) <= lim else type(t)(np.sign(_value(t)) * lim)
-                        for t, lim in zip(tau, self._limits)
-                    ]
-                )
-            output.SetFromVector(tau)
-
-        def _calc_saturation(self, context, output):
-            tau = self._unclamped(context)
-            sat = [1.0 if abs(_value(t)) > lim else 0.0 for t, lim in zip(tau, self._limits)]
-            output.SetFromVector(np.array([T(s) for s in sat]) if T is not float else sat)
 
     return Impl
 

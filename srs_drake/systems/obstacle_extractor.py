@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -11,13 +12,23 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from srs_drake.core.callback_timing import timed
 from srs_drake.core.perception import (
+    EXTRACTION_OFFSET,
     ArmCapsules,
+    CameraConfig,
     CameraIntrinsics,
     ExtractorParams,
     extract_obstacles,
 )
 
 _log = logging.getLogger(__name__)
+
+
+class ExtractorStatus(NamedTuple):
+    """The fields of the extractor's status port, in port order."""
+
+    frames: float  # frames processed
+    bad_frames: float  # frames of the wrong type or size
+    frames_with_obstacle: float
 
 
 class ObstacleExtractor(LeafSystem):
@@ -41,9 +52,10 @@ class ObstacleExtractor(LeafSystem):
         - obstacle_distance
         - status
 
-    obstacle_points is 3 k (world frame), obstacle_found and obstacle_distance k;
-    arm_state is [q, v] (14); status is [frames processed, bad frames, frames with an
-    obstacle].
+    obstacle_points is 3 k (world frame), obstacle_found and obstacle_distance k (k =
+    num_points); arm_state is [q, v] (14); status has the fields of ExtractorStatus. The
+    period and valid depth range are the camera's (CameraConfig); capsule_radii (base,
+    upper arm, forearm, hand) are the arm's, from its collision geometry.
     """
 
     def __init__(
@@ -52,46 +64,51 @@ class ObstacleExtractor(LeafSystem):
         intrinsics: CameraIntrinsics,
         R_WC,
         p_WC,
+        camera: CameraConfig | None = None,
         params: ExtractorParams | None = None,
-        period: float = 1.0 / 30.0,
-        offset: float = 1e-3,
+        num_points: int = 1,
+        capsule_radii=None,
     ):
         super().__init__()
         self._arm = arm
         self._intr = intrinsics
         self._R_WC = np.asarray(R_WC, float)
         self._p_WC = np.asarray(p_WC, float)
+        self._camera = camera or CameraConfig()
         self._params = params or ExtractorParams()
-        self._k = self._params.num_clusters
+        self._k = int(num_points)
+        if self._k < 1:
+            raise ValueError(f"num_points must be >= 1, got {num_points}")
+        self._radii = capsule_radii
         self._p_W_base = arm.p_WB.copy()
         self._warned = set()
         k = self._k
-        x0 = np.concatenate([np.zeros(3 * k), np.zeros(k), np.full(k, np.inf), np.zeros(3)])
-        self._n = x0.size
-        self._state = self.DeclareDiscreteState(BasicVector(x0))
+        self._groups = {
+            "points": self.DeclareDiscreteState(BasicVector(np.zeros(3 * k))),
+            "found": self.DeclareDiscreteState(BasicVector(np.zeros(k))),
+            "distance": self.DeclareDiscreteState(BasicVector(np.full(k, np.inf))),
+            "status": self.DeclareDiscreteState(
+                BasicVector(np.zeros(len(ExtractorStatus._fields)))
+            ),
+        }
         self._depth = self.DeclareAbstractInputPort(
             "depth_image", AbstractValue.Make(ImageDepth32F(intrinsics.width, intrinsics.height))
         )
         self._arm_state = self.DeclareVectorInputPort("arm_state", 14)
-        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(offset), self._update)
-        xd = {self.xd_ticket()}
-        for name, a, b in (
-            ("obstacle_points", 0, 3 * k),
-            ("obstacle_found", 3 * k, 4 * k),
-            ("obstacle_distance", 4 * k, 5 * k),
-            ("status", 5 * k, 5 * k + 3),
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            float(self._camera.period), EXTRACTION_OFFSET, self._update
+        )
+        for port, group in (
+            ("obstacle_points", "points"),
+            ("obstacle_found", "found"),
+            ("obstacle_distance", "distance"),
+            ("status", "status"),
         ):
-            self.DeclareVectorOutputPort(name, b - a, self._slice(a, b), xd)
+            self.DeclareStateOutputPort(port, self._groups[group])
 
     @property
     def params(self) -> ExtractorParams:
         return self._params
-
-    def _slice(self, a, b):
-        def calc(context, output):
-            output.SetFromVector(context.get_discrete_state(self._state).value()[a:b])
-
-        return calc
 
     def _warn_once(self, kind: str, message: str) -> None:
         if kind not in self._warned:
@@ -116,30 +133,44 @@ class ObstacleExtractor(LeafSystem):
 
     def extract(self, depth: np.ndarray, q) -> tuple[np.ndarray, np.ndarray]:
         """The extraction on one depth array with the arm at q (as the update does)."""
-        capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base)
-        return extract_obstacles(depth, self._intr, self._R_WC, self._p_WC, capsules, self._params)
+        capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base, self._radii)
+        return extract_obstacles(
+            depth,
+            self._intr,
+            self._R_WC,
+            self._p_WC,
+            capsules,
+            self._params,
+            self._camera,
+            self._k,
+        )
 
     @timed
     def _update(self, context, discrete_state):
-        x = np.array(context.get_discrete_state(self._state).value())
-        k = self._k
-        x[5 * k] += 1
+        status = ExtractorStatus(*context.get_discrete_state(self._groups["status"]).value())
+        frames, bad, with_obstacle = (
+            status.frames + 1,
+            status.bad_frames,
+            status.frames_with_obstacle,
+        )
         q = np.asarray(self._arm_state.Eval(context))[:7]
         depth = self.depth_array(self._depth.Eval(context))
         points, dists = np.zeros((0, 3)), np.zeros(0)
         if depth is None:
-            x[5 * k + 1] += 1
+            bad += 1
         elif not np.isfinite(depth).any() or not depth.any():
             self._warn_once("empty", "a depth frame has no valid pixel (all NaN, inf or 0)")
         elif np.all(np.isfinite(q)):
             points, dists = self.extract(depth, q)
-        n = points.shape[0]
-        x[0 : 3 * k] = 0.0
-        x[3 * k : 4 * k] = 0.0
-        x[4 * k : 5 * k] = np.inf
-        x[0 : 3 * n] = points.ravel()
-        x[3 * k : 3 * k + n] = 1.0
-        x[4 * k : 4 * k + n] = dists
+        k, n = self._k, points.shape[0]
+        p, found, distance = np.zeros(3 * k), np.zeros(k), np.full(k, np.inf)
+        p[0 : 3 * n] = points.ravel()
+        found[0:n] = 1.0
+        distance[0:n] = dists
         if n:
-            x[5 * k + 2] += 1
-        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+            with_obstacle += 1
+        g = self._groups
+        discrete_state.set_value(g["points"], p)
+        discrete_state.set_value(g["found"], found)
+        discrete_state.set_value(g["distance"], distance)
+        discrete_state.set_value(g["status"], [frames, bad, with_obstacle])

@@ -1,10 +1,30 @@
 """ProximitySpeedScale: the stop-only baseline (speed scaling near the obstacle)."""
 
-from __future__ import annotations
-
 import math
+from dataclasses import dataclass
 
 from pydrake.systems.framework import LeafSystem
+
+from srs_drake.core.checks import require
+
+
+@dataclass
+class StopOnlyConfig:
+    """The stop-only baseline: scale = exp(k (d - d_thr)) for d < d_thr, k = ln(1 /
+    scale_at_contact) / d_thr, 0 at d <= 0, where d is the perceived distance between the
+    arm and the nearest obstacle point. The scenario's `stop_only` section."""
+
+    d_thr: float = 0.25  # distance below which the speed is scaled (m)
+    scale_at_contact: float = 0.001  # the scale as d reaches 0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the field out of range."""
+        require(self.d_thr > 0.0, "StopOnlyConfig", "d_thr", f"must be > 0, got {self.d_thr}")
+        ok = 0.0 < self.scale_at_contact < 1.0
+        require(ok, "StopOnlyConfig", "scale_at_contact", "must be in (0, 1)")
 
 
 def proximity_scale(d: float, d_thr: float, scale_at_contact: float = 1e-3) -> float:
@@ -36,14 +56,11 @@ class ProximitySpeedScale(LeafSystem):
         - speed_scale
     """
 
-    def __init__(self, d_thr: float = 0.25, scale_at_contact: float = 1e-3, num_points: int = 1):
+    def __init__(self, config: StopOnlyConfig | None = None, num_points: int = 1):
         super().__init__()
-        if not (d_thr > 0.0 and 0.0 < scale_at_contact < 1.0):
-            raise ValueError(
-                f"ProximitySpeedScale needs d_thr > 0 and 0 < scale_at_contact < 1, got "
-                f"{d_thr}, {scale_at_contact}"
-            )
-        self._d_thr, self._s0 = float(d_thr), float(scale_at_contact)
+        config = config or StopOnlyConfig()
+        config.validate()
+        self._d_thr, self._s0 = float(config.d_thr), float(config.scale_at_contact)
         self._K = int(num_points)
         self._in = self.DeclareVectorInputPort("speed_scale_in", 1)
         self._d = self.DeclareVectorInputPort("obstacle_distance", num_points)

@@ -1,8 +1,7 @@
 """ScriptedObstacle: obstacles moved along timed waypoints, as a SceneGraph source."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -20,40 +19,57 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
+from srs_drake.core.checks import require
+
 OBSTACLE_LABEL_BASE = 100  # render label of obstacle k: 100 + k (the arm's are body indices)
 
 
-@dataclass(frozen=True)
+@dataclass
 class ObstacleSpec:
-    """One scripted obstacle: a sphere (a hand) or a capsule (a forearm, axis along z of
-    its rpy), its centre moved piecewise linearly through [t, x, y, z] waypoints (world
-    frame, times increasing) and held after the last one."""
+    """One scripted obstacle: a sphere (a hand) or a capsule (a forearm; axis z of its
+    rpy_deg, length m), its centre moved piecewise linearly through [t, x, y, z] waypoints
+    (world frame, s and m, times increasing) and held after the last one. The same class
+    is a scenario's `obstacle` (and each entry of `obstacles`)."""
 
-    waypoints: tuple[tuple[float, float, float, float], ...]
-    radius: float = 0.05
-    shape: str = "sphere"
-    length: float = 0.0
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    waypoints: list[list[float]] = field(
+        default_factory=lambda: [[0.0, 0.9, 0.0, 0.9], [3.0, 0.55, 0.0, 0.75]]
+    )
+    radius: float = 0.05  # m
+    shape: str = "sphere"  # "sphere" | "capsule"
+    length: float = 0.0  # the capsule's cylinder length (m)
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     def __post_init__(self):
-        w = np.asarray(self.waypoints, float)
-        if w.ndim != 2 or w.shape[1] != 4 or w.shape[0] < 1:
-            raise ValueError(f"waypoints must be rows [t, x, y, z], got shape {w.shape}")
-        if not np.all(np.isfinite(w)) or np.any(np.diff(w[:, 0]) <= 0.0):
-            raise ValueError("waypoint times must be finite and strictly increasing")
-        if not self.radius > 0.0:
-            raise ValueError(f"obstacle radius must be > 0, got {self.radius}")
-        if self.shape not in ("sphere", "capsule"):
-            raise ValueError(f"obstacle shape must be 'sphere' or 'capsule', got {self.shape!r}")
-        if self.shape == "capsule" and not self.length > 0.0:
-            raise ValueError("a capsule obstacle needs length > 0")
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+
+        def req(ok, name, reason):
+            require(ok, "ObstacleSpec", name, reason)
+
+        req(self.radius > 0.0, "radius", f"must be > 0, got {self.radius}")
+        req(
+            self.shape in ("sphere", "capsule"),
+            "shape",
+            f"must be sphere or capsule, got {self.shape!r}",
+        )
+        req(self.shape != "capsule" or self.length > 0.0, "length", "must be > 0 for a capsule")
+        req(len(self.waypoints) > 0, "waypoints", "needs at least one [t, x, y, z] row")
+        for i, w in enumerate(self.waypoints):
+            ok = len(w) == 4 and all(math.isfinite(x) for x in w)
+            req(ok, f"waypoints[{i}]", f"must be 4 finite numbers [t, x, y, z], got {w}")
+            ok = i == 0 or w[0] > self.waypoints[i - 1][0]
+            req(
+                ok,
+                f"waypoints[{i}]",
+                "times must increase: strictly increasing from the previous row",
+            )
+        req(len(self.rpy_deg) == 3, "rpy_deg", "must be 3 angles")
 
     def position(self, t: float) -> np.ndarray:
         w = np.asarray(self.waypoints, float)
         return np.array([np.interp(t, w[:, 0], w[:, i]) for i in (1, 2, 3)])
-
-    def rotation(self):
-        return RollPitchYaw(*self.rpy).ToRotationMatrix()
 
 
 class ScriptedObstacle(LeafSystem):
@@ -77,6 +93,12 @@ class ScriptedObstacle(LeafSystem):
         self._specs = tuple(obstacles)
         if not self._specs:
             raise ValueError("ScriptedObstacle needs at least one obstacle")
+        for spec in self._specs:
+            spec.validate()
+        self._rotations = [
+            RollPitchYaw(*(math.radians(a) for a in s.rpy_deg)).ToRotationMatrix()
+            for s in self._specs
+        ]
         self._source_id = scene_graph.RegisterSource("scripted_obstacle")
         self._frame_ids, self._geometry_ids = [], []
         for k, spec in enumerate(self._specs):
@@ -119,8 +141,8 @@ class ScriptedObstacle(LeafSystem):
     def _calc_poses(self, context, output):
         t = context.get_time()
         poses = output.get_mutable_value()
-        for spec, frame_id in zip(self._specs, self._frame_ids):
-            poses.set_value(frame_id, RigidTransform(spec.rotation(), spec.position(t)))
+        for spec, R, frame_id in zip(self._specs, self._rotations, self._frame_ids):
+            poses.set_value(frame_id, RigidTransform(R, spec.position(t)))
 
     def _calc_centres(self, context, output):
         t = context.get_time()

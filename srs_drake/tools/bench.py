@@ -482,7 +482,7 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
             rtf(build_diagram(scenario).diagram) for _ in range(reps)
         ),
         "realtime_factor_no_camera": statistics.median(
-            rtf(build_diagram(scenario, avoidance=False).diagram) for _ in range(reps)
+            rtf(build_diagram(scenario, method="none").diagram) for _ in range(reps)
         ),
         "realtime_factor_camera_only": statistics.median(rtf(camera_only()) for _ in range(reps)),
     }

@@ -60,10 +60,7 @@ def _commanded_points(result: RunResult, stride: int):
 def plot_trajectories(result: RunResult, path: Path) -> None:
     """The paper's Fig. 9: commands as hollow circles, trajectories as lines (tip red,
     wrist blue, elbow green), and the obstacle point seen by the camera (light blue)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     arm = result.built.arm
     _, x = result.logs["arm_state"]
@@ -73,7 +70,7 @@ def plot_trajectories(result: RunResult, path: Path) -> None:
         for key in actual:
             actual[key].append(pts[key])
     commanded = _commanded_points(result, 120)
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     colors = {"T": "red", "W": "blue", "E": "green"}
     names = {"T": "tip", "W": "wrist", "E": "elbow"}
@@ -111,16 +108,14 @@ def plot_trajectories(result: RunResult, path: Path) -> None:
     ax.legend(loc="upper left", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_clearance(result: RunResult, path: Path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=(7, 3.5))
 
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax = fig.subplots()
     t, c = result.logs["true_clearance"]
     ax.plot(t, 100 * c[0], label=f"{result.metrics['method']}")
     if result.baseline_logs:
@@ -133,7 +128,6 @@ def plot_clearance(result: RunResult, path: Path) -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def summary_table(results: list[RunResult]) -> str:

@@ -140,12 +140,11 @@ def bandwidth_hz(freqs, magnitude) -> float:
 
 
 def plot(spectra: dict, bode, path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=(7, 9))
 
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7, 9))
+    (a1, a2, a3) = fig.subplots(3, 1)
     f = spectra["freqs"]
     a1.semilogy(f[1:], spectra["joint_psd_raw"][1:], label="raw RVG targets (120 ms steps)")
     a1.semilogy(f[1:], spectra["joint_psd_votg"][1:], label="with the vOTG")
@@ -165,4 +164,3 @@ def plot(spectra: dict, bode, path) -> None:
     a2.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -389,12 +389,11 @@ def format_report(rep: dict) -> str:
 def plot(rep: dict, path) -> None:
     """Closed-loop eigenvalues with the unit circle, and the RVG iteration's spectral
     radius over lambda for each (D_max, rho), marked by what iterating showed."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=(10, 4))
 
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    (a1, a2) = fig.subplots(1, 2)
     ev = np.array(rep["eigenvalues"])
     th = np.linspace(0, 2 * np.pi, 400)
     a1.plot(np.cos(th), np.sin(th), color="gray", lw=0.8)
@@ -429,4 +428,3 @@ def plot(rep: dict, path) -> None:
     a2.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

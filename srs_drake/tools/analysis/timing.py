@@ -10,7 +10,8 @@ import time
 import numpy as np
 
 from srs_drake.assembly.diagram import build_diagram
-from srs_drake.assembly.simulate import reaction_latency, simulate
+from srs_drake.assembly.metrics import reaction_latency
+from srs_drake.assembly.simulate import simulate
 from srs_drake.core.callback_timing import recording
 
 PERIODIC = ("vector_otg", "reaction_vector_generator", "depth_sensor", "obstacle_extractor")
@@ -102,13 +103,11 @@ def format_report(rep: dict) -> str:
 
 
 def plot(rep: dict, path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     names = sorted(rep["callback_us"], key=lambda n: -rep["callback_us"][n]["mean"])
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig = Figure(figsize=(7, 3.5))
+    ax = fig.subplots()
     ax.barh(names, [rep["callback_us"][n]["mean"] for n in names], label="mean")
     ax.barh(names, [rep["callback_us"][n]["p99"] for n in names], alpha=0.3, label="p99")
     ax.set_xscale("log")
@@ -116,4 +115,3 @@ def plot(rep: dict, path) -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

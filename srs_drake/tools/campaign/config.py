@@ -1,0 +1,113 @@
+"""The campaign file: CampaignConfig (a base scenario and the ranges to sample), loaded
+with yaml_load_typed and validated with one-line errors naming the key."""
+
+import dataclasses as dc
+from pathlib import Path
+
+from srs_drake.assembly.scenario import (
+    METHODS,
+    Scenario,
+    ScenarioError,
+    check_types,
+    one_line,
+    resolve_scenarios_path,
+    validate_scenario,
+)
+
+
+@dc.dataclass
+class CampaignConfig:
+    description: str = ""
+    # Runs per method, the base seed, the methods (srs_drake.assembly.scenario.METHODS).
+    runs: int = 200
+    seed: int = 0
+    methods: list[str] = dc.field(default_factory=lambda: list(METHODS))
+    # The base scenario: arm, reaction, vOTG, camera and stop-only settings. Its duration,
+    # task and obstacles are replaced by each run's draw.
+    scenario: Scenario = dc.field(default_factory=Scenario)
+    # Start pose: each joint of scenario.arm.q_task perturbed uniformly by +- this (rad);
+    # a draw not 0.1 rad inside the limits, or with |q2| or |q6| < 0.2 rad, fails its run.
+    start_pose_spread: float = 0.3
+    # Task: the tip moves back and forth by +- task_amplitude (m) along a random
+    # horizontal direction at task_speed (m/s). 0 holds the task pose.
+    task_amplitude: float = 0.08
+    task_speed: float = 0.08
+    # Obstacle: a sphere of this radius (m), speed range (m/s), starting this far (m) from
+    # the target point, held still for `hold` s, parked on the point for `park` s, then
+    # leaving; the run ends `after` s after it starts to leave.
+    obstacle_radius: float = 0.05
+    speed: list[float] = dc.field(default_factory=lambda: [0.2, 0.5])
+    approach_distance: float = 0.5
+    hold: float = 0.3
+    park: float = 1.0
+    after: float = 0.8
+    # Target point: arc-length fraction of S-E-W-T, uniform in this range.
+    target_range: list[float] = dc.field(default_factory=lambda: [0.2, 1.0])
+    # Approach directions: uniform on the sphere, redrawn while the start is below
+    # min_start_height (m) or the path passes the arm before its last 0.15 m.
+    min_start_height: float = 0.15
+
+
+class CampaignError(ValueError):
+    """A campaign file that cannot be used; the message is one line."""
+
+
+def validate_campaign(c: CampaignConfig, where: str) -> None:
+    def bad(key, msg):
+        raise CampaignError(f"{where}: '{key}' {msg}")
+
+    if c.runs < 1:
+        bad("runs", f"must be >= 1, got {c.runs}")
+    unknown = [m for m in c.methods if m not in METHODS]
+    if unknown or not c.methods:
+        bad("methods", f"must be a non-empty list of {', '.join(METHODS)}, got {c.methods}")
+    if len(set(c.methods)) != len(c.methods):
+        bad("methods", f"lists a method twice: {c.methods}")
+    if len(c.speed) != 2 or not 0.0 < c.speed[0] <= c.speed[1]:
+        bad("speed", f"must be [min, max] with 0 < min <= max (m/s), got {c.speed}")
+    if len(c.target_range) != 2 or not 0.0 <= c.target_range[0] <= c.target_range[1] <= 1.0:
+        bad("target_range", f"must be [lo, hi] within [0, 1], got {c.target_range}")
+    for key in ("obstacle_radius", "approach_distance"):
+        if not getattr(c, key) > 0.0:
+            bad(key, "must be > 0")
+    for key in ("start_pose_spread", "task_amplitude", "hold", "park", "after"):
+        if not getattr(c, key) >= 0.0:
+            bad(key, "must be >= 0")
+    if c.task_amplitude > 0.0 and not c.task_speed > 0.0:
+        bad("task_speed", "must be > 0 when task_amplitude > 0")
+    try:
+        validate_scenario(c.scenario, f"{where}: scenario")
+    except ScenarioError as e:
+        raise CampaignError(str(e)) from None
+
+
+def load_campaign(path) -> CampaignConfig:
+    """A campaign file (CampaignError naming the file and key on any problem)."""
+    from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignError(f"{path}: no such campaign file")
+    try:
+        raw = yaml_load(filename=str(path))
+    except Exception as e:  # noqa: BLE001
+        raise CampaignError(f"{path}: not valid YAML: {one_line(e)}") from None
+    if not isinstance(raw, dict):
+        raise CampaignError(f"{path}: expected a mapping of campaign keys")
+    where = str(path)
+    try:
+        check_types(raw, CampaignConfig, "", where)
+    except ScenarioError as e:
+        raise CampaignError(str(e)) from None
+    try:
+        config = yaml_load_typed(schema=CampaignConfig, filename=str(path))
+    except Exception as e:  # noqa: BLE001
+        raise CampaignError(f"{where}: {one_line(e)}") from None
+    validate_campaign(config, where)
+    config.scenario.source = str(path)
+    return config
+
+
+def resolve_campaign_path(name_or_path) -> Path:
+    """A path, or the name of a shipped campaign (srs_drake/scenarios/NAME.yaml)."""
+    return resolve_scenarios_path(name_or_path)

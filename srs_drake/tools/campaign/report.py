@@ -1,0 +1,206 @@
+"""The campaign report: the summary table, the breakdown by targeted part and speed, and
+the plots (drawn on matplotlib Figures, without touching the global backend)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from srs_drake.tools.campaign.config import CampaignConfig
+from srs_drake.tools.campaign.sampling import campaign_arm
+from srs_drake.tools.campaign.statistics import paired_counts, summarize
+from srs_drake.tools.campaign.table import read_rows
+
+_LABELS = {
+    "rvg": "RVG (120 ms)",
+    "rvg-event": "RVG, event-triggered",
+    "tip-only": "tip only",
+    "stop-only": "stop-only scaling",
+    "none": "no avoidance",
+}
+
+
+def _pct(x) -> str:
+    return "n/a" if not math.isfinite(x) else f"{100 * x:.1f} %"
+
+
+def _cm(x) -> str:
+    return "n/a" if not math.isfinite(x) else f"{100 * x:+.1f}"
+
+
+def _ms(x) -> str:
+    return "n/a" if not math.isfinite(x) else f"{1000 * x:.0f}"
+
+
+def format_summary(summary: dict) -> str:
+    """The per-method table (Markdown)."""
+    lines = [
+        "| method | runs | failed | collisions | rate | Wilson 95 % | clearance median / p5 / "
+        "min (cm) | latency median / p95 / max (ms) | max joint speed / limit | limit "
+        "violations | IK-hold runs | non-finite |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m, s in summary.items():
+        lo, hi = s["collision_rate_ci95"]
+        lines.append(
+            f"| {_LABELS.get(m, m)} | {s['runs']} | {s['failed']} | {s['collisions']} | "
+            f"{_pct(s['collision_rate'])} | {_pct(lo)} - {_pct(hi)} | "
+            f"{_cm(s['min_clearance_median_m'])} / {_cm(s['min_clearance_p05_m'])} / "
+            f"{_cm(s['min_clearance_min_m'])} | {_ms(s['reaction_latency_median_s'])} / "
+            f"{_ms(s['reaction_latency_p95_s'])} / {_ms(s['reaction_latency_max_s'])} | "
+            f"{s['max_joint_speed_ratio']:.3f} | {s['joint_limit_violations']} | "
+            f"{s['ik_failure_runs']} | {s['non_finite_runs']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
+    """collision_rate.png (rates with Wilson 95 % intervals), clearance.png (the
+    distribution of each run's minimum clearance) and latency.png (reaction latency of
+    the RVG methods)."""
+    from matplotlib.figure import Figure
+
+    out_dir = Path(out_dir)
+    methods = list(summary)
+    labels = [_LABELS.get(m, m) for m in methods]
+    paths = []
+
+    fig = Figure(figsize=(7, 3.6))
+
+    ax = fig.subplots()
+    rate = np.array([summary[m]["collision_rate"] for m in methods]) * 100
+    ci = np.array([summary[m]["collision_rate_ci95"] for m in methods]) * 100
+    ax.bar(labels, rate, color="#4c72b0")
+    ax.errorbar(labels, rate, yerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="none", c="k", capsize=4)
+    for x, (r, m) in enumerate(zip(rate, methods)):
+        n = summary[m]["runs"] - summary[m]["failed"]
+        ax.text(x, ci[x, 1] + 1.5, f"{r:.1f} %\n(n={n})", ha="center", va="bottom", fontsize=8)
+    ax.set_ylabel("collision rate (%)")
+    ax.set_ylim(0, max(10.0, float(np.nanmax(ci[:, 1]))) * 1.18)
+    ax.set_title("Collisions per method, Wilson 95 % intervals")
+    ax.tick_params(axis="x", labelsize=8)
+    fig.tight_layout()
+    paths.append(out_dir / "collision_rate.png")
+    fig.savefig(paths[-1], dpi=120)
+
+    fig = Figure(figsize=(7, 3.6))
+
+    ax = fig.subplots()
+    for m, label in zip(methods, labels):
+        c = np.sort(
+            [r["min_clearance_m"] * 100 for r in rows if r["method"] == m and not r["error"]]
+        )
+        if c.size:
+            ax.step(c, np.arange(1, c.size + 1) / c.size, where="post", label=label)
+    ax.axvline(0.0, c="r", lw=0.8, ls="--")
+    ax.set_xlabel("minimum clearance of a run (cm; < 0 is a collision)")
+    ax.set_ylabel("fraction of runs")
+    ax.set_title("Distribution of the minimum clearance (ECDF)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    paths.append(out_dir / "clearance.png")
+    fig.savefig(paths[-1], dpi=120)
+
+    rvg = [m for m in methods if m in ("rvg", "rvg-event")]
+    if rvg:
+        fig = Figure(figsize=(7, 3.2))
+        ax = fig.subplots()
+        bins = np.linspace(0.0, 300.0, 61)
+        for m in rvg:
+            lat = np.array(
+                [r["reaction_latency_s"] for r in rows if r["method"] == m and not r["error"]]
+            )
+            lat = lat[np.isfinite(lat)] * 1000
+            if lat.size:
+                beyond = int(np.sum(lat > bins[-1]))
+                ax.hist(
+                    np.minimum(lat, bins[-1] - 1e-9),
+                    bins=bins,
+                    histtype="step",
+                    lw=1.5,
+                    label=f"{_LABELS.get(m, m)} (n={lat.size}; {beyond} beyond "
+                    f"{bins[-1]:.0f} ms, in the last bin)",
+                )
+        ax.axvline(1000 / 30, c="grey", ls=":", lw=1)
+        ax.text(1000 / 30 + 2, ax.get_ylim()[1] * 0.9, "one frame", fontsize=7, color="grey")
+        ax.set_xlabel("reaction latency (ms): obstacle in range -> first non-zero reaction")
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(out_dir / "latency.png")
+        fig.savefig(paths[-1], dpi=120)
+    return paths
+
+
+def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
+    """Collisions by where the obstacle aimed (upper arm, forearm, hand: the segments of
+    S-E-W-T at the task configuration) and by its speed (three equal bins), per method."""
+    pts = campaign_arm(config.scenario.arm.model).points(config.scenario.arm.q_task)
+    L = [float(np.linalg.norm(pts[b] - pts[a])) for a, b in (("S", "E"), ("E", "W"), ("W", "T"))]
+    cuts = np.cumsum(L)[:2] / sum(L)
+    v0, v1 = config.speed
+    edges = np.linspace(v0, v1, 4)
+    head = ["upper arm", "forearm", "hand"] + [
+        f"{edges[i]:.2f}-{edges[i + 1]:.2f} m/s" for i in range(3)
+    ]
+    lines = [
+        "| method | " + " | ".join(head) + " |",
+        "|---|" + "---|" * len(head),
+    ]
+    for m in methods:
+        ok = [r for r in rows if r["method"] == m and not r["error"]]
+        part = np.searchsorted(cuts, [r["target_fraction"] for r in ok], side="right")
+        vbin = np.clip(np.searchsorted(edges, [r["speed_mps"] for r in ok], side="right") - 1, 0, 2)
+        cells = []
+        for groups in (part, vbin):
+            for g in range(3):
+                sel = [r for r, x in zip(ok, groups) if x == g]
+                k = sum(bool(r["collided"]) for r in sel)
+                cells.append(f"{k}/{len(sel)}" + (f" ({100 * k / len(sel):.0f} %)" if sel else ""))
+        lines.append(f"| {_LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
+    """report.md, summary.json and the plots from out_dir/results.csv."""
+    import json
+
+    out_dir = Path(out_dir)
+    # Rows are appended in the order the workers finish them; sort them so the report
+    # depends on the results only.
+    order = {m: i for i, m in enumerate(config.methods)}
+    rows = sorted(
+        read_rows(out_dir / "results.csv"),
+        key=lambda r: (r["run"], order.get(r["method"], len(order)), r["method"]),
+    )
+    methods = [m for m in config.methods if any(r["method"] == m for r in rows)]
+    summary = summarize(rows, methods)
+    pairs = {m: paired_counts(rows, "rvg", m) for m in methods if m != "rvg" and "rvg" in methods}
+    errors = [r for r in rows if r["error"]]
+    table = format_summary(summary)
+    text = [
+        f"# Campaign: {config.description or 'srs-drake sweep'}\n",
+        f"{config.runs} runs per method, seed {config.seed}; every method on the same draws.\n",
+        table,
+    ]
+    if pairs:
+        text.append("\nPaired (same draws): runs where only one of the two collided\n")
+        text.append("| vs | runs | only RVG | only the other |\n|---|---|---|---|")
+        for m, p in pairs.items():
+            text.append(
+                f"| {_LABELS.get(m, m)} | {p['runs']} | {p['only_rvg']} | {p[f'only_{m}']} |"
+            )
+        text.append("")
+    text.append("\nCollisions by the target's part of the arm and by the obstacle's speed\n")
+    text.append(breakdown(config, rows, methods))
+    if errors:
+        text.append(f"\n{len(errors)} run(s) failed:\n")
+        text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]
+    paths = plot_campaign(rows, summary, out_dir)
+    text.append("\n" + " ".join(f"![{p.stem}]({p.name})" for p in paths) + "\n")
+    report = "\n".join(text)
+    (out_dir / "report.md").write_text(report)
+    with (out_dir / "summary.json").open("w") as f:
+        json.dump({"methods": summary, "paired_vs_rvg": pairs}, f, indent=2, default=float)
+    return table, summary

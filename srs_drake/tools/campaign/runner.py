@@ -1,0 +1,157 @@
+"""Running a campaign on Dask distributed (a local cluster on 127.0.0.1 or a scheduler),
+resuming from the rows already written; run_one recomputes one row."""
+
+import dataclasses as dc
+import logging
+import math
+import time
+import traceback
+from pathlib import Path
+
+from srs_drake.assembly.scenario import (
+    METHODS,
+    one_line,
+)
+from srs_drake.tools.campaign.config import CampaignConfig, CampaignError
+from srs_drake.tools.campaign.sampling import sample_run
+from srs_drake.tools.campaign.table import COLUMNS, RESULT_KEYS, ResultsTable
+
+
+def run_one(config: CampaignConfig, index: int, method: str) -> dict:
+    """The row of run `index` with `method`. An error in the run (not in the arguments)
+    is recorded in the row's `error` column with NaN results."""
+    from srs_drake.assembly.simulate import run_method
+
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+    t0 = time.perf_counter()
+    row = {"method": method, "run": int(index), "seed": int(config.seed), "error": ""}
+    try:
+        scenario, draws = sample_run(config, index)
+        row.update(draws)
+        _, _, metrics = run_method(scenario, method, progress=False)
+        row.update({k: metrics[k] for k in RESULT_KEYS})
+    except Exception as e:  # noqa: BLE001 (recorded, the campaign goes on)
+        last = traceback.extract_tb(e.__traceback__)[-1]
+        # Where it was raised, without the line number (the row must not change with an
+        # edit elsewhere in the file).
+        row["error"] = (
+            f"{type(e).__name__}: {one_line(e)} (in {Path(last.filename).stem}.{last.name})"
+        )
+    row["wall_s"] = time.perf_counter() - t0
+    return {k: row.get(k, math.nan) for k in COLUMNS}
+
+
+def fingerprint(config: CampaignConfig) -> dict:
+    """What the rows depend on: the whole config but the number of runs."""
+    d = dc.asdict(config)
+    d.pop("runs")
+    d["scenario"].pop("source", None)
+    d["scenario"].pop("name", None)
+    return d
+
+
+def check_out_dir(config: CampaignConfig, out_dir) -> None:
+    """An output folder belongs to one campaign: its config (but `runs`) is kept in
+    campaign.json, and resuming with another config is refused (rows would mix)."""
+    import json
+
+    path = Path(out_dir) / "campaign.json"
+    mine = json.loads(json.dumps(fingerprint(config)))
+    if path.is_file():
+        theirs = json.loads(path.read_text())
+        if theirs != mine:
+            keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+            raise CampaignError(
+                f"{out_dir} holds a campaign with another configuration (differs in "
+                f"{', '.join(keys)}); use another --out or remove it"
+            )
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(mine, indent=2) + "\n")
+
+
+def make_client(workers: int = 2, scheduler: str | None = None):
+    """A Dask client: to `scheduler` (an address such as tcp://host:8786) if given, else a
+    local cluster of `workers` single-threaded processes, everything (the scheduler's
+    status page too, on a free port) listening on 127.0.0.1 only."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler)
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+        memory_limit=0,
+        # Closing a local cluster can race a worker's heartbeat, which distributed logs as
+        # an ERROR with a traceback (dask/distributed#7105): benign, so the workers' logs
+        # are kept to CRITICAL. A run's own errors come back in its row.
+        silence_logs=logging.CRITICAL,
+    )
+    return Client(cluster)
+
+
+def run_campaign(
+    config: CampaignConfig,
+    out_dir,
+    workers: int = 2,
+    scheduler: str | None = None,
+    limit: int | None = None,
+    progress=None,
+) -> dict:
+    """Runs every (run, method) not yet in out_dir/results.csv on Dask, appending rows as
+    they finish. limit: stop after that many new rows. Returns {"computed": n, "skipped":
+    n, "failed": n}."""
+    from distributed import as_completed
+
+    check_out_dir(config, out_dir)
+    table = ResultsTable(Path(out_dir) / "results.csv")
+    todo = [(i, m) for i in range(config.runs) for m in config.methods if (i, m) not in table.done]
+    skipped = config.runs * len(config.methods) - len(todo)
+    if limit is not None:
+        todo = todo[: max(0, int(limit))]
+    counts = {"computed": 0, "skipped": skipped, "failed": 0}
+    if not todo:
+        return counts
+    client = make_client(workers, scheduler)
+    try:
+        futures = {
+            client.submit(run_one, config, i, m, pure=False, key=f"srs-drake-run-{i}-{m}"): (i, m)
+            for i, m in todo
+        }
+        t0 = time.perf_counter()
+        for future in as_completed(futures):
+            i, m = futures[future]
+            try:
+                row = future.result()
+            except Exception as e:  # noqa: BLE001 (a worker lost, say: recorded)
+                row = {k: math.nan for k in COLUMNS}
+                row.update(
+                    method=m, run=i, seed=config.seed, error=f"{type(e).__name__}: {one_line(e)}"
+                )
+            table.append(row)
+            counts["computed"] += 1
+            counts["failed"] += bool(row["error"])
+            if progress:
+                done = counts["computed"]
+                eta = (time.perf_counter() - t0) / done * (len(todo) - done)
+                progress(
+                    f"[{done}/{len(todo)}] run {i} {m}: "
+                    + (
+                        f"error {row['error']}"
+                        if row["error"]
+                        else f"clearance {row['min_clearance_m'] * 100:+.1f} cm"
+                    )
+                    + f"  (eta {eta / 60:.1f} min)"
+                )
+    finally:
+        cluster = getattr(client, "cluster", None)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return counts

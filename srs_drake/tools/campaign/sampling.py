@@ -1,0 +1,160 @@
+"""Sampling one run of a campaign: every draw from numpy's generator seeded with [seed, run]
+alone, so any row can be recomputed exactly."""
+
+import copy
+import math
+
+import numpy as np
+
+from srs_drake.core.task_motion import TaskMotion
+from srs_drake.systems.scripted_obstacle import ObstacleSpec
+from srs_drake.tools.campaign.config import CampaignConfig
+
+_ARMS = {}
+
+
+def campaign_arm(model: str):
+    if model not in _ARMS:
+        from srs_drake.core.kinematics import SrsArm
+        from srs_drake.plant.models import model_path
+
+        _ARMS[model] = SrsArm.from_model_file(model_path(model))
+    return _ARMS[model]
+
+
+def _task_waypoints(direction_xy, amplitude, speed, duration):
+    """[t, dx, dy, dz, dpsi] rows of a triangle wave 0 -> +A -> -A -> +A ... (m)."""
+    if amplitude == 0.0:
+        return []
+    rows, t, x, sign = [[0.0, 0.0, 0.0, 0.0, 0.0]], 0.0, 0.0, 1.0
+    while t < duration:
+        x_next = sign * amplitude
+        t += abs(x_next - x) / speed
+        x, sign = x_next, -sign
+        rows.append([t, x * direction_xy[0], x * direction_xy[1], 0.0, 0.0])
+    return rows
+
+
+def _skeleton_point(pts, fraction):
+    """The point at an arc-length fraction of the polyline S-E-W-T."""
+    chain = [np.asarray(pts[k], float) for k in ("S", "E", "W", "T")]
+    lengths = [float(np.linalg.norm(b - a)) for a, b in zip(chain, chain[1:])]
+    s = fraction * sum(lengths)
+    for i, L in enumerate(lengths):
+        if s <= L or i == len(lengths) - 1:
+            return chain[i] + (chain[i + 1] - chain[i]) * (min(1.0, s / L) if L > 0 else 0.0)
+        s -= L
+    return chain[-1]
+
+
+def _path_clear_of_arm(pts, start, target, clearance):
+    """Whether the approach from start to target stays `clearance` from the skeleton
+    until its last 0.15 m."""
+    from srs_drake.core.reaction import arm_threat_distance
+
+    L = float(np.linalg.norm(target - start))
+    for f in np.linspace(0.0, max(0.0, 1.0 - 0.15 / L), 24):
+        if arm_threat_distance(pts, start + f * (target - start)) < clearance:
+            return False
+    return True
+
+
+# The task path must stay this far inside the joint limits (rad) where it is checked, so
+# that the vOTG's path between the checks stays inside too.
+TASK_LIMIT_MARGIN = 0.05
+
+
+def sample_run(config: CampaignConfig, index: int):
+    """(scenario, draws) of run `index`: the same for every method and every call."""
+    rng = np.random.default_rng([int(config.seed), int(index)])
+    base = config.scenario
+    arm = campaign_arm(base.arm.model)
+    camera_seed = int(rng.integers(2**31 - 1))
+    # The start pose and the task: drawn once; a draw that cannot be run is an error of
+    # this run (recorded), not redrawn, so that the draws do not depend on the arm.
+    q0 = np.asarray(base.arm.q_task, float)
+    q0 = q0 + rng.uniform(-config.start_pose_spread, config.start_pose_spread, 7)
+    phi = rng.uniform(0.0, 2 * math.pi)
+    lo, hi = arm.q_lower + 0.1, arm.q_upper - 0.1
+    outside = [i + 1 for i in range(7) if not lo[i] < q0[i] < hi[i]]
+    if outside:
+        raise ValueError(
+            f"run {index}: the drawn start pose is not 0.1 rad inside the joint limits at "
+            f"q{outside[0]} = {q0[outside[0] - 1]:.3f} rad"
+        )
+    if abs(q0[1]) < 0.2 or abs(q0[5]) < 0.2:
+        raise ValueError(f"run {index}: the drawn start pose is within 0.2 rad of q2 or q6 = 0")
+    branch = arm.branch(q0)
+    for attempt in range(1, 201):  # noqa: B007 (recorded in the draws)
+        speed = rng.uniform(*config.speed)
+        fraction = rng.uniform(*config.target_range)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        t_arrive = config.hold + config.approach_distance / speed
+        t_leave = t_arrive + config.park
+        duration = t_leave + config.after
+        task = _task_waypoints(
+            (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
+        )
+        source = TaskMotion.from_configuration(arm, q0, task)
+        # The task must stay reachable on the start pose's branch, within the limits.
+        q, q_arrive = list(q0), None
+        for t in np.unique(np.append(np.linspace(0.0, duration, 41), t_arrive)):
+            p, R, psi = source.pose(t)
+            try:
+                q = arm.ik_on_branch(R, p, psi, branch, q)
+            except ValueError:
+                q = None
+            if q is None or not arm.within_limits(q, tolerance=-TASK_LIMIT_MARGIN):
+                raise ValueError(
+                    f"run {index}: the drawn task leaves the reachable set at t = {t:.2f} s"
+                )
+            if t == t_arrive:
+                q_arrive = np.array(q)
+        pts = arm.points(q_arrive)
+        target = _skeleton_point(pts, fraction)
+        start = target + config.approach_distance * u
+        if start[2] < config.min_start_height:
+            continue
+        if not _path_clear_of_arm(pts, start, target, config.obstacle_radius + 0.07):
+            continue
+        break
+    else:
+        raise RuntimeError(f"run {index}: no valid approach in 200 attempts (check the ranges)")
+    t_gone = t_leave + config.approach_distance / speed
+    waypoints = [
+        [0.0, *start],
+        [config.hold, *start],
+        [t_arrive, *target],
+        [t_leave, *target],
+        [t_gone, *start],
+    ]
+    s = copy.deepcopy(base)
+    s.name = f"run-{index}"
+    s.duration = float(duration)
+    s.arm.q_task = [float(x) for x in q0]
+    s.task.waypoints = [[float(x) for x in row] for row in task]
+    s.obstacles = []
+    s.obstacle = ObstacleSpec(
+        shape="sphere",
+        radius=config.obstacle_radius,
+        waypoints=[[float(x) for x in row] for row in waypoints],
+    )
+    s.camera.seed = camera_seed
+    draws = {
+        "run": int(index),
+        "seed": int(config.seed),
+        "attempts": attempt,
+        "q_start": " ".join(repr(float(x)) for x in q0),
+        "task_direction_deg": math.degrees(phi),
+        "speed_mps": float(speed),
+        "target_fraction": float(fraction),
+        "target_x": float(target[0]),
+        "target_y": float(target[1]),
+        "target_z": float(target[2]),
+        "approach_azimuth_deg": math.degrees(math.atan2(u[1], u[0])),
+        "approach_elevation_deg": math.degrees(math.asin(max(-1.0, min(1.0, u[2])))),
+        "camera_seed": camera_seed,
+        "duration_s": float(duration),
+    }
+    return s, draws

@@ -1,0 +1,74 @@
+"""Collision rates with Wilson 95 % intervals, per method and paired between methods."""
+
+import math
+
+import numpy as np
+
+from srs_drake.assembly.scenario import (
+    METHODS,
+)
+
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default); (nan, nan) for
+    n = 0."""
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denom
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def summarize(rows: list[dict], methods=None) -> dict:
+    """Per method: runs, failures, collisions, the rate with its Wilson 95 % interval,
+    clearance quantiles, latency and safety counts."""
+    methods = methods or sorted({r["method"] for r in rows}, key=METHODS.index)
+    out = {}
+    for m in methods:
+        mine = [r for r in rows if r["method"] == m]
+        ok = [r for r in mine if not r["error"]]
+        n, k = len(ok), sum(bool(r["collided"]) for r in ok)
+        lo, hi = wilson_interval(k, n)
+        c = np.array([r["min_clearance_m"] for r in ok], float)
+        lat = np.array([r["reaction_latency_s"] for r in ok], float)
+        lat = lat[np.isfinite(lat)]
+        out[m] = {
+            "runs": len(mine),
+            "failed": len(mine) - n,
+            "collisions": k,
+            "collision_rate": k / n if n else math.nan,
+            "collision_rate_ci95": [lo, hi],
+            "min_clearance_median_m": float(np.median(c)) if n else math.nan,
+            "min_clearance_p05_m": float(np.percentile(c, 5)) if n else math.nan,
+            "min_clearance_min_m": float(c.min()) if n else math.nan,
+            "reaction_latency_median_s": float(np.median(lat)) if lat.size else math.nan,
+            "reaction_latency_p95_s": float(np.percentile(lat, 95)) if lat.size else math.nan,
+            "reaction_latency_max_s": float(lat.max()) if lat.size else math.nan,
+            "joint_limit_violations": int(sum(r["joint_limit_violations"] for r in ok)),
+            "non_finite_runs": int(sum(not r["all_finite"] for r in ok)),
+            "ik_failure_runs": int(sum(r["ik_failures"] > 0 for r in ok)),
+            "max_joint_speed_ratio": float(
+                max((r["max_joint_speed_ratio"] for r in ok), default=math.nan)
+            ),
+        }
+    return out
+
+
+def paired_counts(rows: list[dict], method: str, other: str) -> dict:
+    """On the runs both methods finished: how often only one of them collided."""
+    by = {}
+    for r in rows:
+        if not r["error"]:
+            by.setdefault(r["run"], {})[r["method"]] = bool(r["collided"])
+    both = [v for v in by.values() if method in v and other in v]
+    return {
+        "runs": len(both),
+        f"only_{method}": sum(v[method] and not v[other] for v in both),
+        f"only_{other}": sum(v[other] and not v[method] for v in both),
+    }

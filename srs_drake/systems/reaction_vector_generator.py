@@ -53,8 +53,9 @@ class ReactionVectorGenerator(LeafSystem):
     trigger="event" [ext] adds an update after each camera frame (twice the extractor's
     offset after it, so the extractor has processed the frame) whenever the nearest found
     obstacle point is closer to the arm's skeleton S-E-W-T than at the previous update and
-    within the reaction's cut-off; each update then applies the elapsed share of a period of the reaction (and of lambda), so
-    the reaction per second is the periodic one's and only its latency changes.
+    within the reaction's cut-off; each update then applies the elapsed share of a period
+    of the reaction (and of lambda), so the reaction per second is the periodic one's and
+    only its latency changes.
 
     .. pydrake_system::
 

@@ -1,4 +1,26 @@
-"""Public import path of the kinematics math; it lives in srs_drake.core.kinematics."""
+"""Public import path of the S-R-S kinematics; it lives in srs_drake.core.kinematics.
 
+SrsArm here is the core class with the two constructors that read a Drake model (plant
+adapters, srs_drake.plant.arm_reader): SrsArm.from_plant and SrsArm.from_model_file.
+"""
+
+from srs_drake.core import kinematics as _core
 from srs_drake.core.kinematics import *  # noqa: F403
 from srs_drake.core.kinematics import __all__  # noqa: F401
+from srs_drake.plant.arm_reader import load_srs_arm, read_srs_arm
+
+
+class SrsArm(_core.SrsArm):
+    __doc__ = _core.SrsArm.__doc__
+
+    @classmethod
+    def from_plant(cls, plant, model_instance, tip_frame=None, tolerance: float = 1e-6):
+        """Reads an S-R-S arm from a finalized MultibodyPlant (plant.arm_reader.read_srs_arm:
+        the chain from the instance's base to its frame "tip" unless tip_frame is given;
+        a non-S-R-S arm raises ValueError naming the joint that breaks the pattern)."""
+        return read_srs_arm(plant, model_instance, tip_frame, tolerance, cls)
+
+    @classmethod
+    def from_model_file(cls, path, tip_frame_name: str = "tip", tolerance: float = 1e-6):
+        """Same as from_plant, from an SDF/URDF file (base welded at the world origin)."""
+        return load_srs_arm(path, tip_frame_name, tolerance, cls)

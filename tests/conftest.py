@@ -5,7 +5,7 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from srs_drake.core.kinematics import SrsArm
+from srs_drake.kinematics import SrsArm
 from srs_drake.plant.models import ARM, ARM_ELBOW_OFFSET, add_model_package, model_path
 
 MODEL_FILES = [ARM, ARM_ELBOW_OFFSET]

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose
+from srs_drake.kinematics import SrsArm
 from srs_drake.systems.proximity_speed_scale import (
     ProximitySpeedScale,
     StopOnlyConfig,

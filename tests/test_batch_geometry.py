@@ -30,7 +30,7 @@ def test_fk_batch_equals_the_scalar_fk(parsed):
 
 
 def test_fk_batch_marks_the_undefined_arm_angle():
-    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.kinematics import SrsArm
     from srs_drake.plant.models import ARM, model_path
 
     arm = SrsArm.from_model_file(model_path(ARM))

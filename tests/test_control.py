@@ -16,10 +16,10 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose
 from srs_drake.core.pose_otg import PoseOtgLimits
 from srs_drake.core.so3 import rotation_angle_between
+from srs_drake.kinematics import SrsArm
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.systems.analytic_ik import (

@@ -1,5 +1,5 @@
 """SrsArm: FK against Drake's own plant, arm angle, analytic IK round trips, feasible psi,
-singular and bad inputs (kinematics.md section 9)."""
+singular and bad inputs."""
 
 import math
 import re
@@ -10,14 +10,14 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from srs_drake.core.kinematics import (
+from srs_drake.core.so3 import rotation_angle_between
+from srs_drake.kinematics import (
     BRANCHES,
     IkError,
     SingularReferenceError,
     SrsArm,
     UnreachableError,
 )
-from srs_drake.core.so3 import rotation_angle_between
 from srs_drake.plant.models import ARM, model_path
 
 from .conftest import random_q
@@ -28,7 +28,7 @@ def wrap(a):
 
 
 def psi_from_vectors(S, E, W, n):
-    """The arm angle from points and elbow axis, per the definition (kinematics.md 2.2)."""
+    """The arm angle from points and elbow axis, per its definition (SrsArm.arm_angle)."""
     x_sw = W - S
     n_ref = np.cross([0.0, 0.0, 1.0], x_sw)
     n_ref /= np.linalg.norm(n_ref)

@@ -92,7 +92,7 @@ def test_installed_wheel_loads_both_models_from_any_directory(tmp_path):
         """
         import sys
         import srs_drake
-        from srs_drake.core.kinematics import SrsArm
+        from srs_drake.kinematics import SrsArm
         from srs_drake.plant.models import model_path, models_dir
         assert str(models_dir()).startswith(sys.argv[1]), models_dir()
         for name in ("srs_arm.sdf", "srs_arm_elbow_offset.sdf"):

@@ -22,13 +22,13 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
 
 from srs_drake.core.geometry import cylinder_signed_distance
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.perception import (
     ArmCapsules,
     CameraConfig,
     ExtractorParams,
     kinect_axial_sigma,
 )
+from srs_drake.kinematics import SrsArm
 from srs_drake.plant.arm_plant import add_arm_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.plant.scene import add_depth_camera

@@ -1,4 +1,4 @@
-"""The RVG math (reaction.md section 8): eq. (2), each rectification moves the point it
+"""The RVG math: eq. (2), each rectification moves the point it
 protects away, modes, no-obstacle, degenerate inputs, the paper's printed signs, the
 feasibility step and bad input. Seeded, thousands of random cases."""
 
@@ -9,7 +9,6 @@ import pytest
 
 from srs_drake.core.feasibility import branch_limits, feasible_target, path_is_feasible
 from srs_drake.core.geometry import closest_point_on_triangle
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import (
     RvgParams,
     RvgState,
@@ -19,6 +18,7 @@ from srs_drake.core.reaction import (
     update_target,
 )
 from srs_drake.core.so3 import axis_angle_matrix
+from srs_drake.kinematics import SrsArm
 
 ARM = SrsArm()
 
@@ -44,7 +44,7 @@ def test_repulsive_magnitude_values_cutoffs_and_monotonicity():
     n = lambda d: repulsive_magnitude(d, D, rho, "normalized")  # noqa: E731
     assert p(0.0) == pytest.approx(D * (0.5 + 0.5 * math.tanh(4 * rho)))
     assert p(rho / 2) == pytest.approx(D / 2)
-    assert p(rho) == pytest.approx(0.0954, abs=1e-4)  # reaction.md: 0.095 at d = rho
+    assert p(rho) == pytest.approx(0.0954, abs=1e-4)  # the printed eq. (2) at d = rho
     assert n(0.0) == pytest.approx(D, rel=1e-3) and n(rho / 2) == pytest.approx(D / 2)
     assert n(rho) == 0.0  # beyond its cut-off 7 rho / 8 (D_max tanh form: 2.7e-4 m)
     # The shapes agree at rho = 1 m, the only value the paper plots.

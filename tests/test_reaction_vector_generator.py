@@ -5,9 +5,9 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.pose import pack_pose, unpack_pose
 from srs_drake.core.reaction import RvgParams, RvgState, reaction, update_target
+from srs_drake.kinematics import SrsArm
 from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator, RvgStatus
 
 ARM = SrsArm()

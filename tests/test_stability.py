@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from srs_drake.assembly.scenario import DEFAULT_Q_TASK
-from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import RvgParams, repulsive_magnitude
+from srs_drake.kinematics import SrsArm
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.tools.analysis.stability import (
     RvgIteration,

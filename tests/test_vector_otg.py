@@ -125,7 +125,7 @@ def test_the_same_target_resent_every_tick_is_a_no_op():
 
 
 def test_from_configuration_starts_at_the_arms_tip_pose():
-    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.kinematics import SrsArm
 
     arm = SrsArm()
     q0 = np.array([0.2, 0.6, -0.1, -1.4, 0.3, 0.8, 0.0])

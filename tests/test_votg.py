@@ -1,4 +1,4 @@
-"""The corrected vOTG: guarantees P1-P12 of votg.md section 7 as seeded randomised
+"""The corrected vOTG: its guarantees P1-P12 (stated test by test) as seeded randomised
 property tests (>= 300 cases each), the printed Algorithm 1's defects, and bad input."""
 
 import math

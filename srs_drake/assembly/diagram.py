@@ -27,6 +27,7 @@ from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import RvgParams
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.plant.arm_reader import read_srs_arm
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
@@ -140,7 +141,7 @@ class _Assembly:
         )
         self.plant.set_name("plant")
         self.scene_graph.set_name("scene_graph")
-        self.arm = SrsArm.from_plant(self.plant, self.instance)
+        self.arm = read_srs_arm(self.plant, self.instance)
         if not self.arm.within_limits(self.q_task):
             raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
         self.state = self.plant.get_state_output_port(self.instance)

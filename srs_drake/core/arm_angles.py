@@ -25,7 +25,7 @@ from srs_drake.core.ik_common import (
 
 
 def psi_coefficients(arm, X_WT, branch):
-    """Closed form of the joint angles in psi on one branch (kinematics.md section 3).
+    """Closed form of the joint angles in psi on one branch.
 
     Returns (theta4, As, Bs, Cs, Aw, Bw, Cw) with R03(psi) = As sin + Bs cos + Cs and
     R47(psi) = Aw sin + Bw cos + Cw (canonical units, base frame).
@@ -94,7 +94,8 @@ def angles_from_coefficients(arm, coeffs, branch, psi) -> np.ndarray:
 def feasible_arm_angles(arm, X_WT, branch, q_lower=None, q_upper=None) -> list[tuple[float, float]]:
     """Intervals of psi where the IK on `branch` is within the joint limits.
 
-    Exact root finding plus midpoint classification (kinematics.md section 5). Intervals
+    Exact root finding (each limit of each joint is a trigonometric equation in psi)
+    plus midpoint classification. Intervals
     are split at singular arm angles (where a tangent-type joint jumps), so a
     continuous psi motion inside one interval keeps every joint continuous. An interval
     that crosses the +-pi seam is returned as (lo, hi) with hi > pi. Tighter limits

@@ -1,7 +1,7 @@
 """One way for every parameter class to refuse a value: a ParameterError that names the
 field, so a scenario loader can report it under the key the user wrote."""
 
-__all__ = ["ParameterError", "require"]
+__all__ = ["ParameterError", "Parameters", "require"]
 
 
 class ParameterError(ValueError):
@@ -16,3 +16,17 @@ def require(condition: bool, owner: str, field: str, reason: str) -> None:
     """Raises ParameterError(owner, field, reason) unless condition holds."""
     if not condition:
         raise ParameterError(owner, field, reason)
+
+
+class Parameters:
+    """Base of the parameter dataclasses: validated when constructed (and again by whoever
+    loads them from a file, since YAML loading sets fields one by one)."""
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+
+    def require(self, condition: bool, field: str, reason: str) -> None:
+        require(condition, type(self).__name__, field, reason)

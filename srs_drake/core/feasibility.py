@@ -103,7 +103,7 @@ def _clamp_psi(arm, pose, branch, lo, hi, margin: float = 1e-3):
 
 
 def feasible_target(arm, branch, q_hint, command, previous, candidate, params: RvgParams):
-    """The candidate target made IK-feasible on `branch` (reaction.md section 6).
+    """The candidate target made IK-feasible on `branch` (see the module docstring).
 
     command: the vOTG's current pose command (the path starts there); previous: the last
     target handed on; candidate: the new one. Tries the candidate, then the candidate with

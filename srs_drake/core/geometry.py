@@ -78,25 +78,32 @@ def closest_point_on_triangle(a, b, c, p) -> np.ndarray:
     d1, d2 = float(ab @ ap), float(ac @ ap)
     if d1 <= 0 and d2 <= 0:
         return a.copy()
-    bp = p - b
-    d3, d4 = float(ab @ bp), float(ac @ bp)
-    if d3 >= 0 and d4 <= d3:
-        return b.copy()
+    found, d3, d4 = _vertex_or_edge(a, ab, ac, p, b, d1, d2, along_ab=True)
+    if found is not None:
+        return found
     vc = d1 * d4 - d3 * d2
-    if vc <= 0 and d1 >= 0 and d3 <= 0:
-        return a + d1 / (d1 - d3) * ab
-    cp = p - c
-    d5, d6 = float(ab @ cp), float(ac @ cp)
-    if d6 >= 0 and d5 <= d6:
-        return c.copy()
+    found, d5, d6 = _vertex_or_edge(a, ab, ac, p, c, d2, d1, along_ab=False)
+    if found is not None:
+        return found
     vb = d5 * d2 - d1 * d6
-    if vb <= 0 and d2 >= 0 and d6 <= 0:
-        return a + d2 / (d2 - d6) * ac
     va = d3 * d6 - d5 * d4
     if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
         return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b)
     denom = 1.0 / (va + vb + vc)
     return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+def _vertex_or_edge(a, ab, ac, p, v, d_near, d_far, along_ab: bool):
+    """Ericson's tests of the vertex v (b, or c) and the edge a-v of triangle a, b, c:
+    (the closest point or None, ab.(p - v), ac.(p - v))."""
+    s, t = float(ab @ (p - v)), float(ac @ (p - v))
+    near, far = (s, t) if along_ab else (t, s)
+    if near >= 0 and far <= near:
+        return v.copy(), s, t
+    w = d_near * far - near * d_far
+    if w <= 0 and d_near >= 0 and near <= 0:
+        return a + d_near / (d_near - near) * (ab if along_ab else ac), s, t
+    return None, s, t
 
 
 def cross3(a, b) -> np.ndarray:

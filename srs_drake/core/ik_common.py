@@ -17,7 +17,7 @@ BRANCHES: tuple[tuple[int, int, int], ...] = tuple(
 )
 
 # A target whose wrist is closer to the joint-1 axis than this fraction of |SW| has no
-# defined arm angle (kinematics.md section 4.3, option a).
+# defined arm angle: the IK refuses it (SingularReferenceError).
 SINGULAR_REFERENCE_TOLERANCE = 1e-9
 # |cos(theta4)| clip band: within it a target on the reach boundary is accepted.
 REACH_TOLERANCE = 1e-12

@@ -6,8 +6,9 @@ arm angle psi is defined through the elbow axis, so it stays defined for a stret
 elbow. SrsArm holds the arm's parameters and validates inputs; the math lives in module
 functions: srs_fk (FK, psi, branch flags), srs_ik (closed-form IK of one pose),
 srs_ik_batch (the same, vectorised), arm_angles (joint angles along psi and the feasible
-psi intervals). Plain floats and numpy; pydrake is imported only by the constructors that
-read a MultibodyPlant.
+psi intervals). Plain floats and numpy, no pydrake: reading an arm from a MultibodyPlant
+is a plant adapter (srs_drake.plant.arm_reader), offered to users as SrsArm.from_plant
+and SrsArm.from_model_file on the public srs_drake.kinematics.SrsArm.
 """
 
 from __future__ import annotations
@@ -72,9 +73,10 @@ def _frame(X, name: str, default_p) -> tuple[np.ndarray, np.ndarray]:
 class SrsArm:
     """A 7-DoF spherical-revolute-spherical arm: FK, arm angle, analytic IK, feasible psi.
 
-    Build it from a MultibodyPlant (`from_plant`), a model file (`from_model_file`), or from
-    its parameters directly. Lengths in m, angles in rad; all poses are in the world frame
-    W (the arm's base frame B is X_WB, found from the model).
+    Build it from its parameters, or read it from a MultibodyPlant or a model file
+    (srs_drake.plant.arm_reader; SrsArm.from_plant on the public srs_drake.kinematics).
+    Lengths in m, angles in rad; all poses are in the world frame W (the arm's base
+    frame B is X_WB, found from the model).
 
     Args:
         d_bs, d_se, d_ew: base to shoulder, shoulder to elbow, elbow to wrist (m).
@@ -143,7 +145,7 @@ class SrsArm:
         self.tool_identity_rotation = bool(np.array_equal(self.R_7T, np.eye(3)))
         # W = p_tip - R_tip w_T with w_T = R_7T^T p_7T (the wrist in tip coordinates).
         self.w_T = tuple(float(x) for x in self.R_7T.T @ self.p_7T)
-        self.R_7T_rows = tuple(tuple(float(x) for x in row) for row in self.R_7T)
+        self.R_7T_flat = tuple(float(x) for x in self.R_7T.ravel())
         self.lo = tuple(float(x) for x in self.q_lower)
         self.hi = tuple(float(x) for x in self.q_upper)
         # Joints whose range reaches beyond (-pi, pi] may need a 2 pi shift.
@@ -170,31 +172,6 @@ class SrsArm:
             f"SrsArm(d_bs={self.d_bs:g}, d_se={self.d_se:g}, d_ew={self.d_ew:g}, "
             f"d_wt={self.d_wt:g}, a_se={self.a_se:g}, a_ew={self.a_ew:g}, sigma={self.sigma})"
         )
-
-    # ------------------------------------------------------------------ constructors
-
-    @classmethod
-    def from_plant(cls, plant, model_instance, tip_frame=None, tolerance: float = 1e-6):
-        """Reads an S-R-S arm from a finalized MultibodyPlant.
-
-        The arm is the chain of revolute joints from `model_instance`'s base up to the tip
-        frame (the instance's frame named "tip" unless `tip_frame` is given). Lengths,
-        offsets, axis signs, limits and the base pose are read at q = 0; S and W are the
-        intersections of the shoulder and wrist axes (not link-frame origins). An arm that
-        is not S-R-S raises ValueError naming the joint that breaks the pattern.
-        """
-        from srs_drake.plant.arm_reader import read_srs_arm
-
-        return read_srs_arm(plant, model_instance, tip_frame, tolerance)
-
-    @classmethod
-    def from_model_file(cls, path, tip_frame_name: str = "tip", tolerance: float = 1e-6):
-        """Same as from_plant, from an SDF/URDF file (base welded at the world origin)."""
-        from srs_drake.plant.arm_reader import plant_from_model_file
-
-        plant, instance = plant_from_model_file(path)
-        tip = plant.GetFrameByName(tip_frame_name, instance)
-        return cls.from_plant(plant, instance, tip, tolerance)
 
     # ------------------------------------------------------------------ checks and FK
 
@@ -234,14 +211,13 @@ class SrsArm:
         return {k: self.R_WB @ v + self.p_WB for k, v in pts.items()}
 
     def fk_batch(self, Q) -> dict[str, np.ndarray]:
-        """points, tip pose and arm angle of many configurations at once (Q: (N, 7)):
-        "S", "P", "E", "A", "W", "T" (N, 3) and "R_WT" (N, 3, 3) in the world frame, and
-        "psi" (N,), NaN where the arm angle is undefined (the wrist on the joint-1 axis).
-        Equal to points / tip_pose_matrix / arm_angle per row (to round-off)."""
+        """Points, tip pose and arm angle of many configurations; see srs_fk.fk_batch."""
         return srs_fk.fk_batch(self, Q)
 
     def arm_angle(self, q) -> float:
-        """psi(q) in (-pi, pi] (kinematics.md section 2.2).
+        """psi(q) in (-pi, pi]: the angle, about the shoulder-wrist axis SW, from the normal
+        of the vertical plane through S and W (joint 1's axis lies in it) to the elbow
+        axis (joint 4's).
 
         Raises SingularReferenceError when the wrist is on the joint-1 axis.
         """
@@ -250,7 +226,8 @@ class SrsArm:
         return srs_fk.psi_from(W - S, R03[:, 1])
 
     def branch(self, q) -> tuple[int, int, int]:
-        """Branch flags (GC2, GC4, GC6) of q (kinematics.md section 2.3), sign(0) = +1."""
+        """Branch flags (GC2, GC4, GC6) of q: the signs of q2, of q4 from the stretched
+        elbow, and of q6; sign(0) = +1."""
         q = check_q(q)
         return srs_fk.branch_flags(self, q)
 
@@ -305,34 +282,19 @@ class SrsArm:
         return solve(self, Rb, pb, psi, branch, q_hint)[0][0]
 
     def ik_batch(self, p_WT, R_WT, psi, branch=None) -> IkBatch:
-        """Vectorised IK of N poses: p_WT (N, 3), R_WT (N, 3, 3), psi (N,).
-
-        All eight branches (q of shape (N, 8, 7), ordered as BRANCHES), or one branch
-        (N, 7). At a shoulder or wrist singularity theta1 (theta5) is set to 0; targets out
-        of reach or with a singular reference give NaN and reachable = False.
-        """
+        """Vectorised IK of N poses; see srs_ik_batch.ik_batch."""
         return srs_ik_batch.ik_batch(self, p_WT, R_WT, psi, branch)
 
     def psi_coefficients(self, X_WT, branch):
-        """Closed form of the joint angles in psi on one branch (kinematics.md section 3).
-
-        Returns (theta4, As, Bs, Cs, Aw, Bw, Cw) with R03(psi) = As sin + Bs cos + Cs and
-        R47(psi) = Aw sin + Bw cos + Cw (canonical units, base frame).
-        """
+        """Closed form of the joint angles in psi on one branch; see
+        arm_angles.psi_coefficients."""
         return arm_angles.psi_coefficients(self, X_WT, branch)
 
     def feasible_arm_angles(
         self, X_WT, branch, q_lower=None, q_upper=None
     ) -> list[tuple[float, float]]:
-        """Intervals of psi where the IK on `branch` is within the joint limits.
-
-        Exact root finding plus midpoint classification (kinematics.md section 5). Intervals
-        are split at singular arm angles (where a tangent-type joint jumps), so a
-        continuous psi motion inside one interval keeps every joint continuous. An interval
-        that crosses the +-pi seam is returned as (lo, hi) with hi > pi. Tighter limits
-        (for singularity margins) may be passed as q_lower / q_upper.
-        An unreachable target or a singular reference gives [].
-        """
+        """Intervals of psi where the IK on `branch` is within the joint limits (or
+        q_lower / q_upper); see arm_angles.feasible_arm_angles."""
         return arm_angles.feasible_arm_angles(self, X_WT, branch, q_lower, q_upper)
 
     def joint_angles_along_psi(self, X_WT, branch, psi) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from srs_drake.core.checks import require
+from srs_drake.core.checks import Parameters
 from srs_drake.core.geometry import segment_distances
 
 # The extractor processes each frame this long after the camera captured it (s), so that
@@ -32,7 +32,7 @@ __all__ = [
 
 
 @dataclass
-class CameraConfig:
+class CameraConfig(Parameters):
     """The depth camera: where it is, its image, its rate and its Kinect v1 sensor model.
     Defaults: the paper's Kinect, 1.85 m from the base horizontally and 1 m high, looking
     at the arm's workspace, 640x480 with a 43 degree vertical field of view, 30 Hz, valid
@@ -52,32 +52,28 @@ class CameraConfig:
     latency_frames: int = 0  # the output is the frame captured k periods earlier
     seed: int = 0
 
-    def __post_init__(self):
-        self.validate()
-
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
 
-        def req(ok, name, reason):
-            require(ok, "CameraConfig", name, reason)
-
-        req(
+        self.require(
             len(self.position) == 3 and len(self.target) == 3,
             "position",
             "and target need 3 numbers",
         )
-        req(self.width > 0 and self.height > 0, "width", "and height must be > 0")
-        req(0.0 < self.fov_y_deg < 180.0, "fov_y_deg", f"must be in (0, 180), got {self.fov_y_deg}")
-        req(self.period > 0.0, "period", f"must be > 0, got {self.period}")
-        req(
+        self.require(self.width > 0 and self.height > 0, "width", "and height must be > 0")
+        self.require(
+            0.0 < self.fov_y_deg < 180.0, "fov_y_deg", f"must be in (0, 180), got {self.fov_y_deg}"
+        )
+        self.require(self.period > 0.0, "period", f"must be > 0, got {self.period}")
+        self.require(
             0.0 < self.z_min < self.z_max,
             "z_min",
             f"must satisfy 0 < z_min < z_max, got {self.z_min}, {self.z_max}",
         )
         for name in ("pixel_dropout", "frame_drop"):
-            req(0.0 <= getattr(self, name) < 1.0, name, "must be in [0, 1)")
+            self.require(0.0 <= getattr(self, name) < 1.0, name, "must be in [0, 1)")
         ok = int(self.latency_frames) == self.latency_frames and self.latency_frames >= 0
-        req(ok, "latency_frames", "must be a whole number >= 0")
+        self.require(ok, "latency_frames", "must be a whole number >= 0")
 
     @property
     def fov_y(self) -> float:
@@ -169,7 +165,7 @@ class ArmCapsules:
 
 
 @dataclass
-class ExtractorParams:
+class ExtractorParams(Parameters):
     """Obstacle extraction settings (the camera's valid range comes from CameraConfig, the
     number of clusters from how many obstacle points the RVG reacts to)."""
 
@@ -181,28 +177,22 @@ class ExtractorParams:
     cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
     min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
 
-    def __post_init__(self):
-        self.validate()
-
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
 
-        def req(ok, name, reason):
-            require(ok, "ExtractorParams", name, reason)
-
-        req(
+        self.require(
             len(self.box_min) == 3 and len(self.box_max) == 3,
             "box_min",
             "and box_max need 3 numbers",
         )
-        req(
+        self.require(
             int(self.stride) == self.stride and self.stride >= 1,
             "stride",
             "must be a whole number >= 1",
         )
-        req(self.min_points >= 1, "min_points", "must be >= 1")
-        req(self.self_margin >= 0.0, "self_margin", "must be >= 0")
-        req(self.cluster_radius > 0.0, "cluster_radius", "must be > 0")
+        self.require(self.min_points >= 1, "min_points", "must be >= 1")
+        self.require(self.self_margin >= 0.0, "self_margin", "must be >= 0")
+        self.require(self.cluster_radius > 0.0, "cluster_radius", "must be > 0")
 
 
 class _RayCache:

@@ -13,6 +13,7 @@ where it is.
 
 from dataclasses import dataclass
 
+from srs_drake.core.checks import Parameters
 from srs_drake.core.votg import (
     DEFAULT_TOLERANCE,
     LinearGroup,
@@ -26,7 +27,7 @@ __all__ = ["PoseOtg", "PoseOtgLimits", "PoseOtgState", "VotgConfig"]
 
 
 @dataclass
-class VotgConfig:
+class VotgConfig(Parameters):
     """The pose vOTG's settings (SI units). Defaults: 2 m/s^2 and 0.5 m/s for the tip,
     4 rad/s^2 and 1.5 rad/s for the tool and the arm angle, a 1 ms tick."""
 
@@ -38,9 +39,6 @@ class VotgConfig:
     arm_angle_v_max: float = 1.5  # arm-angle speed bound (rad/s)
     period: float = 0.001  # the tick (s)
     synchronized: bool = False  # all groups arrive on the same tick
-
-    def __post_init__(self):
-        self.validate()
 
     def validate(self) -> None:
         """ValueError naming the first field out of range."""

@@ -1,11 +1,13 @@
-"""The reaction vector generator (RVG) of the paper's section III, per reaction.md.
+"""The reaction vector generator (RVG) of the paper's section III, with its sign fixes.
 
 From the closest obstacle point O and the arm's representative points S, P, E, A, W, T it
 computes how to move the tip (RV_T), turn the tool (R_theta) and swing the arm plane
-(delta psi), with the sign fixes of reaction.md (as printed, eqs. (3)-(8) turn the tool
-and the arm plane toward the obstacle); it then updates the pose target (eq. (9) with an
-optional attraction to the task pose) and makes the new target IK-feasible on the arm's
-branch, with margins from the singular sets, along the path the vOTG will take.
+(delta psi). As printed, eqs. (3)-(8) turn the tool and the arm plane toward the
+obstacle; here the tool turns about unit(mu x u_WT) (mu = RV_X - RV_T) and the arm-angle
+sign moves the elbow away from O (signs="paper" keeps the printed ones). It then updates
+the pose target (eq. (9) with an optional attraction to the task pose) and makes the new
+target IK-feasible (core.feasibility) on the arm's branch, with margins from the singular
+sets, along the path the vOTG will take.
 
 Vectors "OX" point from the obstacle to the point: OX = X - O. Numpy throughout: this
 runs at 8.3 Hz.
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from srs_drake.core.checks import ParameterError, require
+from srs_drake.core.checks import ParameterError, Parameters
 from srs_drake.core.geometry import (
     closest_point_on_segment,
     closest_point_on_triangle,
@@ -47,7 +49,7 @@ TRIGGERS = ("periodic", "event")
 
 
 @dataclass
-class RvgParams:
+class RvgParams(Parameters):
     """RVG parameters; the paper's values where it gives them ([paper]), extensions marked
     [ext]. The same class is the scenario's `reaction` section."""
 
@@ -77,20 +79,16 @@ class RvgParams:
     # the threat rises (the nearest obstacle point comes closer) [ext].
     trigger: str = "periodic"
 
-    def __post_init__(self):
-        self.validate()
-
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
-
-        def req(ok, name, reason):
-            require(ok, "RvgParams", name, reason)
 
         for name in ("d_max", "k_theta", "k_psi", "omega_max", "psi_step_max"):
             v = getattr(self, name)
             ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
-            req(ok, name, f"must be a finite number >= 0, got {v!r}")
-        req(math.isfinite(self.rho) and self.rho > 0.0, "rho", f"must be > 0, got {self.rho!r}")
+            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
+        self.require(
+            math.isfinite(self.rho) and self.rho > 0.0, "rho", f"must be > 0, got {self.rho!r}"
+        )
         for name, allowed in (
             ("shape", ("printed", "normalized")),
             ("tip_point", ("segment", "tip")),
@@ -98,34 +96,40 @@ class RvgParams:
             ("trigger", TRIGGERS),
         ):
             v = getattr(self, name)
-            req(v in allowed, name, f"must be {' or '.join(map(repr, allowed))}, got {v!r}")
+            self.require(
+                v in allowed, name, f"must be {' or '.join(map(repr, allowed))}, got {v!r}"
+            )
         unknown = [m for m in self.modes if m not in MODES]
-        req(not unknown, "modes", f"has unknown mode(s) {unknown}; known: {', '.join(MODES)}")
-        req(
+        self.require(
+            not unknown, "modes", f"has unknown mode(s) {unknown}; known: {', '.join(MODES)}"
+        )
+        self.require(
             0.0 <= self.attraction <= 1.0,
             "attraction",
             f"must be in [0, 1], got {self.attraction!r}",
         )
-        req(0.0 <= self.psi_sign_threshold < 1.0, "psi_sign_threshold", "must be in [0, 1)")
+        self.require(
+            0.0 <= self.psi_sign_threshold < 1.0, "psi_sign_threshold", "must be in [0, 1)"
+        )
         w = [float(x) for x in self.weights]
-        req(
+        self.require(
             all(math.isfinite(x) and x >= 0.0 for x in w),
             "weights",
             f"must be finite and >= 0, got {self.weights!r}",
         )
         for name in ("margin_q2", "margin_q6", "margin_q4", "margin_limits"):
-            req(getattr(self, name) >= 0.0, name, "must be >= 0")
-        req(
+            self.require(getattr(self, name) >= 0.0, name, "must be >= 0")
+        self.require(
             int(self.path_points) == self.path_points and self.path_points >= 0,
             "path_points",
             "must be a whole number >= 0",
         )
-        req(
+        self.require(
             math.isfinite(self.period) and self.period > 0.0,
             "period",
             f"must be > 0, got {self.period!r}",
         )
-        req(
+        self.require(
             int(self.num_points) == self.num_points and self.num_points >= 1,
             "num_points",
             f"must be >= 1, got {self.num_points!r}",
@@ -211,7 +215,7 @@ class Reaction:
 def reaction(
     arm_points, R_WT, p_WO, params: RvgParams, state: RvgState | None = None, index: int = 0
 ) -> Reaction:
-    """The reaction to one obstacle point O (reaction.md sections 2-5, caps included).
+    """The reaction to one obstacle point O (eqs. (1)-(8) with the sign fixes, caps included).
 
     arm_points: dict with "S", "P", "E", "A", "W", "T" (world frame, from SrsArm.points of
     the measured configuration); R_WT the tip orientation used for the tool axis. With a
@@ -283,7 +287,7 @@ def reaction(
 def _psi_sign(S, E, W, O, OQ, r_psi, params, state, index) -> int:
     if params.signs == "paper":
         # Eq. (8) as printed: + if (u_SE x u_EW) . u_OQ > 0. With the right-hand psi this
-        # moves the elbow toward the obstacle (reaction.md section 4.3).
+        # moves the elbow toward the obstacle.
         u_se, u_ew, u_oq = unit(E - S), unit(W - E), unit(OQ)
         if u_se is None or u_ew is None or u_oq is None:
             return 1
@@ -377,7 +381,7 @@ def arm_threat_distance(arm_points, p_WO) -> float:
 
 
 def update_target(target, rv: Reaction, task, attraction: float):
-    """x_{i+1} from x_i = target = (p, R, psi) (reaction.md section 6):
+    """x_{i+1} from x_i = target = (p, R, psi), eq. (9) with an attraction lambda:
     p + RV_T + lambda (p_task - p), R_theta Exp(lambda Log(R_task R^T)) R,
     psi + dpsi + lambda (psi_task - psi)."""
     p, R, psi = target

@@ -25,6 +25,7 @@ from srs_drake.core.ik_common import (
     rz,
     wrap,
 )
+from srs_drake.core.so3 import matmul9_transpose
 
 
 def solve(arm, Rb, pb, psi, flags, hint):
@@ -32,7 +33,8 @@ def solve(arm, Rb, pb, psi, flags, hint):
 
     flags: one (GC2, GC4, GC6) or None for all. Returns [(q list, flags)].
     Written on plain floats with every constant bound once: this is the hot path of
-    the 1 kHz IK system.
+    the 1 kHz IK system. Long by design: one closed-form kernel, kept in one piece so
+    that its algebra reads top to bottom and no call overhead enters the 1 kHz path.
     """
     sqrt, atan2 = math.sqrt, math.atan2
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = Rb
@@ -44,18 +46,7 @@ def solve(arm, Rb, pb, psi, flags, hint):
     ys = pb[1] - (r10 * wx + r11 * wy + r12 * wz)
     zs = pb[2] - (r20 * wx + r21 * wy + r22 * wz) - d_bs
     if not arm.tool_identity_rotation:  # R07 = R_tip R_7T^T
-        (t00, t01, t02), (t10, t11, t12), (t20, t21, t22) = arm.R_7T_rows
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-            r00 * t00 + r01 * t01 + r02 * t02,
-            r00 * t10 + r01 * t11 + r02 * t12,
-            r00 * t20 + r01 * t21 + r02 * t22,
-            r10 * t00 + r11 * t01 + r12 * t02,
-            r10 * t10 + r11 * t11 + r12 * t12,
-            r10 * t20 + r11 * t21 + r12 * t22,
-            r20 * t00 + r21 * t01 + r22 * t02,
-            r20 * t10 + r21 * t11 + r22 * t12,
-            r20 * t20 + r21 * t21 + r22 * t22,
-        )
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = matmul9_transpose(Rb, arm.R_7T_flat)
     r2 = xs * xs + ys * ys
     L2 = r2 + zs * zs
     c4 = (L2 - c4_off) / c4_den
@@ -119,23 +110,16 @@ def solve(arm, Rb, pb, psi, flags, hint):
         b02 = cf * n1r3 - sf * ur3
         ss2 = a02 * a02 + a12 * a12
         if ss2 > tol2:
-            a20 = cg * n1z + sg * uz
             # atan2(sin, cos) rather than acos: exact to round-off also near theta2 = 0.
             t2 = atan2(sqrt(ss2), a22)
-            shoulder = []
-            for g in g2s:
-                shoulder.append((g * t2, atan2(g * a12, g * a02), atan2(g * n2z, -g * a20)))
+            shoulder = _zyz(t2, a02, a12, cg * n1z + sg * uz, n2z, g2s)
         else:
             shoulder = _zyz_singular(arm, a22, 0, hint, _R03_full(c1v, s1v, cb, sb, cp, sp, cg, sg))
         b22 = sf * n1r3 + cf * ur3
         ss6 = b02 * b02 + n2r3 * n2r3
         if ss6 > tol2:
-            b20 = sf * n1r1 + cf * ur1
-            b21 = sf * n1r2 + cf * ur2
             t6 = atan2(sqrt(ss6), b22)
-            wrist = []
-            for g in g6s:
-                wrist.append((g * t6, atan2(g * n2r3, g * b02), atan2(g * b21, -g * b20)))
+            wrist = _zyz(t6, b02, n2r3, sf * n1r1 + cf * ur1, sf * n1r2 + cf * ur2, g6s)
         else:
             wrist = _zyz_singular(
                 arm,
@@ -155,6 +139,13 @@ def solve(arm, Rb, pb, psi, flags, hint):
                     shift_into_limits(arm, q)
                 out.append((q, (1 if q2 >= 0.0 else -1, G4, 1 if q6 >= 0.0 else -1)))
     return out
+
+
+def _zyz(tb, x02, x12, x20, x21, signs):
+    """ZYZ angles (tb, ta, tc) of a rotation with middle angle tb (away from its
+    singularity), one entry per sign of the middle angle."""
+    atan2 = math.atan2
+    return [(g * tb, atan2(g * x12, g * x02), atan2(g * x21, -g * x20)) for g in signs]
 
 
 def shift_into_limits(arm, q) -> None:

@@ -21,7 +21,9 @@ def ik_batch(arm, p_WT, R_WT, psi, branch=None) -> IkBatch:
 
     All eight branches (q of shape (N, 8, 7), ordered as BRANCHES), or one branch
     (N, 7). At a shoulder or wrist singularity theta1 (theta5) is set to 0; targets out
-    of reach or with a singular reference give NaN and reachable = False.
+    of reach or with a singular reference give NaN and reachable = False. Long by
+    design: the closed-form kernel of srs_ik, vectorised, kept in one piece to read
+    against it line by line.
     """
     p = np.asarray(p_WT, float)
     R = np.asarray(R_WT, float)

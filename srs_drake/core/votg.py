@@ -1,4 +1,4 @@
-"""The corrected vector online trajectory generator (vOTG) of ../shared/design/votg.md.
+"""The corrected vector online trajectory generator (vOTG) of the paper's Algorithm 1.
 
 The paper's Algorithm 1 (kept below as `paper_algorithm1` for the record) as printed gives
 NaN on its first tick and, with that typo fixed, never converges. The corrected per-tick
@@ -13,9 +13,8 @@ rule, for a displacement e = target (-) command and the last step V (both per ti
 
 with a = a_max dt^2 and v = v_max dt. Every group (tip position in R^3, tip orientation on
 SO(3) through the rotation vector of R_target R^T, arm angle in R) has its own instance and
-limits (the paper's independent groups), or all three move in the synchronised mode of
-votg.md section 6. The pose generator also takes the joint-speed governor's speed scale
-(votg.md section 4a).
+limits (the paper's independent groups), or all three move in a synchronised mode
+(core.pose_otg), which also applies the joint-speed governor's speed scale.
 
 Everything is plain Python floats: a 3-vector in numpy is mostly call overhead.
 """
@@ -113,6 +112,16 @@ def _braking_speed(d: float, a: float) -> float:
     return d / (m + 1) + a * m * 0.5
 
 
+def _desired_speed(d: float, a: float, v: float) -> float:
+    """min(d, v_b, v): the dead-beat step, the braking speed, the velocity limit."""
+    v_des = _braking_speed(d, a)
+    if d < v_des:
+        v_des = d
+    if v < v_des:
+        v_des = v
+    return v_des
+
+
 def tick(e: list[float], V: list[float], a: float, v: float, tol: float):
     """One corrected vOTG tick in per-tick units.
 
@@ -124,12 +133,7 @@ def tick(e: list[float], V: list[float], a: float, v: float, tol: float):
     if d <= tol and s <= tol:
         return None
     if d > tol:
-        v_b = _braking_speed(d, a)
-        v_des = d
-        if v_b < v_des:
-            v_des = v_b
-        if v < v_des:
-            v_des = v
+        v_des = _desired_speed(d, a, v)
         k = v_des / d
         Vs = [k * x for x in e]
     else:
@@ -154,11 +158,7 @@ def _tick3(e, V, a, v, tol):
     if d <= tol and math.sqrt(V0 * V0 + V1 * V1 + V2 * V2) <= tol:
         return None
     if d > tol:
-        v_des = _braking_speed(d, a)
-        if d < v_des:
-            v_des = d
-        if v < v_des:
-            v_des = v
+        v_des = _desired_speed(d, a, v)
         k = v_des / d
         S0, S1, S2 = k * e0, k * e1, k * e2
     else:
@@ -179,11 +179,7 @@ def _tick1(e, V, a, v, tol):
     if d <= tol and (V0 if V0 >= 0.0 else -V0) <= tol:
         return None
     if d > tol:
-        v_des = _braking_speed(d, a)
-        if d < v_des:
-            v_des = d
-        if v < v_des:
-            v_des = v
+        v_des = _desired_speed(d, a, v)
         S0 = v_des if e0 > 0.0 else -v_des
     else:
         v_des = S0 = 0.0
@@ -392,7 +388,7 @@ def paper_algorithm1(target, position, velocity, a_limit):
     """The paper's Algorithm 1 as printed, in per-tick units, with one change: line 25's
     direction V_i/|V_i| (NaN at rest) is replaced by dV/|dV| so it can run at all.
 
-    Kept only to reproduce why the algorithm was corrected (votg.md section 10): it
+    Kept only to reproduce why the algorithm was corrected: it
     overshoots and never settles, and its line-26 update P += 3/2 V' - 1/2 V lets the
     command's second difference reach 2 a_limit. Returns (P', V', move_flag).
     """

@@ -1,4 +1,4 @@
-# Scenarios beyond the paper (evaluation.md section 5): `srs-drake run --scenarios beyond`.
+# Scenarios beyond the paper: `srs-drake run --scenarios beyond`.
 # Each is compared with its `baseline` method (default: no avoidance). The fault scenarios
 # are the paper's elbow experiment (lambda = 0) with one depth-sensor fault each, so that
 # their clearance can be compared with the clean elbow run.

@@ -1,4 +1,4 @@
-# The randomised campaign of evaluation.md section 5 (`srs-drake sweep campaign`): 216
+# The randomised campaign of the README (`srs-drake sweep campaign`): 216
 # draws, each run with every method on the same draw. A draw whose task comes within
 # 0.05 rad of a joint limit fails its run (14 do), so 202 complete per method.
 # A 5 cm sphere at 0.2-0.5 m/s comes from 0.75 m away (outside the reaction range) in a

@@ -1,7 +1,8 @@
 # The paper's four experiments (section V, Fig. 8 and 9) at its parameters: D_max 0.8 m,
 # rho 0.25 m, k_theta 1, RVG every 120 ms, vOTG every 1 ms, lambda = 0 (eq. (9) as
 # printed). A 5 cm sphere (a hand) comes at 0.3 m/s and parks on the arm's point at the
-# task pose for 3 s, as in reaction.md section 9; the no-avoidance baseline then collides.
+# task pose for 3 s (a harder, longer approach than the paper's figure shows); the
+# no-avoidance baseline then collides.
 # Task pose q = (0, 0.6, 0, -1.6, 0, 0.9, 0): S (0, 0, 0.36), E (0.237, 0, 0.707),
 # W (0.561, 0, 0.471), T (0.566, 0, 0.345); the arm plane is y = 0.
 

@@ -29,10 +29,11 @@ class AnalyticIk(LeafSystem):
     reference, beyond a joint limit, a joint jump of more than `max_joint_step` rad in
     one tick), or the command is NaN or not a rotation, it holds the last safe q_d with
     v_d = a_d = 0, outputs speed_scale 0 so that VectorOtg stops, and counts the event.
-    Otherwise speed_scale is the joint-speed governor's (votg.md section 4a): with
+    Otherwise speed_scale is the joint-speed governor's (core.pose_otg): with
     r = max_i |dq_i| / (v_limit_i dt) of the step being emitted and g the growth of r on
     the last unscaled step (what the vOTG's next acceleration step will add), it is
-    (0.98 - g) / r when r + g > 1 (0.98 / r for a steady r, the formula of votg.md), else
+    (0.98 - g) / r when r + g > 1 (0.98 / r for a steady r: the next step stays 2 % under
+    every joint's limit), else
     1; VectorOtg applies it on its next tick. It never emits NaN.
 
     The outputs depend on the pose_command input (direct feedthrough; VectorOtg's output
@@ -105,10 +106,6 @@ class AnalyticIk(LeafSystem):
             ("status", len(AnalyticIkStatus._fields), lambda s: list(s.status())),
         ):
             self.DeclareVectorOutputPort(name, size, self._output(calc), deps)
-
-    @property
-    def branch(self):
-        return self._branch
 
     @property
     def period(self) -> float:

@@ -5,11 +5,11 @@ from dataclasses import dataclass
 
 from pydrake.systems.framework import LeafSystem
 
-from srs_drake.core.checks import require
+from srs_drake.core.checks import Parameters
 
 
 @dataclass
-class StopOnlyConfig:
+class StopOnlyConfig(Parameters):
     """The stop-only baseline: scale = exp(k (d - d_thr)) for d < d_thr, k = ln(1 /
     scale_at_contact) / d_thr, 0 at d <= 0, where d is the perceived distance between the
     arm and the nearest obstacle point. The scenario's `stop_only` section."""
@@ -17,14 +17,11 @@ class StopOnlyConfig:
     d_thr: float = 0.25  # distance below which the speed is scaled (m)
     scale_at_contact: float = 0.001  # the scale as d reaches 0
 
-    def __post_init__(self):
-        self.validate()
-
     def validate(self) -> None:
         """ParameterError naming the field out of range."""
-        require(self.d_thr > 0.0, "StopOnlyConfig", "d_thr", f"must be > 0, got {self.d_thr}")
+        self.require(self.d_thr > 0.0, "d_thr", f"must be > 0, got {self.d_thr}")
         ok = 0.0 < self.scale_at_contact < 1.0
-        require(ok, "StopOnlyConfig", "scale_at_contact", "must be in (0, 1)")
+        self.require(ok, "scale_at_contact", "must be in (0, 1)")
 
 
 def proximity_scale(d: float, d_thr: float, scale_at_contact: float = 1e-3) -> float:

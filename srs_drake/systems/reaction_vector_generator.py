@@ -146,18 +146,6 @@ class ReactionVectorGenerator(LeafSystem):
     def period(self) -> float:
         return self._period
 
-    @property
-    def params(self) -> RvgParams:
-        return self._params
-
-    @property
-    def branch(self):
-        return self._branch
-
-    @property
-    def trigger(self) -> str:
-        return self._trigger
-
     def _read(self, context) -> dict:
         """Copies of every state group, by name."""
         return {

@@ -249,6 +249,16 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+_SCENARIOS_HELP = "scenario file or shipped name: paper (default), beyond"
+
+
+def _options(parser, *specs):
+    """Adds options given as (flags, keyword arguments) pairs."""
+    for flags, kwargs in specs:
+        parser.add_argument(*flags, **kwargs)
+    return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="srs-drake",
@@ -256,50 +266,58 @@ def build_parser() -> argparse.ArgumentParser:
         "analytic IK) on Drake.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    b = sub.add_parser(
+    scenarios = (("--scenarios",), {"metavar": "FILE", "help": _SCENARIOS_HELP})
+    json_out = (("--json",), {"metavar": "FILE", "help": "also write the results as JSON"})
+    bench = sub.add_parser(
         "bench",
         help="speed figures, each next to its peer measured in the same run",
         description="Measures every benchmark row next to its peer in the same run "
         "(medians of repeats) and prints a table.",
     )
-    b.add_argument("--quick", action="store_true", help="fewer targets and repeats")
-    b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    b.add_argument(
-        "--section", action="append", metavar="NAME", help="run only this section (repeatable)"
-    )
-    b.set_defaults(func=_cmd_bench)
-    r = sub.add_parser(
+    _options(
+        bench,
+        (("--quick",), {"action": "store_true", "help": "fewer targets and repeats"}),
+        json_out,
+        (("--section",), {"action": "append", "metavar": "NAME", "help": "only this section"}),
+    ).set_defaults(func=_cmd_bench)
+    run = sub.add_parser(
         "run",
         help="run scenarios (default: the paper's four experiments) with their baselines",
         description="Simulates each scenario with avoidance and without (the baseline), "
         "writes OUT/NAME/{metrics.json, trajectories.png, clearance.png, replay.html, "
         "log.npz} and OUT/summary.md, and prints the summary table.",
     )
-    r.add_argument("names", nargs="*", metavar="NAME", help="scenario names (default: all)")
-    r.add_argument(
-        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
-    )
-    r.add_argument("--out", default="results", metavar="DIR", help="output folder")
-    r.add_argument("--duration", type=float, metavar="S", help="override the duration (s)")
-    r.add_argument("--no-baseline", action="store_true", help="skip the baseline runs")
-    r.add_argument("--no-replay", action="store_true", help="skip the Meshcat replay.html")
-    r.set_defaults(func=_cmd_run)
-    li = sub.add_parser("list", help="list the scenarios of a file")
-    li.add_argument(
-        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
-    )
-    li.set_defaults(func=_cmd_list)
-    a = sub.add_parser("analyze", help="timing, stability and frequency analyses")
-    a.add_argument("kind", choices=["stability", "timing", "frequency"])
-    a.add_argument("name", nargs="?", help="scenario (timing, frequency)")
-    a.add_argument("--json", metavar="FILE", help="also write the results as JSON")
-    a.add_argument("--quick", action="store_true", help="a smaller parameter map")
-    a.add_argument(
-        "--scenarios", metavar="FILE", help="scenario file or shipped name: paper (default), beyond"
-    )
-    a.add_argument("--out", default="results", metavar="DIR", help="where plots go")
-    a.set_defaults(func=_cmd_analyze)
-    sw = sub.add_parser(
+    _options(
+        run,
+        (("names",), {"nargs": "*", "metavar": "NAME", "help": "scenario names (default: all)"}),
+        scenarios,
+        (("--out",), {"default": "results", "metavar": "DIR", "help": "output folder"}),
+        (("--duration",), {"type": float, "metavar": "S", "help": "override the duration (s)"}),
+        (("--no-baseline",), {"action": "store_true", "help": "skip the baseline runs"}),
+        (("--no-replay",), {"action": "store_true", "help": "skip the Meshcat replay.html"}),
+    ).set_defaults(func=_cmd_run)
+    listing = sub.add_parser("list", help="list the scenarios of a file")
+    _options(listing, scenarios).set_defaults(func=_cmd_list)
+    analyze = sub.add_parser("analyze", help="timing, stability and frequency analyses")
+    _options(
+        analyze,
+        (("kind",), {"choices": ["stability", "timing", "frequency"]}),
+        (("name",), {"nargs": "?", "help": "scenario (timing, frequency)"}),
+        json_out,
+        (("--quick",), {"action": "store_true", "help": "a smaller parameter map"}),
+        scenarios,
+        (("--out",), {"default": "results", "metavar": "DIR", "help": "where plots go"}),
+    ).set_defaults(func=_cmd_analyze)
+    _add_sweep(sub)
+    diagram = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
+    _options(
+        diagram, (("--out",), {"default": "diagrams", "metavar": "DIR", "help": "output folder"})
+    ).set_defaults(func=_cmd_diagram)
+    return parser
+
+
+def _add_sweep(sub) -> None:
+    sweep = sub.add_parser(
         "sweep",
         help="a randomised campaign of every method on Dask (default: a local cluster)",
         description="Runs CONFIG's campaign (a campaign YAML file, or the name of a shipped "
@@ -309,22 +327,19 @@ def build_parser() -> argparse.ArgumentParser:
         "Rows go to OUT/results.csv as they finish; running it again resumes, skipping "
         "the rows already there. Then writes OUT/report.md, OUT/summary.json and the plots.",
     )
-    sw.add_argument("config", metavar="CONFIG", help="campaign file or shipped campaign name")
-    sw.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    sw.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
-    sw.add_argument("--out", default="results/sweep", metavar="DIR", help="output folder")
-    sw.add_argument("--runs", type=int, metavar="N", help="override the runs per method")
-    sw.add_argument("--limit", type=int, metavar="N", help="compute at most N new rows")
-    sw.add_argument(
-        "--run", type=int, metavar="I", help="only recompute draw I and print its row (JSON)"
-    )
-    sw.add_argument("--method", metavar="M", help="the method for --run (default: the first)")
-    sw.add_argument("--report-only", action="store_true", help="only rewrite the report")
-    sw.set_defaults(func=_cmd_sweep)
-    d = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
-    d.add_argument("--out", default="diagrams", metavar="DIR", help="output folder")
-    d.set_defaults(func=_cmd_diagram)
-    return parser
+    n = {"type": int, "metavar": "N"}
+    _options(
+        sweep,
+        (("config",), {"metavar": "CONFIG", "help": "campaign file or shipped campaign name"}),
+        (("--workers",), {"type": int, "default": 2, "help": "local worker processes (default 2)"}),
+        (("--scheduler",), {"metavar": "ADDRESS", "help": "an existing Dask scheduler"}),
+        (("--out",), {"default": "results/sweep", "metavar": "DIR", "help": "output folder"}),
+        (("--runs",), {**n, "help": "override the runs per method"}),
+        (("--limit",), {**n, "help": "compute at most N new rows"}),
+        (("--run",), {"type": int, "metavar": "I", "help": "only recompute draw I, print its row"}),
+        (("--method",), {"metavar": "M", "help": "the method for --run (default: the first)"}),
+        (("--report-only",), {"action": "store_true", "help": "only rewrite the report"}),
+    ).set_defaults(func=_cmd_sweep)
 
 
 def main(argv=None) -> int:

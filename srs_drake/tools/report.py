@@ -40,10 +40,9 @@ def _commanded_points(result: RunResult, stride: int):
     """Commanded tip, wrist and elbow positions from the pose command (IK on the arm's
     branch, hinted by the measured joints), every `stride` samples."""
     arm = result.built.arm
-    tc, cmd = result.logs["pose_command"]
+    _, cmd = result.logs["pose_command"]
     _, x = result.logs["arm_state"]
     out = {"T": [], "W": [], "E": []}
-    times = []
     for k in range(0, cmd.shape[1], stride):
         q_hint = x[:7, min(k, x.shape[1] - 1)]
         try:
@@ -53,7 +52,6 @@ def _commanded_points(result: RunResult, stride: int):
         pts = arm.points(q)
         for key in out:
             out[key].append(pts[key])
-        times.append(tc[k])
     return {k: np.array(v) for k, v in out.items()}
 
 

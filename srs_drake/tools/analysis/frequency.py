@@ -1,4 +1,4 @@
-"""Frequency analysis (evaluation.md section 4): what the vOTG does to the spectrum of the
+"""Frequency analysis (`srs-drake analyze frequency`): what the vOTG does to the spectrum of the
 joint commands and the tip path, and the Bode plot of the linearised joint tracking.
 
 The joint commands of a run are the IK of the vOTG's pose command (1 kHz); the "raw"

@@ -1,4 +1,4 @@
-"""Stability analysis (evaluation.md section 4): the linearised closed loop of plant and
+"""Stability analysis (`srs-drake analyze stability`): the linearised closed loop of plant and
 impedance controller, the RVG update as a discrete iteration, and vOTG convergence.
 
 (a) Drake's Linearize of plant + ImpedanceController at the task pose gives the discrete
@@ -179,14 +179,6 @@ class RvgIteration:
         rv = reaction(self.arm.points(q), pose[1], self.p_WO, self.params, st)
         return self.coordinates(update_target(pose, rv, self.task, self.params.attraction))
 
-    def iterate(self, n: int, xi0=None) -> np.ndarray:
-        xi = np.zeros(7) if xi0 is None else np.asarray(xi0, float)
-        out = [xi]
-        for _ in range(n):
-            xi = self.step(xi)
-            out.append(xi)
-        return np.array(out)
-
     def jacobian(self, xi, eps: float = 1e-6) -> np.ndarray:
         J = np.empty((7, 7))
         for i in range(7):
@@ -324,11 +316,12 @@ def votg_convergence(cases: int = 100, seed: int = 0, dt: float = 1e-3) -> dict:
 def stability_report(quick: bool = False) -> dict:
     """Everything `srs-drake analyze stability` prints and writes as JSON."""
     from srs_drake.assembly.scenario import DEFAULT_Q_TASK
-    from srs_drake.plant.models import ARM, model_path
+    from srs_drake.plant.arm_reader import load_srs_arm
+    from srs_drake.plant.models import ARM
 
     q_task = DEFAULT_Q_TASK
     modes = closed_loop_modes(q_task)
-    arm = SrsArm.from_model_file(model_path(ARM))
+    arm = load_srs_arm(ARM)
     pts = arm.points(q_task)
     # A static obstacle 15 cm from the elbow, across the arm plane (the elbow experiment's
     # approach direction), and the full RVG with attraction.

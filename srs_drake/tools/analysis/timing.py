@@ -1,4 +1,4 @@
-"""Timing analysis (evaluation.md section 4): from one run, the actual period and jitter of
+"""Timing analysis (`srs-drake analyze timing`): from one run, the actual period and jitter of
 each periodic system (from its event times), the compute time per callback per system
 (mean, p99; exclusive of nested callbacks), the distribution of the sensing-to-command
 latency, the ground-truth reaction latency, and the real-time factor."""

@@ -15,10 +15,9 @@ _ARMS = {}
 
 def campaign_arm(model: str):
     if model not in _ARMS:
-        from srs_drake.core.kinematics import SrsArm
-        from srs_drake.plant.models import model_path
+        from srs_drake.plant.arm_reader import load_srs_arm
 
-        _ARMS[model] = SrsArm.from_model_file(model_path(model))
+        _ARMS[model] = load_srs_arm(model)
     return _ARMS[model]
 
 
@@ -64,15 +63,10 @@ def _path_clear_of_arm(pts, start, target, clearance):
 TASK_LIMIT_MARGIN = 0.05
 
 
-def sample_run(config: CampaignConfig, index: int):
-    """(scenario, draws) of run `index`: the same for every method and every call."""
-    rng = np.random.default_rng([int(config.seed), int(index)])
-    base = config.scenario
-    arm = campaign_arm(base.arm.model)
-    camera_seed = int(rng.integers(2**31 - 1))
-    # The start pose and the task: drawn once; a draw that cannot be run is an error of
-    # this run (recorded), not redrawn, so that the draws do not depend on the arm.
-    q0 = np.asarray(base.arm.q_task, float)
+def _draw_start_pose(config: CampaignConfig, arm, rng, index: int):
+    """The start pose and the task direction. A draw that cannot be run is an error of this
+    run (recorded), not redrawn, so that the draws do not depend on the arm."""
+    q0 = np.asarray(config.scenario.arm.q_task, float)
     q0 = q0 + rng.uniform(-config.start_pose_spread, config.start_pose_spread, 7)
     phi = rng.uniform(0.0, 2 * math.pi)
     lo, hi = arm.q_lower + 0.1, arm.q_upper - 0.1
@@ -84,7 +78,36 @@ def sample_run(config: CampaignConfig, index: int):
         )
     if abs(q0[1]) < 0.2 or abs(q0[5]) < 0.2:
         raise ValueError(f"run {index}: the drawn start pose is within 0.2 rad of q2 or q6 = 0")
+    return q0, phi
+
+
+def _arm_at_arrival(arm, q0, task, duration: float, t_arrive: float, index: int):
+    """The configuration following the task at t_arrive; ValueError if the task leaves the
+    reachable set on the start pose's branch, within the limits."""
     branch = arm.branch(q0)
+    source = TaskMotion.from_configuration(arm, q0, task)
+    q, q_arrive = list(q0), None
+    for t in np.unique(np.append(np.linspace(0.0, duration, 41), t_arrive)):
+        p, R, psi = source.pose(t)
+        try:
+            q = arm.ik_on_branch(R, p, psi, branch, q)
+        except ValueError:
+            q = None
+        if q is None or not arm.within_limits(q, tolerance=-TASK_LIMIT_MARGIN):
+            raise ValueError(
+                f"run {index}: the drawn task leaves the reachable set at t = {t:.2f} s"
+            )
+        if t == t_arrive:
+            q_arrive = np.array(q)
+    return q_arrive
+
+
+def sample_run(config: CampaignConfig, index: int):
+    """(scenario, draws) of run `index`: the same for every method and every call."""
+    rng = np.random.default_rng([int(config.seed), int(index)])
+    arm = campaign_arm(config.scenario.arm.model)
+    camera_seed = int(rng.integers(2**31 - 1))
+    q0, phi = _draw_start_pose(config, arm, rng, index)
     for attempt in range(1, 201):  # noqa: B007 (recorded in the draws)
         speed = rng.uniform(*config.speed)
         fraction = rng.uniform(*config.target_range)
@@ -96,22 +119,7 @@ def sample_run(config: CampaignConfig, index: int):
         task = _task_waypoints(
             (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
         )
-        source = TaskMotion.from_configuration(arm, q0, task)
-        # The task must stay reachable on the start pose's branch, within the limits.
-        q, q_arrive = list(q0), None
-        for t in np.unique(np.append(np.linspace(0.0, duration, 41), t_arrive)):
-            p, R, psi = source.pose(t)
-            try:
-                q = arm.ik_on_branch(R, p, psi, branch, q)
-            except ValueError:
-                q = None
-            if q is None or not arm.within_limits(q, tolerance=-TASK_LIMIT_MARGIN):
-                raise ValueError(
-                    f"run {index}: the drawn task leaves the reachable set at t = {t:.2f} s"
-                )
-            if t == t_arrive:
-                q_arrive = np.array(q)
-        pts = arm.points(q_arrive)
+        pts = arm.points(_arm_at_arrival(arm, q0, task, duration, t_arrive, index))
         target = _skeleton_point(pts, fraction)
         start = target + config.approach_distance * u
         if start[2] < config.min_start_height:
@@ -129,7 +137,7 @@ def sample_run(config: CampaignConfig, index: int):
         [t_leave, *target],
         [t_gone, *start],
     ]
-    s = copy.deepcopy(base)
+    s = copy.deepcopy(config.scenario)
     s.name = f"run-{index}"
     s.duration = float(duration)
     s.arm.q_task = [float(x) for x in q0]

@@ -1,0 +1,160 @@
+"""The RVG update, the impedance controller next to Drake's InverseDynamicsController, the
+IK step, and the 1 kHz loop."""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from srs_drake.tools.bench.timing import median_time_per_call
+
+
+def bench_rvg(quick: bool = False) -> dict[str, float]:
+    """One RVG update (points, reaction, eq. (9), feasibility step) through the system's
+    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle."""
+    from srs_drake.core.kinematics import SrsArm
+    from srs_drake.core.reaction import RvgParams
+    from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
+
+    arm = SrsArm()
+    q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+    rvg = ReactionVectorGenerator(arm, q, RvgParams())
+    ctx = rvg.CreateDefaultContext()
+    rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q, np.zeros(7)]))
+    rvg.GetInputPort("obstacle_points").FixValue(ctx, arm.points(q)["E"] + [0.0, 0.12, 0.0])
+    found = rvg.GetInputPort("obstacle_found")
+    repeats, calls = (5, 20) if quick else (9, 50)
+
+    # EvalUniquePeriodicDiscreteUpdate is cached: fixing the input again invalidates it
+    # (a few microseconds, against hundreds for the update).
+    def update(value):
+        found.FixValue(ctx, value)
+        rvg.EvalUniquePeriodicDiscreteUpdate(ctx)
+
+    t_obstacle = median_time_per_call(lambda: update([1.0]), calls, repeats)
+    t_free = median_time_per_call(lambda: update([0.0]), calls, repeats)
+    return {"rvg_update_us": 1e6 * t_obstacle, "rvg_update_no_obstacle_us": 1e6 * t_free}
+
+
+def bench_control(quick: bool = False) -> dict[str, float]:
+    """The impedance controller step next to Drake's InverseDynamicsController step, the
+    AnalyticIk step, and the 1 kHz loop (vOTG + IK + controller + plant) per simulated
+    millisecond next to the plant with Drake's controller alone."""
+    from pydrake.systems.controllers import InverseDynamicsController
+
+    from srs_drake.plant.arm_plant import make_controller_plant
+    from srs_drake.plant.arm_reader import load_srs_arm
+    from srs_drake.plant.models import ARM
+    from srs_drake.systems.impedance_controller import ImpedanceController, impedance_gains
+
+    repeats, calls = (5, 200) if quick else (9, 1000)
+    arm = load_srs_arm(ARM)
+    robot = make_controller_plant()
+    K, D = impedance_gains(np.full(7, 400.0), 1.0)
+    rng = np.random.default_rng(5)
+    states = [np.r_[Q0 + rng.normal(0, 0.1, 7), rng.normal(0, 0.5, 7)] for _ in range(calls)]
+    xd = np.r_[Q0, np.zeros(7)]
+    ours = ImpedanceController(robot, 400.0, 1.0)
+    idc = InverseDynamicsController(robot, K, np.zeros(7), D, True)
+    ours_ports = [ours.GetInputPort(n) for n in ("estimated_state", "desired_state")]
+    ours_ports += [ours.GetInputPort("desired_acceleration"), ours.GetOutputPort("actuation")]
+    idc_ports = [idc.get_input_port_estimated_state(), idc.get_input_port_desired_state()]
+    idc_ports += [idc.get_input_port_desired_acceleration(), idc.get_output_port_control()]
+    out = {
+        "controller_step_us": 1e6 * _controller_step_s(ours, ours_ports, states, xd, repeats),
+        "drake_idc_step_us": 1e6 * _controller_step_s(idc, idc_ports, states, xd, repeats),
+    }
+    out["controller_vs_drake_idc"] = out["controller_step_us"] / out["drake_idc_step_us"]
+    out["ik_step_us"] = 1e6 * _ik_step_s(arm, calls, repeats)
+    duration = 1.0 if quick else 2.0
+    loop = [_loop_s_per_ms(arm, robot, duration) for _ in range(3)]
+    peer = [_loop_s_per_ms(arm, robot, duration, (K, D)) for _ in range(3)]
+    out["loop_us_per_ms"] = 1e6 * statistics.median(loop)
+    out["drake_idc_loop_us_per_ms"] = 1e6 * statistics.median(peer)
+    return out
+
+
+Q0 = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
+
+
+def _controller_step_s(system, ports, states, xd, repeats) -> float:
+    """Seconds per output evaluation with a new measured state every call, as in the loop."""
+    x_port, xd_port, a_port, out_port = ports
+    ctx = system.CreateDefaultContext()
+    xd_port.FixValue(ctx, xd)
+    a_port.FixValue(ctx, np.zeros(7))
+    fixed = x_port.FixValue(ctx, states[0])
+
+    def run():
+        for x in states:
+            fixed.GetMutableData().set_value(x)
+            out_port.Eval(ctx)
+
+    return median_time_per_call(run, 1, repeats) / len(states)
+
+
+def _ik_step_s(arm, calls: int, repeats: int) -> float:
+    """Seconds per AnalyticIk output evaluation along a slowly turning arm angle."""
+    from srs_drake.core.pose import pack_pose
+    from srs_drake.systems.analytic_ik import AnalyticIk
+
+    ik = AnalyticIk(arm, Q0)
+    ctx = ik.CreateDefaultContext()
+    R, p = arm.tip_pose_matrix(Q0)
+    psi0 = arm.arm_angle(Q0)
+    commands = [pack_pose(p, R, psi0 + 1e-4 * k) for k in range(calls)]
+    fixed = ik.GetInputPort("pose_command").FixValue(ctx, commands[0])
+
+    def run():
+        for c in commands:
+            fixed.GetMutableData().set_value(c)
+            ik.GetOutputPort("desired_state").Eval(ctx)
+
+    return median_time_per_call(run, 1, repeats) / calls
+
+
+def _loop_s_per_ms(arm, robot, duration: float, drake_gains=None) -> float:
+    """Wall seconds per simulated millisecond of the plant with vOTG + AnalyticIk +
+    ImpedanceController, or (drake_gains = (K, D)) with Drake's controller alone."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import InverseDynamicsController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from srs_drake.core.pose import pack_pose
+    from srs_drake.plant.arm_plant import add_arm_plant
+    from srs_drake.systems.analytic_ik import AnalyticIk
+    from srs_drake.systems.impedance_controller import ImpedanceController
+    from srs_drake.systems.vector_otg import VectorOtg
+
+    builder = DiagramBuilder()
+    plant, _, inst = add_arm_plant(builder, q0=Q0)
+    state, actuation = plant.get_state_output_port(inst), plant.get_actuation_input_port(inst)
+    if drake_gains is None:
+        R, p = arm.tip_pose_matrix(Q0)
+        target = pack_pose(p, R, arm.arm_angle(Q0) + 0.8)
+        otg = builder.AddSystem(VectorOtg.from_configuration(arm, Q0))
+        aik = builder.AddSystem(AnalyticIk(arm, Q0))
+        ctrl = builder.AddSystem(ImpedanceController(robot, 400.0, 1.0))
+        src = builder.AddSystem(ConstantVectorSource(target))
+        builder.Connect(src.get_output_port(), otg.GetInputPort("pose_target"))
+        builder.Connect(otg.GetOutputPort("pose_command"), aik.GetInputPort("pose_command"))
+        builder.Connect(aik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+        for name in ("desired_state", "desired_acceleration"):
+            builder.Connect(aik.GetOutputPort(name), ctrl.GetInputPort(name))
+        builder.Connect(state, ctrl.GetInputPort("estimated_state"))
+        builder.Connect(ctrl.GetOutputPort("actuation"), actuation)
+    else:
+        K, D = drake_gains
+        ctrl = builder.AddSystem(InverseDynamicsController(robot, K, np.zeros(7), D, False))
+        src = builder.AddSystem(ConstantVectorSource(np.r_[Q0, np.zeros(7)]))
+        builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
+        builder.Connect(state, ctrl.get_input_port_estimated_state())
+        builder.Connect(ctrl.get_output_port_control(), actuation)
+    sim = Simulator(builder.Build())
+    sim.Initialize()
+    t0 = time.perf_counter()
+    sim.AdvanceTo(duration)
+    return (time.perf_counter() - t0) / (duration * 1e3)

@@ -1,0 +1,107 @@
+"""The analytic IK next to Drake's InverseKinematics, on the same targets."""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+import numpy as np
+
+from srs_drake.tools.bench.timing import median_time_per_call, random_targets
+
+
+def bench_ik(quick: bool = False) -> dict[str, float]:
+    """Analytic IK (all solutions, nearest, batch) next to Drake's InverseKinematics
+    warm-started from q + 0.05 rad noise, on the same targets."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from srs_drake.plant.arm_plant import make_controller_plant
+    from srs_drake.plant.arm_reader import read_srs_arm
+
+    n = 200 if quick else 500
+    repeats = 5 if quick else 9
+    plant = make_controller_plant()
+    instance = plant.GetModelInstanceByName("srs_arm")
+    arm = read_srs_arm(plant, instance)
+    rng, qs, poses, psis = random_targets(arm, n, seed=7)
+    transforms = [RigidTransform(RotationMatrix(R), p) for R, p in poses]
+
+    # Accuracy and success of the analytic IK on these targets.
+    worst = 0.0
+    for X, psi, q in zip(transforms, psis, qs):
+        worst = max(worst, float(np.abs(arm.ik_nearest(X, psi, q) - q).max()))
+    out: dict[str, float] = {"ik_targets": float(n), "ik_nearest_max_error_rad": worst}
+
+    def run_all():
+        for X, psi in zip(transforms, psis):
+            arm.ik(X, psi)
+
+    def run_nearest():
+        for X, psi, q in zip(transforms, psis, qs):
+            arm.ik_nearest(X, psi, q)
+
+    out["ik_all_us"] = 1e6 * median_time_per_call(run_all, 1, repeats) / n
+    out["ik_nearest_us"] = 1e6 * median_time_per_call(run_nearest, 1, repeats) / n
+    P = np.tile(np.array([p for _, p in poses]), (20, 1))
+    R = np.tile(np.array([r for r, _ in poses]), (20, 1, 1))
+    psi_b = np.tile(psis, 20)
+    out["ik_batch_us"] = (
+        1e6 * median_time_per_call(lambda: arm.ik_batch(P, R, psi_b), 1, repeats) / len(psi_b)
+    )
+    out["ik_batch_one_branch_us"] = (
+        1e6
+        * median_time_per_call(lambda: arm.ik_batch(P, R, psi_b, branch=(1, -1, 1)), 1, repeats)
+        / len(psi_b)
+    )
+
+    n_drake = n if not quick else 100
+    out.update(_drake_ik(plant, instance, arm, poses[:n_drake], qs[:n_drake], rng))
+    out["ik_nearest_speedup_vs_drake"] = out["drake_ik_us"] / out["ik_nearest_us"]
+    out["ik_all_speedup_vs_drake"] = out["drake_ik_us"] / out["ik_all_us"]
+    return out
+
+
+def _drake_ik(plant, instance, arm, poses, qs, rng) -> dict[str, float]:
+    """Drake's InverseKinematics on the same targets, warm-started from q + 0.05 rad."""
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.solvers import SnoptSolver
+
+    # Drake: tip position, two extra tip points for the orientation, the elbow point for
+    # psi; SNOPT; the program is built once and its bounds updated per target.
+    context = plant.CreateDefaultContext()
+    ik = InverseKinematics(plant, context)
+    tip = plant.GetFrameByName("tip", instance)
+    elbow = plant.GetFrameByName("link_4", instance)  # its origin is the elbow point E
+    offsets = [np.zeros(3), np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.1, 0.0])]
+    world = plant.world_frame()
+    tip_constraints = [
+        ik.AddPositionConstraint(tip, o, world, np.zeros(3), np.zeros(3)).evaluator()
+        for o in offsets
+    ]
+    elbow_constraint = ik.AddPositionConstraint(
+        elbow, np.zeros(3), world, np.zeros(3), np.zeros(3)
+    ).evaluator()
+    prog, q_var = ik.prog(), ik.q()
+    solver = SnoptSolver()
+    times, errors, ok = [], [], 0
+    for (Rm, p), q in zip(poses, qs):
+        for c, o in zip(tip_constraints, offsets):
+            target = p + Rm @ o
+            c.UpdateLowerBound(target)
+            c.UpdateUpperBound(target)
+        E = arm.points(q)["E"]
+        elbow_constraint.UpdateLowerBound(E)
+        elbow_constraint.UpdateUpperBound(E)
+        q0 = q + rng.normal(0.0, 0.05, 7)
+        t0 = time.perf_counter()
+        result = solver.Solve(prog, q0, None)
+        times.append(time.perf_counter() - t0)
+        if result.is_success():
+            ok += 1
+            errors.append(float(np.abs(result.GetSolution(q_var) - q).max()))
+    return {
+        "drake_ik_us": 1e6 * statistics.median(times),
+        "drake_ik_success_rate": ok / len(poses),
+        "drake_ik_median_error_rad": statistics.median(errors) if errors else math.nan,
+    }

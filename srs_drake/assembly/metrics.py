@@ -19,6 +19,7 @@ from srs_drake.assembly.diagram import BuiltDiagram, rvg_params
 from srs_drake.core.geometry import segment_distances, triangle_distances
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.systems.analytic_ik import AnalyticIkStatus
+from srs_drake.systems.reaction_vector_generator import REACTION_FIELDS
 
 # Back at the task pose: within these of it (tip position m, orientation rad, arm angle rad).
 RETURN_TOLERANCE = (0.01, 0.02, 0.02)
@@ -151,6 +152,8 @@ def reaction_latency(built: BuiltDiagram, logs, onset=None) -> float:
     if math.isnan(t_enter):
         return math.nan
     tr, rv = logs["reaction"]
-    reacting = (np.any(rv[:3] != 0.0, axis=0) | (rv[3] > 0.0) | (rv[7] != 0.0)) & (tr >= t_enter)
+    f = REACTION_FIELDS
+    moving = np.any(rv[f["dp_WT"]] != 0.0, axis=0) | (rv[f["omega"]] > 0.0) | (rv[f["dpsi"]] != 0.0)
+    reacting = moving & (tr >= t_enter)
     t_react = _first(reacting, tr)
     return t_react - t_enter if not math.isnan(t_react) else math.inf

@@ -26,6 +26,10 @@ from srs_drake.core.so3 import exp_matrix, log_matrix
 _POINT_NAMES = ("P", "E", "A", "W")
 
 
+# The layout of the reaction port: RV_T (3), omega, the rotation axis (3), delta psi.
+REACTION_FIELDS = {"dp_WT": slice(0, 3), "omega": 3, "axis": slice(4, 7), "dpsi": 7}
+
+
 class RvgStatus(NamedTuple):
     """The fields of the RVG's status port, in port order (counts since the start)."""
 
@@ -76,7 +80,7 @@ class ReactionVectorGenerator(LeafSystem):
     Ports: obstacle_points (3 K, world frame) and obstacle_found (K; > 0.5 means found);
     arm_state (14: q, v; only q is used); task_pose and pose_command are 13-vectors
     (srs_drake.core.pose), both optional (the task pose given at construction; the previous
-    target). Outputs: pose_target (13); reaction [RV_T (3), omega, axis (3), delta psi];
+    target). Outputs: pose_target (13); reaction (REACTION_FIELDS: RV_T, omega, axis, delta psi);
     nearest_point [p_WX (3), index of X in (P, E, A, W) or -1]; active_modes [tip, wrist,
     arm] (1 where the last update moved that part); status has the fields of RvgStatus.
     The period, the number of points K and the trigger are fields of RvgParams;

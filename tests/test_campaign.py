@@ -1,6 +1,7 @@
 """The campaign machinery: config checks, the draws, Wilson intervals, and a tiny campaign
 on a 2-worker local Dask cluster with a failing run, a resume and a reproduced row."""
 
+import json
 import math
 
 import numpy as np
@@ -22,6 +23,11 @@ from srs_drake.tools.campaign import (
     wilson_interval,
     write_report,
 )
+
+
+def _refuse(token):
+    raise ValueError(f"{token} is not JSON")
+
 
 TINY = """
 description: "tiny"
@@ -235,6 +241,9 @@ def test_tiny_campaign_on_dask_with_failure_resume_and_reproduction(tmp_path):
     for name in ("report.md", "summary.json", "collision_rate.png", "clearance.png"):
         assert (out / name).is_file()
     assert "Wilson" in table
+    for name in ("summary.json", "campaign.json"):  # strict JSON with provenance
+        data = json.loads((out / name).read_text(), parse_constant=_refuse)
+        assert {"srs_drake", "drake", "git_commit", "scenario_sha256"} <= set(data["provenance"])
 
     # The report depends on the results, not on the order the workers finished them.
     report, summary_json = (out / "report.md").read_text(), (out / "summary.json").read_text()

@@ -18,6 +18,10 @@ from srs_drake.tools.analysis.frequency import (
 )
 
 
+def _refuse(token):
+    raise ValueError(f"{token} is not JSON")
+
+
 def test_power_share_of_a_synthetic_signal():
     """a1 sin(2 pi 1 Hz t) + a2 sin(2 pi 10 Hz t) + a trend: the share above 4 Hz is
     a2^2 / (a1^2 + a2^2)."""
@@ -68,7 +72,8 @@ def test_the_votg_removes_the_rvg_rate_from_the_joint_commands(tmp_path):
         text=True,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    rep = json.loads(out.read_text())
+    rep = json.loads(out.read_text(), parse_constant=_refuse)  # strict JSON
+    assert rep["provenance"]["srs_drake"]
     assert rep["power_above_4hz_share_votg"] < 0.1 * rep["power_above_4hz_share_raw"]
     assert rep["power_above_4hz_share_raw"] > 0.05
     assert (tmp_path / "elbow" / "frequency.png").stat().st_size > 1000

@@ -27,6 +27,10 @@ from srs_drake.tools.analysis.stability import (
 ARM_MODEL = SrsArm.from_model_file(model_path(ARM))
 
 
+def _refuse(token):
+    raise ValueError(f"{token} is not JSON")
+
+
 def test_pole_pair_of_a_known_second_order_system():
     """A continuous pair s = -zeta w +- i w sqrt(1 - zeta^2), sampled exactly (z = e^{sh}),
     maps back to (w, zeta)."""
@@ -129,7 +133,8 @@ def test_cli_analyze_stability_writes_the_json_keys(tmp_path):
         text=True,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    rep = json.loads(out.read_text())
+    rep = json.loads(out.read_text(), parse_constant=_refuse)  # strict JSON
+    assert rep["provenance"]["srs_drake"]
     assert rep["max_abs_eigenvalue"] < 1.0
     for key in (
         "eigenvalues",

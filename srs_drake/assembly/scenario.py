@@ -167,8 +167,65 @@ def one_line(message) -> str:
     return " ".join(str(message).split())
 
 
-def load_scenarios(path) -> "dict[str, Scenario]":
-    """All scenarios of a YAML file, by name (ScenarioError on any problem)."""
+@dc.dataclass
+class Overrides:
+    """Command-line changes merged over a file, as hardware_sim does: `--set key=value`
+    (dotted keys, the value in YAML) and `--scenario-text YAML` (a mapping). Both are
+    typed and validated exactly as the file is."""
+
+    set_values: list[str] = dc.field(default_factory=list)
+    text: str | None = None
+
+    def mapping(self, error=ValueError) -> dict:
+        """The overrides as one nested mapping (--scenario-text first, --set over it)."""
+        from pydrake.common.yaml import yaml_load
+
+        merged = {}
+        if self.text:
+            try:
+                merged = yaml_load(data=self.text)
+            except Exception as e:  # noqa: BLE001 (yaml syntax errors come in several types)
+                raise error(f"--scenario-text: not valid YAML: {one_line(e)}") from None
+            if not isinstance(merged, dict):
+                raise error("--scenario-text: expected a mapping of keys")
+        for item in self.set_values:
+            key, sep, value = item.partition("=")
+            if not sep or not key or any(not part for part in key.split(".")):
+                raise error(f"--set {item!r}: expected key=value with a dotted key")
+            try:
+                parsed = yaml_load(data=f"value: {value}")["value"]
+            except Exception as e:  # noqa: BLE001
+                raise error(f"--set {key}: not a YAML value: {one_line(e)}") from None
+            node = merged
+            *parents, leaf = key.split(".")
+            for part in parents:
+                node = node.setdefault(part, {})
+                if not isinstance(node, dict):
+                    raise error(f"--set {key}: '{part}' is not a mapping")
+            node[leaf] = parsed
+        return merged
+
+    def apply(self, config, schema, where: str, error=ValueError):
+        """config with the overrides merged over it (a new object); the keys are checked
+        against the schema first, so a bad one is refused naming it."""
+        from pydrake.common.yaml import yaml_dump, yaml_load_typed
+
+        overrides = self.mapping(error)
+        if not overrides:
+            return config
+        try:
+            check_types(overrides, schema, "", f"{where} (overridden)")
+        except ScenarioError as e:
+            raise error(str(e)) from None
+        try:
+            return yaml_load_typed(schema=schema, data=yaml_dump(overrides), defaults=config)
+        except Exception as e:  # noqa: BLE001
+            raise error(f"{where} (overridden): {one_line(e)}") from None
+
+
+def load_scenarios(path, overrides: Overrides | None = None) -> "dict[str, Scenario]":
+    """All scenarios of a YAML file, by name, with the overrides merged over each one
+    (ScenarioError on any problem)."""
     from pydrake.common.yaml import yaml_load, yaml_load_typed
 
     path = Path(path)
@@ -194,16 +251,18 @@ def load_scenarios(path) -> "dict[str, Scenario]":
             s = yaml_load_typed(schema=Scenario, filename=str(path), child_name=str(name))
         except Exception as e:  # noqa: BLE001
             raise ScenarioError(f"{where}: {one_line(e)}") from None
+        if overrides is not None:
+            s = overrides.apply(s, Scenario, where, ScenarioError)
         validate_scenario(s, where)
         s.name, s.source = str(name), str(path)
         out[str(name)] = s
     return out
 
 
-def load_scenario(name: str, path=None) -> Scenario:
+def load_scenario(name: str, path=None, overrides: Overrides | None = None) -> Scenario:
     """One scenario by name, from `path` (or a shipped file's name) or paper.yaml."""
     path = resolve_scenarios_path(path)
-    scenarios = load_scenarios(path)
+    scenarios = load_scenarios(path, overrides)
     if name not in scenarios:
         raise ScenarioError(f"{path}: no scenario named '{name}'; it has {sorted(scenarios)}")
     return scenarios[name]

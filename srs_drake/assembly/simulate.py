@@ -57,35 +57,46 @@ class RunResult:
 
 
 class Progress:
-    """A one-line progress bar on a terminal (silent when not a terminal)."""
+    """Progress of a simulation on a terminal (tqdm: simulated seconds, rate, time left);
+    silent when not a terminal."""
 
     def __init__(self, label: str, total: float, stream=None, enabled=None):
-        self.stream = stream or sys.stderr
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.label, self.total, self.t0 = label, total, time.perf_counter()
+        from tqdm import tqdm
+
+        stream = stream or sys.stderr
+        enabled = stream.isatty() if enabled is None else enabled
+        self._bar = tqdm(
+            total=total,
+            desc=label,
+            unit="sim s",
+            file=stream,
+            disable=not enabled,
+            bar_format="{desc:<28} {bar} {n:.2f}/{total:.2f} sim s [{elapsed}<{remaining}, "
+            "{rate_fmt}]",
+        )
+        self._t = 0.0
 
     def update(self, t: float) -> None:
-        if not self.enabled:
-            return
-        frac = min(1.0, t / self.total)
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        wall = time.perf_counter() - self.t0
-        self.stream.write(
-            f"\r{self.label:<28} [{bar}] {t:5.2f}/{self.total:.2f} s  {wall:5.1f} s wall"
-        )
-        self.stream.flush()
+        self._bar.update(t - self._t)
+        self._t = t
 
     def done(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+        self._bar.close()
 
 
-def simulate(built: BuiltDiagram, label: str = "", progress: bool | None = None):
-    """Runs one built diagram for the scenario's duration. Returns (logs, wall seconds)."""
+def simulate(
+    built: BuiltDiagram, label: str = "", progress: bool | None = None, realtime_rate=None
+):
+    """Runs one built diagram for the scenario's duration. Returns (logs, wall seconds).
+
+    With a visualizer the run is recorded for a replay; realtime_rate (a number) also
+    paces the simulation and draws it live, None runs as fast as it can."""
     sim = Simulator(built.diagram)
+    if realtime_rate is not None:
+        sim.set_target_realtime_rate(float(realtime_rate))
     if built.visualizer is not None:
-        built.visualizer.StartRecording(set_transforms_while_recording=False)
+        live = realtime_rate is not None
+        built.visualizer.StartRecording(set_transforms_while_recording=live)
     sim.Initialize()
     duration = built.scenario.duration
     bar = Progress(label or built.scenario.name, duration, enabled=progress)
@@ -116,12 +127,17 @@ def _last_count(logs, name: str, status_type, field: str) -> int:
 
 
 def run_method(
-    scenario: Scenario, method: str, progress: bool | None = None, meshcat=None, label=""
+    scenario: Scenario,
+    method: str,
+    progress: bool | None = None,
+    meshcat=None,
+    label="",
+    realtime_rate=None,
 ) -> tuple[BuiltDiagram, dict, dict]:
     """Simulates one method on the scenario: (built, logs, metrics). The metrics are the
     METRIC_KEYS that describe one run, plus all_finite."""
     built = build_diagram(scenario, meshcat=meshcat, method=method)
-    logs, wall = simulate(built, label or f"{scenario.name} [{method}]", progress)
+    logs, wall = simulate(built, label or f"{scenario.name} [{method}]", progress, realtime_rate)
     m = arm_metrics(built, logs)
     clearance = true_clearance(built, logs)
     logs["true_clearance"] = (logs["arm_state"][0], clearance[None, :])
@@ -143,11 +159,17 @@ def run_method(
 
 
 def run_scenario(
-    scenario: Scenario, baseline: bool = True, progress: bool | None = None, meshcat=None
+    scenario: Scenario,
+    baseline: bool = True,
+    progress: bool | None = None,
+    meshcat=None,
+    realtime_rate=None,
 ) -> RunResult:
     """Simulates the scenario with its method (and its baseline method), returns logs and
     the METRIC_KEYS metrics (result.extra holds all_finite)."""
-    built, logs, m = run_method(scenario, scenario.method, progress, meshcat, scenario.name)
+    built, logs, m = run_method(
+        scenario, scenario.method, progress, meshcat, scenario.name, realtime_rate
+    )
     metrics = dict(m, scenario=scenario.name, baseline=scenario.baseline)
     result = RunResult(metrics, logs, built=built)
     metrics["min_clearance_baseline_m"] = math.nan

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+
+from srs_drake.tools.outputs import dumps, provenance, write_json
 
 
 def _cmd_bench(args) -> int:
@@ -19,11 +20,12 @@ def _cmd_bench(args) -> int:
             file=sys.stderr,
         )
         return 2
+    if any(s in (sections or bench.SECTIONS) for s in ("votg",)):
+        _require_extra("ruckig", "bench")
     results = bench.run(quick=args.quick, sections=sections, progress=_stderr)
     print(bench.format_table(results))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2, sort_keys=True)
+        write_json(args.json, dict(sorted(results.items())))
     return 0
 
 
@@ -41,6 +43,29 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _overrides(args):
+    from srs_drake.assembly.scenario import Overrides
+
+    return Overrides(list(args.set or []), args.scenario_text)
+
+
+def _quiet_meshcat():
+    """A Meshcat on localhost, without Drake's "listening" line (for replays only)."""
+    import logging
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host = "localhost"
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(params)
+    finally:
+        drake_log.setLevel(level)
+
+
 def _cmd_run(args) -> int:
     from pathlib import Path
 
@@ -48,47 +73,59 @@ def _cmd_run(args) -> int:
     from srs_drake.assembly.simulate import run_scenario
     from srs_drake.tools import report
 
+    if args.duration is not None and not args.duration > 0:
+        raise ScenarioError(f"--duration must be > 0, got {args.duration}")
+    if not args.realtime_rate > 0:
+        raise ScenarioError(f"--realtime-rate must be > 0, got {args.realtime_rate}")
     path = resolve_scenarios_path(args.scenarios)
-    try:
-        scenarios = load_scenarios(path)
-        names = args.names or list(scenarios)
-        missing = [n for n in names if n not in scenarios]
-        if missing:
-            raise ScenarioError(f"{path}: no scenario named {missing}; it has {sorted(scenarios)}")
-    except ScenarioError as e:
-        print(f"srs-drake: {e}", file=sys.stderr)
-        return 2
+    scenarios = load_scenarios(path, _overrides(args))
+    names = args.names or list(scenarios)
+    missing = [n for n in names if n not in scenarios]
+    if missing:
+        raise ScenarioError(f"{path}: no scenario named {missing}; it has {sorted(scenarios)}")
+    meshcat = None
+    if args.meshcat:
+        meshcat = _quiet_meshcat()
+        print(f"meshcat: {meshcat.web_url()}", flush=True)
+    elif not args.no_replay:
+        meshcat = _quiet_meshcat()
     out = Path(args.out)
     results = []
     for name in names:
         s = scenarios[name]
         if args.duration is not None:
-            if not args.duration > 0:
-                print("srs-drake: --duration must be > 0", file=sys.stderr)
-                return 2
             s.duration = args.duration
-        meshcat = None
-        if not args.no_replay:
-            from pydrake.geometry import Meshcat, MeshcatParams
-
-            params = MeshcatParams()
-            params.host = "localhost"
-            meshcat = Meshcat(params)
-        result = run_scenario(s, baseline=not args.no_baseline, meshcat=meshcat)
+        if meshcat is not None:
+            meshcat.Delete()
+        rate = args.realtime_rate if args.meshcat else None
+        result = run_scenario(s, baseline=not args.no_baseline, meshcat=meshcat, realtime_rate=rate)
         folder = out / name
         folder.mkdir(parents=True, exist_ok=True)
         report.write_metrics(result, folder)
         report.write_log(result, folder)
         report.plot_trajectories(result, folder / "trajectories.png")
         report.plot_clearance(result, folder / "clearance.png")
-        if meshcat is not None:
+        if meshcat is not None and not args.no_replay:
             (folder / "replay.html").write_text(meshcat.StaticHtml())
         results.append(result)
         _stderr(f"{name}: wrote {folder}")
     table = report.summary_table(results)
     (out / "summary.md").write_text("# srs-drake run\n\n" + table)
     print(table)
+    if args.meshcat and args.wait:
+        _wait(meshcat)
     return 0
+
+
+def _wait(meshcat) -> None:
+    import time
+
+    print(f"meshcat: still serving {meshcat.web_url()}; Ctrl+C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
 
 
 def _cmd_sweep(args) -> int:
@@ -104,33 +141,24 @@ def _cmd_sweep(args) -> int:
         write_report,
     )
 
-    try:
-        config = load_campaign(resolve_campaign_path(args.config))
-    except CampaignError as e:
-        print(f"srs-drake: {e}", file=sys.stderr)
-        return 2
+    config = load_campaign(resolve_campaign_path(args.config), _overrides(args))
     if args.runs is not None:
         if args.runs < 1:
-            print("srs-drake: --runs must be >= 1", file=sys.stderr)
-            return 2
+            raise CampaignError(f"--runs must be >= 1, got {args.runs}")
         config.runs = args.runs
     if args.run is not None:  # recompute one row, e.g. to check that it reproduces
         method = args.method or config.methods[0]
         if method not in config.methods:
-            print(f"srs-drake: --method must be one of {config.methods}", file=sys.stderr)
-            return 2
-        print(json.dumps(run_one(config, args.run, method), indent=2, default=str))
+            raise CampaignError(f"--method must be one of {config.methods}, got {method!r}")
+        row = dict(run_one(config, args.run, method), provenance=provenance(config))
+        print(dumps(row, indent=2))
         return 0
     if args.workers < 1:
-        print("srs-drake: --workers must be >= 1", file=sys.stderr)
-        return 2
+        raise CampaignError(f"--workers must be >= 1, got {args.workers}")
     out = Path(args.out)
     if not args.report_only:
-        try:
-            check_out_dir(config, out)
-        except CampaignError as e:
-            print(f"srs-drake: {e}", file=sys.stderr)
-            return 2
+        _require_extra("distributed", "sweep")
+        check_out_dir(config, out)
         counts = run_campaign(
             config,
             out,
@@ -147,6 +175,20 @@ def _cmd_sweep(args) -> int:
     print(table)
     print(f"report: {out / 'report.md'}")
     return 0
+
+
+class MissingExtra(RuntimeError):
+    """A command needs an optional extra that is not installed."""
+
+
+def _require_extra(module: str, extra: str) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise MissingExtra(
+            f"this command needs the '{extra}' extra ({module} is not installed): "
+            f"python3 -m pip install 'srs-drake[{extra}]'"
+        )
 
 
 def _cmd_diagram(args) -> int:
@@ -181,20 +223,15 @@ def _cmd_analyze(args) -> int:
 
 
 def _analysis_scenario(args):
-    """The scenario an analysis runs (default: elbow), or None after a one-line error."""
-    from srs_drake.assembly.scenario import ScenarioError, load_scenario
+    """The scenario an analysis runs (default: elbow), with the overrides."""
+    from srs_drake.assembly.scenario import load_scenario
 
-    try:
-        return load_scenario(args.name or "elbow", args.scenarios)
-    except ScenarioError as e:
-        print(f"srs-drake: {e}", file=sys.stderr)
-        return None
+    return load_scenario(args.name or "elbow", args.scenarios, _overrides(args))
 
 
-def _write_json(args, obj) -> None:
+def _write_json(args, obj, scenario=None) -> None:
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(obj, f, indent=2)
+        write_json(args.json, obj, scenario)
 
 
 def _analyze_timing(args) -> int:
@@ -203,14 +240,12 @@ def _analyze_timing(args) -> int:
     from srs_drake.tools.analysis import timing
 
     scenario = _analysis_scenario(args)
-    if scenario is None:
-        return 2
     rep = timing.timing_report(scenario)
     print(timing.format_report(rep))
     folder = Path(args.out) / scenario.name
     folder.mkdir(parents=True, exist_ok=True)
     timing.plot(rep, folder / "timing.png")
-    _write_json(args, rep)
+    _write_json(args, rep, scenario)
     return 0
 
 
@@ -223,25 +258,22 @@ def _analyze_frequency(args) -> int:
     from srs_drake.tools.analysis import frequency
 
     scenario = _analysis_scenario(args)
-    if scenario is None:
-        return 2
     result = run_scenario(scenario, baseline=False)
     spectra = frequency.spectra_of_run(result)
     arm = scenario.arm
     bode = frequency.tracking_bode(arm.q_task, arm.stiffness, arm.damping_ratio, arm.time_step)
     out = {k: v for k, v in spectra.items() if "share" in k}
     out["tracking_bandwidth_hz"] = frequency.bandwidth_hz(bode[0], bode[1])
-    out["tracking_magnitude_at_rvg_rate"] = float(np.interp(frequency.RVG_HZ, bode[0], bode[1]))
-    out["tracking_magnitude_at_camera_rate"] = float(
-        np.interp(frequency.CAMERA_HZ, bode[0], bode[1])
-    )
+    for name in ("rvg", "camera"):
+        rate = spectra[f"{name}_rate_hz"]
+        out[f"tracking_magnitude_at_{name}_rate"] = float(np.interp(rate, bode[0], bode[1]))
     folder = Path(args.out) / scenario.name
     folder.mkdir(parents=True, exist_ok=True)
     frequency.plot(spectra, bode, folder / "frequency.png")
     for k, v in out.items():
         print(f"{k:<36} {v:.4g}")
     print(f"plot: {folder / 'frequency.png'}")
-    _write_json(args, out)
+    _write_json(args, out, scenario)
     return 0
 
 
@@ -250,6 +282,9 @@ def _stderr(msg: str) -> None:
 
 
 _SCENARIOS_HELP = "scenario file or shipped name: paper (default), beyond"
+EXIT_CODES = "exit codes: 0 done, 2 bad input (one line naming it), 1 an internal error"
+SET_HELP = "override a key of the file (dotted, the value in YAML; repeatable)"
+RATE = "the live view's real-time rate (default 1)"
 
 
 def _options(parser, *specs):
@@ -260,12 +295,20 @@ def _options(parser, *specs):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from srs_drake import __version__
+
     parser = argparse.ArgumentParser(
         prog="srs-drake",
         description="Whole-arm collision avoidance for 7-DoF S-R-S arms (RVG + vOTG + "
         "analytic IK) on Drake.",
+        epilog=EXIT_CODES,
     )
+    parser.add_argument("--version", action="version", version=f"srs-drake {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    overrides = (
+        (("--set",), {"action": "append", "metavar": "KEY=VALUE", "help": SET_HELP}),
+        (("--scenario-text",), {"metavar": "YAML", "help": "YAML merged over the file"}),
+    )
     scenarios = (("--scenarios",), {"metavar": "FILE", "help": _SCENARIOS_HELP})
     json_out = (("--json",), {"metavar": "FILE", "help": "also write the results as JSON"})
     bench = sub.add_parser(
@@ -295,6 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
         (("--duration",), {"type": float, "metavar": "S", "help": "override the duration (s)"}),
         (("--no-baseline",), {"action": "store_true", "help": "skip the baseline runs"}),
         (("--no-replay",), {"action": "store_true", "help": "skip the Meshcat replay.html"}),
+        (("--meshcat",), {"action": "store_true", "help": "a live view (URL printed once)"}),
+        (("--realtime-rate",), {"type": float, "default": 1.0, "metavar": "R", "help": RATE}),
+        (("--wait",), {"action": "store_true", "help": "keep the live view open afterwards"}),
+        *overrides,
     ).set_defaults(func=_cmd_run)
     listing = sub.add_parser("list", help="list the scenarios of a file")
     _options(listing, scenarios).set_defaults(func=_cmd_list)
@@ -307,8 +354,9 @@ def build_parser() -> argparse.ArgumentParser:
         (("--quick",), {"action": "store_true", "help": "a smaller parameter map"}),
         scenarios,
         (("--out",), {"default": "results", "metavar": "DIR", "help": "where plots go"}),
+        *overrides,
     ).set_defaults(func=_cmd_analyze)
-    _add_sweep(sub)
+    _add_sweep(sub, overrides)
     diagram = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     _options(
         diagram, (("--out",), {"default": "diagrams", "metavar": "DIR", "help": "output folder"})
@@ -316,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_sweep(sub) -> None:
+def _add_sweep(sub, overrides) -> None:
     sweep = sub.add_parser(
         "sweep",
         help="a randomised campaign of every method on Dask (default: a local cluster)",
@@ -339,12 +387,22 @@ def _add_sweep(sub) -> None:
         (("--run",), {"type": int, "metavar": "I", "help": "only recompute draw I, print its row"}),
         (("--method",), {"metavar": "M", "help": "the method for --run (default: the first)"}),
         (("--report-only",), {"action": "store_true", "help": "only rewrite the report"}),
+        *overrides,
     ).set_defaults(func=_cmd_sweep)
 
 
 def main(argv=None) -> int:
+    """Exit codes: 0 done, 2 bad input (one line naming it), 1 an internal error."""
+    from srs_drake.assembly.scenario import ScenarioError, one_line
+    from srs_drake.core.checks import ParameterError
+    from srs_drake.tools.campaign.config import CampaignError
+
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ScenarioError, CampaignError, ParameterError, MissingExtra) as e:
+        print(f"srs-drake {args.command}: {one_line(e)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,7 +3,6 @@ replay.html, summary.md, and the graphviz export of the diagram."""
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import shutil
@@ -14,17 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake.assembly.simulate import METRIC_KEYS, RunResult
-
-
-def _json_value(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return v
+from srs_drake.tools.outputs import write_json
 
 
 def write_metrics(result: RunResult, folder: Path) -> None:
-    metrics = {k: _json_value(result.metrics[k]) for k in METRIC_KEYS}
-    (folder / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    """metrics.json: the METRIC_KEYS (strict JSON: a non-finite value is null with its
+    reason in `<key>_why`) and the provenance block."""
+    scenario = result.built.scenario if result.built is not None else None
+    write_json(folder / "metrics.json", {k: result.metrics[k] for k in METRIC_KEYS}, scenario)
 
 
 def write_log(result: RunResult, folder: Path) -> None:

@@ -13,9 +13,6 @@ import math
 
 import numpy as np
 
-RVG_HZ = 1.0 / 0.12
-CAMERA_HZ = 30.0
-
 
 def welch_psd(x: np.ndarray, fs: float, segment: int = 1024) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power spectral density of x (N,) or (N, m) summed over columns, by Welch's
@@ -82,7 +79,10 @@ def spectra_of_run(result) -> dict:
     _, p_raw = welch_psd(q_raw, fs)
     _, tip_votg = welch_psd(cmd[0:3].T, fs)
     _, tip_raw = welch_psd(raw[0:3].T, fs)
+    s = result.built.scenario
     return {
+        "rvg_rate_hz": 1.0 / s.reaction.period,
+        "camera_rate_hz": 1.0 / s.camera.period,
         "freqs": f,
         "joint_psd_votg": p_votg,
         "joint_psd_raw": p_raw,
@@ -146,7 +146,10 @@ def plot(spectra: dict, bode, path) -> None:
 
     (a1, a2, a3) = fig.subplots(3, 1)
     f = spectra["freqs"]
-    a1.semilogy(f[1:], spectra["joint_psd_raw"][1:], label="raw RVG targets (120 ms steps)")
+    step_ms = 1e3 / spectra["rvg_rate_hz"]
+    a1.semilogy(
+        f[1:], spectra["joint_psd_raw"][1:], label=f"raw RVG targets ({step_ms:.0f} ms steps)"
+    )
     a1.semilogy(f[1:], spectra["joint_psd_votg"][1:], label="with the vOTG")
     a1.set_xlim(0, 50)
     a1.set_ylabel("joint command PSD (rad²/Hz)")
@@ -159,8 +162,9 @@ def plot(spectra: dict, bode, path) -> None:
     a3.set_ylabel("phase (deg)")
     a3.set_xlabel("frequency (Hz)")
     for ax in (a2, a3):
-        ax.axvline(RVG_HZ, color="C1", ls="--", label="RVG 8.33 Hz")
-        ax.axvline(CAMERA_HZ, color="C2", ls="--", label="camera 30 Hz")
+        rvg_hz, camera_hz = spectra["rvg_rate_hz"], spectra["camera_rate_hz"]
+        ax.axvline(rvg_hz, color="C1", ls="--", label=f"RVG {rvg_hz:.3g} Hz")
+        ax.axvline(camera_hz, color="C2", ls="--", label=f"camera {camera_hz:.3g} Hz")
     a2.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -30,14 +30,19 @@ SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
 
 
 def run(quick: bool = False, sections=None, progress=print) -> dict[str, float]:
+    import sys
+
+    from tqdm import tqdm
+
     results: dict[str, float] = {}
-    for name, fn in SECTIONS.items():
-        if sections and name not in sections:
-            continue
-        progress(f"bench: {name} ...")
+    chosen = [name for name in SECTIONS if not sections or name in sections]
+    bar = tqdm(chosen, desc="bench", unit="section", disable=not sys.stderr.isatty())
+    for name in bar:
+        bar.set_postfix_str(name)
         t0 = time.perf_counter()
-        results.update(fn(quick))
-        progress(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
+        results.update(SECTIONS[name](quick))
+        if bar.disable:
+            progress(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
     return results
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from srs_drake.assembly.scenario import (
     METHODS,
+    Overrides,
     Scenario,
     ScenarioError,
     check_types,
@@ -81,8 +82,9 @@ def validate_campaign(c: CampaignConfig, where: str) -> None:
         raise CampaignError(str(e)) from None
 
 
-def load_campaign(path) -> CampaignConfig:
-    """A campaign file (CampaignError naming the file and key on any problem)."""
+def load_campaign(path, overrides: Overrides | None = None) -> CampaignConfig:
+    """A campaign file, with the overrides merged over it (CampaignError naming the file
+    and key on any problem)."""
     from pydrake.common.yaml import yaml_load, yaml_load_typed
 
     path = Path(path)
@@ -103,6 +105,8 @@ def load_campaign(path) -> CampaignConfig:
         config = yaml_load_typed(schema=CampaignConfig, filename=str(path))
     except Exception as e:  # noqa: BLE001
         raise CampaignError(f"{where}: {one_line(e)}") from None
+    if overrides is not None:
+        config = overrides.apply(config, CampaignConfig, where, CampaignError)
     validate_campaign(config, where)
     config.scenario.source = str(path)
     return config

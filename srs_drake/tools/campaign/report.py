@@ -10,6 +10,7 @@ from srs_drake.tools.campaign.config import CampaignConfig
 from srs_drake.tools.campaign.sampling import campaign_arm
 from srs_drake.tools.campaign.statistics import paired_counts, summarize
 from srs_drake.tools.campaign.table import read_rows
+from srs_drake.tools.outputs import write_json
 
 _LABELS = {
     "rvg": "RVG (120 ms)",
@@ -164,7 +165,6 @@ def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
 
 def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     """report.md, summary.json and the plots from out_dir/results.csv."""
-    import json
 
     out_dir = Path(out_dir)
     # Rows are appended in the order the workers finish them; sort them so the report
@@ -201,6 +201,5 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     text.append("\n" + " ".join(f"![{p.stem}]({p.name})" for p in paths) + "\n")
     report = "\n".join(text)
     (out_dir / "report.md").write_text(report)
-    with (out_dir / "summary.json").open("w") as f:
-        json.dump({"methods": summary, "paired_vs_rvg": pairs}, f, indent=2, default=float)
+    write_json(out_dir / "summary.json", {"methods": summary, "paired_vs_rvg": pairs}, config)
     return table, summary

@@ -15,6 +15,7 @@ from srs_drake.assembly.scenario import (
 from srs_drake.tools.campaign.config import CampaignConfig, CampaignError
 from srs_drake.tools.campaign.sampling import sample_run
 from srs_drake.tools.campaign.table import COLUMNS, RESULT_KEYS, ResultsTable
+from srs_drake.tools.outputs import dumps, write_json
 
 
 def run_one(config: CampaignConfig, index: int, method: str) -> dict:
@@ -53,13 +54,15 @@ def fingerprint(config: CampaignConfig) -> dict:
 
 def check_out_dir(config: CampaignConfig, out_dir) -> None:
     """An output folder belongs to one campaign: its config (but `runs`) is kept in
-    campaign.json, and resuming with another config is refused (rows would mix)."""
+    campaign.json (with the provenance of the run that started it), and resuming with
+    another config is refused (rows would mix)."""
     import json
 
     path = Path(out_dir) / "campaign.json"
-    mine = json.loads(json.dumps(fingerprint(config)))
+    mine = json.loads(dumps(fingerprint(config)))
     if path.is_file():
         theirs = json.loads(path.read_text())
+        theirs.pop("provenance", None)
         if theirs != mine:
             keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             raise CampaignError(
@@ -68,7 +71,16 @@ def check_out_dir(config: CampaignConfig, out_dir) -> None:
             )
     else:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(mine, indent=2) + "\n")
+        write_json(path, mine, config)
+
+
+def _bar(total: int):
+    """Rows done, rate and time left on a terminal (tqdm); disabled otherwise."""
+    import sys
+
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="row", desc="sweep", disable=not sys.stderr.isatty())
 
 
 def make_client(workers: int = 2, scheduler: str | None = None):
@@ -119,6 +131,9 @@ def run_campaign(
     if not todo:
         return counts
     client = make_client(workers, scheduler)
+    if progress and getattr(client, "dashboard_link", None):
+        progress(f"sweep: Dask dashboard at {client.dashboard_link}")
+    bar = _bar(len(todo))
     try:
         futures = {
             client.submit(run_one, config, i, m, pure=False, key=f"srs-drake-run-{i}-{m}"): (i, m)
@@ -137,7 +152,8 @@ def run_campaign(
             table.append(row)
             counts["computed"] += 1
             counts["failed"] += bool(row["error"])
-            if progress:
+            bar.update(1)
+            if bar.disable and progress:
                 done = counts["computed"]
                 eta = (time.perf_counter() - t0) / done * (len(todo) - done)
                 progress(
@@ -150,6 +166,7 @@ def run_campaign(
                     + f"  (eta {eta / 60:.1f} min)"
                 )
     finally:
+        bar.close()
         cluster = getattr(client, "cluster", None)
         client.close()
         if cluster is not None:

@@ -180,7 +180,8 @@ def test_cli_runs_a_user_written_scenario(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     folder = out_dir / "side-pass"
     metrics = json.loads((folder / "metrics.json").read_text())
-    assert list(metrics) == list(METRIC_KEYS) and metrics["scenario"] == "side-pass"
+    keys = [k for k in metrics if k != "provenance" and not k.endswith("_why")]
+    assert keys == list(METRIC_KEYS) and metrics["scenario"] == "side-pass"
     for name in ("trajectories.png", "clearance.png", "replay.html", "log.npz"):
         assert (folder / name).stat().st_size > 1000, name
     html = (folder / "replay.html").read_text()

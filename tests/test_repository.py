@@ -23,7 +23,9 @@ def _tracked_text_files():
     files = [ROOT / f for f in out] if out else [p for p in ROOT.rglob("*") if p.is_file()]
     for path in files:
         if path.is_file() and path.suffix in TEXT_SUFFIXES and ".git" not in path.parts:
-            if path.stat().st_size < 2_000_000 and "campaign" not in path.parent.name:
+            # (This file holds planted bad references for the test of the check.)
+            own = path.resolve() == Path(__file__).resolve()
+            if path.stat().st_size < 2_000_000 and "campaign" not in path.parent.name and not own:
                 yield path
 
 

@@ -50,13 +50,15 @@ def _overrides(args):
 
 
 def _quiet_meshcat():
-    """A Meshcat on localhost, without Drake's "listening" line (for replays only)."""
+    """A Meshcat on the loopback, without Drake's "listening" line."""
     import logging
 
     from pydrake.geometry import Meshcat, MeshcatParams
 
     params = MeshcatParams()
-    params.host = "localhost"
+    # The IPv4 loopback, not "localhost": another server may hold localhost's IPv4 port
+    # while this one gets the IPv6 one, and a browser would reach the wrong one.
+    params.host = "127.0.0.1"
     drake_log = logging.getLogger("drake")
     level = drake_log.level
     drake_log.setLevel(logging.WARNING)

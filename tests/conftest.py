@@ -52,3 +52,19 @@ def arm():
 def random_q(arm, rng, n, margin=0.0):
     """n random configurations inside the joint limits (shrunk by margin rad)."""
     return rng.uniform(arm.q_lower + margin, arm.q_upper - margin, (n, 7))
+
+
+def headless_chromium(chromium: str, profile) -> list[str]:
+    """Debian's Chromium, headless and offline: no background networking, a new profile."""
+    return [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={profile}",
+    ]

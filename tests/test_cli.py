@@ -13,6 +13,8 @@ import pytest
 from srs_drake import __version__
 from srs_drake.assembly.scenario import Overrides, ScenarioError, load_scenario
 
+from .conftest import headless_chromium
+
 PROVENANCE = {"srs_drake", "git_commit", "drake", "numpy", "python", "platform"}
 
 
@@ -148,16 +150,7 @@ def test_live_meshcat_view_shows_the_arm_in_headless_chromium(tmp_path):
         assert url and served, f"no URL, or the run did not finish: {errors}"
         page = subprocess.run(
             [
-                chromium,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                f"--user-data-dir={tmp_path / 'profile'}",
+                *headless_chromium(chromium, tmp_path / "profile"),
                 "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
                 "--dump-dom",
                 url,

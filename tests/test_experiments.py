@@ -16,6 +16,8 @@ from srs_drake.assembly.simulate import METRIC_KEYS, run_scenario, simulate
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.tools.report import normalized_dot
 
+from .conftest import headless_chromium
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -211,16 +213,7 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
     shot = tmp_path / "replay.png"
     subprocess.run(
         [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={tmp_path / 'profile'}",
+            *headless_chromium(chromium, tmp_path / "profile"),
             "--use-gl=swiftshader",
             "--enable-unsafe-swiftshader",
             "--host-resolver-rules=MAP * ~NOTFOUND",

@@ -130,6 +130,7 @@ def _scene_paths(url: str, seconds: float = 10.0) -> set[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("chromium")  # one Chromium at a time
 def test_live_meshcat_view_shows_the_arm_in_headless_chromium(tmp_path):
     chromium = shutil.which("chromium")
     if chromium is None:

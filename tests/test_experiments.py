@@ -192,6 +192,7 @@ def test_cli_runs_a_user_written_scenario(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("chromium")  # one Chromium at a time: each renders on the CPU
 def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
     """replay.html rendered by Debian's chromium from file:// with every host name
     unresolvable: the screenshot is not blank and shows the arm's orange joints."""
@@ -218,13 +219,13 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
             "--enable-unsafe-swiftshader",
             "--host-resolver-rules=MAP * ~NOTFOUND",
             "--window-size=800,600",
-            "--virtual-time-budget=8000",
+            "--virtual-time-budget=3000",
             f"--screenshot={shot}",
             html.as_uri(),
         ],
         check=True,
         capture_output=True,
-        timeout=180,
+        timeout=300,
     )
     import matplotlib.image
 

@@ -23,9 +23,7 @@ def _tracked_text_files():
     files = [ROOT / f for f in out] if out else [p for p in ROOT.rglob("*") if p.is_file()]
     for path in files:
         if path.is_file() and path.suffix in TEXT_SUFFIXES and ".git" not in path.parts:
-            # (This file holds planted bad references for the test of the check.)
-            own = path.resolve() == Path(__file__).resolve()
-            if path.stat().st_size < 2_000_000 and "campaign" not in path.parent.name and not own:
+            if path.stat().st_size < 2_000_000 and "campaign" not in path.parent.name:
                 yield path
 
 
@@ -69,7 +67,10 @@ def test_every_reference_resolves_inside_the_repository():
 
 def test_the_reference_check_catches_an_outside_document(tmp_path):
     fake = ROOT / "tests" / "fake.py"
-    text = '"""See ../shared/design/votg.md section 4 and models/no_such_arm.sdf."""'
+    # Planted references, assembled here so that this file itself names nothing outside.
+    outside, document = "/".join(["..", "elsewhere", "notes"]), "planted" + ".md"
+    missing = "/".join(["models", "no_such_arm.sdf"])
+    text = f'"""See {outside}/{document} section 4 and {missing}."""'
     problems = _problems(fake, text)
     assert len(problems) == 3, problems
 

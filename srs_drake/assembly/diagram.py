@@ -72,6 +72,7 @@ class BuiltDiagram:
     systems: dict = field(default_factory=dict)
     loggers: dict = field(default_factory=dict)
     visualizer: object = None
+    geometry: ArmGeometry | None = None  # the arm's collision shapes and how they move
 
     @property
     def avoidance(self) -> bool:
@@ -145,6 +146,7 @@ class _Assembly:
         if not self.arm.within_limits(self.q_task):
             raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
         self.state = self.plant.get_state_output_port(self.instance)
+        self.geometry = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm)
 
     def add_obstacles(self):
         specs = self.s.obstacles or [self.s.obstacle]
@@ -180,7 +182,7 @@ class _Assembly:
         self.systems["rgbd_sensor"] = camera
         sensor = self.add("depth_sensor", DepthSensor(s.camera))
         b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
-        radii = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm).capsule_radii()
+        radii = self.geometry.capsule_radii()
         self.extractor = self.add(
             "obstacle_extractor",
             ObstacleExtractor(
@@ -293,4 +295,5 @@ class _Assembly:
             self.systems,
             self.loggers,
             self.visualizer,
+            self.geometry,
         )

@@ -17,7 +17,6 @@ import numpy as np
 
 from srs_drake.assembly.diagram import BuiltDiagram, rvg_params
 from srs_drake.core.geometry import segment_distances, triangle_distances
-from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.systems.analytic_ik import AnalyticIkStatus
 from srs_drake.systems.reaction_vector_generator import REACTION_FIELDS
 
@@ -96,13 +95,9 @@ def true_clearance(built: BuiltDiagram, logs) -> np.ndarray:
     specs = built.systems["scripted_obstacle"].specs
     if any(spec.shape != "sphere" for spec in specs):  # capsules: the monitor's 10 ms samples
         return logs["clearance"][1][0]
-    if "_geometry" not in built.systems:
-        built.systems["_geometry"] = ArmGeometry(
-            built.plant, built.scene_graph, built.instance, built.arm
-        )
     q = logs["arm_state"][1][:7].T
     centers = logs["obstacle_center"][1].T
-    geometry = built.systems["_geometry"]
+    geometry = built.geometry
     return np.min(
         [
             geometry.clearance(q, centers[:, 3 * i : 3 * i + 3], sp.radius)

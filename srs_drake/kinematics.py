@@ -21,6 +21,18 @@ class SrsArm(_core.SrsArm):
         return read_srs_arm(plant, model_instance, tip_frame, tolerance, cls)
 
     @classmethod
-    def from_model_file(cls, path, tip_frame_name: str = "tip", tolerance: float = 1e-6):
-        """Same as from_plant, from an SDF/URDF file (base welded at the world origin)."""
-        return load_srs_arm(path, tip_frame_name, tolerance, cls)
+    def from_model_file(
+        cls,
+        path,
+        tip_frame: str = "tip",
+        tolerance: float = 1e-3,
+        tip_offset=(0.0, 0.0, 0.0),
+        packages=None,
+    ):
+        """Same as from_plant, from a URDF/SDF file (a shipped model's name or a path; base
+        welded at the world origin unless the file welds it): the tip is frame `tip_frame`
+        moved by `tip_offset` (m, in that frame), package:// URIs resolve through
+        `packages` (name -> folder) and any package.xml above the file, STL/DAE meshes are
+        converted (plant.arm_description), and axis offsets up to `tolerance` (m) are
+        accepted as S-R-S. A model problem raises ModelError (a ValueError), one line."""
+        return load_srs_arm(path, tip_frame, tolerance, cls, tip_offset, packages)

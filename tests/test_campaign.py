@@ -118,7 +118,7 @@ def test_draws_are_reproducible_and_within_their_ranges():
     from srs_drake.tools.campaign import campaign_arm
 
     config = load_campaign(resolve_campaign_path("campaign"))
-    arm = campaign_arm(config.scenario.arm.model)
+    arm = campaign_arm(config.scenario.arm)
     ok = 0
     for i in range(60):
         try:
@@ -150,7 +150,7 @@ def test_draw_target_lies_on_the_arm_where_it_will_be():
     from srs_drake.tools.campaign import campaign_arm
 
     config = load_campaign(resolve_campaign_path("campaign"))
-    arm = campaign_arm(config.scenario.arm.model)
+    arm = campaign_arm(config.scenario.arm)
     for i in range(20):
         try:
             s, d = sample_run(config, i)

@@ -22,12 +22,13 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
 
-from srs_drake.assembly.scenario import METHODS, Scenario
+from srs_drake.assembly.scenario import METHODS, Scenario, ScenarioError
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import RvgParams
+from srs_drake.plant.arm_description import ModelError, prepare_arm
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
-from srs_drake.plant.arm_reader import read_srs_arm
+from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
@@ -90,6 +91,17 @@ def rvg_params(s: Scenario, method: str = "rvg") -> RvgParams:
     return s.reaction
 
 
+def check_arm(scenario: Scenario) -> None:
+    """Reads the scenario's arm as build_diagram would (description, S-R-S structure,
+    q_task within the limits) so that a run can refuse a bad model before it writes
+    anything; ScenarioError naming the scenario, the key and the file."""
+    try:
+        _Assembly(scenario, "none", 1e-3).add_plant()
+    except ModelError as e:
+        where = f"{scenario.source}: scenario '{scenario.name}'"
+        raise ScenarioError(f"{where}: {e}") from None
+
+
 def build_diagram(
     scenario: Scenario, meshcat=None, log_period: float = 1e-3, method: str | None = None
 ) -> BuiltDiagram:
@@ -137,16 +149,29 @@ class _Assembly:
 
     def add_plant(self):
         s = self.s
+        self.model = prepare_arm(s.arm)
         self.plant, self.scene_graph, self.instance = add_arm_plant(
-            self.builder, time_step=s.arm.time_step, model=s.arm.model, q0=self.q_task, floor=True
+            self.builder, time_step=s.arm.time_step, model=self.model, q0=None, floor=True
         )
         self.plant.set_name("plant")
         self.scene_graph.set_name("scene_graph")
-        self.arm = read_srs_arm(self.plant, self.instance)
+        tip = self.plant.GetFrameByName(self.model.tip_frame_name, self.instance)
+        try:
+            self.arm = read_srs_arm(self.plant, self.instance, tip, self.model.srs_tolerance)
+        except ValueError as e:
+            raise ModelError("arm.model", f"{self.model.source}: {e}") from None
+        warn_srs_offset(self.arm, self.plant, self.instance, tip, self.model.source)
         if not self.arm.within_limits(self.q_task):
-            raise ValueError(f"scenario '{s.name}': arm.q_task is outside the joint limits")
+            limits = ", ".join(
+                f"{a:.3g}..{b:.3g}" for a, b in zip(self.arm.q_lower, self.arm.q_upper)
+            )
+            raise ModelError(
+                "arm.q_task",
+                f"{self.model.source}: {list(self.q_task)} is outside the joint limits [{limits}]",
+            )
+        self.plant.SetDefaultPositions(self.instance, self.q_task)
         self.state = self.plant.get_state_output_port(self.instance)
-        self.geometry = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm)
+        self.geometry = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm, tip)
 
     def add_obstacles(self):
         specs = self.s.obstacles or [self.s.obstacle]
@@ -160,7 +185,7 @@ class _Assembly:
         s, arm, q = self.s, self.arm, self.q_task
         self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, s.votg))
         self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
-        controller_plant = make_controller_plant(s.arm.model)
+        controller_plant = make_controller_plant(self.model)
         self.controller = self.add(
             "impedance_controller",
             ImpedanceController(controller_plant, s.arm.stiffness, s.arm.damping_ratio),

@@ -37,7 +37,8 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
     q, v = x[:7], x[7:]
     task = logs["task_pose"][1]
     n = min(q.shape[1], task.shape[1])
-    dev_p, dev_R, dev_psi = tip_deviation(arm, q[:, :n], task[:, :n])
+    tips = built.geometry.tip_poses(q[:, :n].T) if built.geometry is not None else None
+    dev_p, dev_R, dev_psi = tip_deviation(arm, q[:, :n], task[:, :n], tips)
     lo, hi = arm.q_lower[:, None], arm.q_upper[:, None]
     return {
         "max_tip_position_deviation_m": float(dev_p.max()),
@@ -51,14 +52,17 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
     }
 
 
-def tip_deviation(arm, q: np.ndarray, task: np.ndarray):
+def tip_deviation(arm, q: np.ndarray, task: np.ndarray, tips=None):
     """Per sample: tip position error (m), tool orientation error (rad) and arm-angle
-    excursion (rad; pi where the arm angle is undefined) against the task poses (13, N)."""
+    excursion (rad; pi where the arm angle is undefined) against the task poses (13, N).
+    tips: the actual plant's tip poses (N, 4, 4), e.g. ArmGeometry.tip_poses (default:
+    the S-R-S formula's, the same for an exact S-R-S arm)."""
     fk = arm.fk_batch(q.T)
-    dev_p = np.linalg.norm(fk["T"] - task[:3].T, axis=1)
+    p_T, R_T = (fk["T"], fk["R_WT"]) if tips is None else (tips[:, :3, 3], tips[:, :3, :3])
+    dev_p = np.linalg.norm(p_T - task[:3].T, axis=1)
     R_task = task[3:12].T.reshape(-1, 3, 3)
     # The angle of R R_task^T from its trace and its skew part (accurate near 0 and pi).
-    M = fk["R_WT"] @ np.transpose(R_task, (0, 2, 1))
+    M = R_T @ np.transpose(R_task, (0, 2, 1))
     cos = 0.5 * (np.trace(M, axis1=1, axis2=2) - 1.0)
     sin = 0.5 * np.linalg.norm(
         np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], 1),

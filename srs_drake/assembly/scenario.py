@@ -15,6 +15,7 @@ from srs_drake.core.checks import ParameterError
 from srs_drake.core.perception import CameraConfig, ExtractorParams
 from srs_drake.core.pose_otg import VotgConfig
 from srs_drake.core.reaction import RvgParams
+from srs_drake.plant.arm_description import ArmDescription
 from srs_drake.systems.proximity_speed_scale import StopOnlyConfig
 from srs_drake.systems.scripted_obstacle import ObstacleSpec
 
@@ -36,11 +37,11 @@ class ScenarioError(ValueError):
 
 
 @dc.dataclass
-class ArmConfig:
+class ArmConfig(ArmDescription):
+    # The description keys (model, packages, tip_frame, tip_offset, base_frame,
+    # base_pose, inertia, density, velocity_limits, srs_tolerance) are ArmDescription's.
     # Task configuration: the arm holds the tip pose and arm angle of this q (rad).
     q_task: list[float] = dc.field(default_factory=lambda: list(DEFAULT_Q_TASK))
-    # Model file among the shipped ones (srs_arm.sdf, srs_arm_elbow_offset.sdf).
-    model: str = "srs_arm.sdf"
     # Impedance: per-joint stiffness (1/s^2) and damping ratio.
     stiffness: float = 400.0
     damping_ratio: float = 1.0
@@ -82,7 +83,7 @@ class Scenario:
 
 
 # The sections that are parameter classes of the layers below, each validated by itself.
-_SECTIONS = ("reaction", "votg", "camera", "extractor", "stop_only")
+_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only")
 
 
 def validate_scenario(s: Scenario, where: str) -> None:
@@ -143,6 +144,12 @@ def check_types(value, tp, key: str, where: str) -> None:
                     f"{where}: unknown key '{sub}'; known: {', '.join(sorted(fields))}"
                 )
             check_types(v, fields[k].type, sub, where)
+    elif typing.get_origin(tp) is dict:
+        _, inner = typing.get_args(tp)
+        if not isinstance(value, dict):
+            bad(f"must be a mapping, got {value!r}")
+        for k, v in value.items():
+            check_types(v, inner, f"{key}.{k}", where)
     elif typing.get_origin(tp) is list:
         (inner,) = typing.get_args(tp)
         if not isinstance(value, list):
@@ -253,10 +260,22 @@ def load_scenarios(path, overrides: Overrides | None = None) -> "dict[str, Scena
             raise ScenarioError(f"{where}: {one_line(e)}") from None
         if overrides is not None:
             s = overrides.apply(s, Scenario, where, ScenarioError)
+        resolve_arm_paths(s.arm, path.parent)
         validate_scenario(s, where)
         s.name, s.source = str(name), str(path)
         out[str(name)] = s
     return out
+
+
+def resolve_arm_paths(arm: ArmConfig, folder: Path) -> None:
+    """The model file and package folders relative to the scenario file's folder (a
+    shipped model's bare name stays as it is)."""
+    if not arm.shipped and "://" not in arm.model and not Path(arm.model).is_absolute():
+        arm.model = str((folder / arm.model).resolve())
+    arm.packages = {
+        k: v if Path(v).is_absolute() else str((folder / v).resolve())
+        for k, v in arm.packages.items()
+    }
 
 
 def load_scenario(name: str, path=None, overrides: Overrides | None = None) -> Scenario:

@@ -15,9 +15,11 @@ __all__ = [
     "closest_point_on_segment",
     "closest_point_on_triangle",
     "closest_points_of_lines",
+    "ConvexPolytope",
     "cross3",
     "cylinder_signed_distance",
     "distance_point_to_line",
+    "point_triangle_distances",
     "segment_distances",
     "segment_to_convex_min",
     "sphere_signed_distance",
@@ -104,6 +106,80 @@ def _vertex_or_edge(a, ab, ac, p, v, d_near, d_far, along_ab: bool):
     if w <= 0 and d_near >= 0 and near <= 0:
         return a + d_near / (d_near - near) * (ab if along_ab else ac), s, t
     return None, s, t
+
+
+def point_triangle_distances(p, a, b, c) -> np.ndarray:
+    """|p_i - closest point of triangle (a_j, b_j, c_j)| for every pair: points (N, 3),
+    triangles (M, 3) each; returns (N, M). The plane distance where p projects inside
+    the triangle, else the distance to its nearest edge."""
+
+    def dot(x, y):
+        return (x * y).sum(axis=-1)
+
+    p = np.asarray(p, float)[:, None, :]
+    a, b, c = (np.asarray(x, float)[None, :, :] for x in (a, b, c))
+    n = np.cross(b - a, c - a)
+    nn = np.linalg.norm(n, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = n / nn[..., None]
+    h = dot(p - a, u)
+    x = p - h[..., None] * u  # the projection onto each triangle's plane
+    inside = nn > 0.0
+    for v0, v1 in ((a, b), (b, c), (c, a)):
+        inside = inside & (dot(np.cross(v1 - v0, x - v0), n) >= 0.0)
+
+    def edge2(v0, v1):
+        e = v1 - v0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.clip(np.nan_to_num(dot(p - v0, e) / dot(e, e)), 0.0, 1.0)
+        w = p - v0 - t[..., None] * e
+        return dot(w, w)
+
+    edges = np.sqrt(np.minimum(np.minimum(edge2(a, b), edge2(b, c)), edge2(c, a)))
+    return np.where(inside, np.abs(h), edges)
+
+
+class ConvexPolytope:
+    """A convex polytope (a mesh's convex hull) by its boundary triangles, in its own
+    frame: the signed distance of points to it, exact (negative inside)."""
+
+    def __init__(self, vertices, triangles):
+        self.vertices = np.asarray(vertices, float)
+        self.triangles = np.asarray(triangles, int)
+        a, b, c = (self.vertices[self.triangles[:, k]] for k in range(3))
+        n = np.cross(b - a, c - a)
+        nn = np.linalg.norm(n, axis=1)
+        keep = nn > 1e-14
+        self.a, self.b, self.c = a[keep], b[keep], c[keep]
+        self.normals = n[keep] / nn[keep, None]
+        centroid = self.vertices.mean(axis=0)
+        flip = np.einsum("ij,ij->i", self.normals, self.a - centroid) < 0.0  # point outwards
+        self.normals[flip] *= -1.0
+        self.offsets = np.einsum("ij,ij->i", self.normals, self.a)
+        self.center = centroid
+        self.bound = float(np.linalg.norm(self.vertices - centroid, axis=1).max())
+
+    def signed_distance(self, points: np.ndarray, upper=None, chunk: int = 256) -> np.ndarray:
+        """Signed distance of points (N, 3) in the polytope's frame: inside, minus the
+        distance to the nearest facet plane (exact for a convex set); outside, the
+        distance to the nearest boundary triangle. With `upper` (N,), a point whose lower
+        bound (its largest facet-plane distance) is already >= upper gets that bound
+        instead: a minimum over shapes is then still exact, for less work."""
+        points = np.atleast_2d(np.asarray(points, float))
+        out = np.empty(points.shape[0])
+        for s in range(0, points.shape[0], chunk):
+            p = points[s : s + chunk]
+            plane = p @ self.normals.T - self.offsets  # (n, M)
+            d = plane.max(axis=1)
+            outside = d > 0.0
+            if upper is not None:
+                outside &= d < np.asarray(upper, float)[s : s + chunk]
+            if outside.any():
+                d[outside] = point_triangle_distances(p[outside], self.a, self.b, self.c).min(
+                    axis=1
+                )
+            out[s : s + chunk] = d
+        return out
 
 
 def cross3(a, b) -> np.ndarray:

@@ -1,25 +1,100 @@
 """Exact arm-obstacle clearance for whole logs at once (numpy, vectorised over samples).
 
-The arm's collision geometry (cylinders, spheres) is posed by product-of-exponentials
-FK read from the plant at q = 0 (each joint: axis a through point p), so the clearance at
-every logged plant step costs a few numpy operations per sample instead of one SceneGraph
-query per geometry. ClearanceMonitor computes the same quantity inside a diagram; a test
-checks that the two agree.
+The arm's collision geometry is posed by product-of-exponentials FK read from the plant
+at q = 0 (each joint: axis a through point p), so the clearance at every logged plant
+step costs a few numpy operations per sample instead of one SceneGraph query per
+geometry. Shapes: spheres, cylinders and capsules exactly; boxes, meshes and convex
+meshes as their convex hulls (Drake's, the ones SceneGraph collides), each a
+ConvexPolytope. ClearanceMonitor computes the same quantity inside a diagram from the
+same shapes (arm_shape); a test checks that the two agree.
+
+The self-filter's capsules come from the same geometry (capsule_radii): a primitive's
+radius, and for a hull the largest distance of its vertices from the segment of the part
+it belongs to (base column, upper arm, forearm, hand) at q = 0.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from srs_drake.core.geometry import cylinder_signed_distance
+from srs_drake.core.geometry import (
+    ConvexPolytope,
+    cylinder_signed_distance,
+    segment_distances,
+)
 from srs_drake.core.so3 import axis_angle_matrix
+from srs_drake.plant.arm_description import ModelError
+
+_HULLS: dict = {}  # (mesh file, scale) -> ConvexPolytope
+
+
+class ArmShape(NamedTuple):
+    """One collision shape of the arm in its own frame."""
+
+    kind: str  # "sphere", "cylinder", "capsule" or "polytope"
+    dims: tuple  # (radius,), (radius, length), (radius, length), ()
+    polytope: ConvexPolytope | None = None
+
+    def local_signed_distance(self, p: np.ndarray, upper=None) -> np.ndarray:
+        """Signed distance of points (N, 3) given in the shape's frame."""
+        if self.kind == "sphere":
+            return np.linalg.norm(p, axis=1) - self.dims[0]
+        if self.kind == "cylinder":
+            return cylinder_signed_distance(p, np.eye(4), *self.dims)
+        if self.kind == "capsule":
+            r, L = self.dims
+            return segment_distances(np.array([0, 0, -L / 2]), np.array([0, 0, L / 2]), p) - r
+        return self.polytope.signed_distance(p, upper)
+
+
+def arm_shape(inspector, geometry_id) -> ArmShape:
+    """The ArmShape of a SceneGraph geometry; ModelError for a shape it cannot measure."""
+    from pydrake.geometry import Box, Capsule, Convex, Cylinder, Mesh, Sphere
+
+    shape = inspector.GetShape(geometry_id)
+    if isinstance(shape, Sphere):
+        return ArmShape("sphere", (shape.radius(),))
+    if isinstance(shape, Cylinder):
+        return ArmShape("cylinder", (shape.radius(), shape.length()))
+    if isinstance(shape, Capsule):
+        return ArmShape("capsule", (shape.radius(), shape.length()))
+    if isinstance(shape, Box):
+        h = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
+        faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1)]
+        faces += [(2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+        return ArmShape("polytope", (), ConvexPolytope(corners, faces))
+    if isinstance(shape, (Mesh, Convex)):
+        key = (str(shape.source().path()), tuple(shape.scale3()))
+        if key not in _HULLS:
+            _HULLS[key] = _hull_polytope(shape.GetConvexHull())
+        return ArmShape("polytope", (), _HULLS[key])
+    raise ModelError(
+        "arm.model",
+        f"collision geometry '{inspector.GetName(geometry_id)}' is a {type(shape).__name__}: "
+        "the clearance handles spheres, cylinders, capsules, boxes and meshes",
+    )
+
+
+def _hull_polytope(hull) -> ConvexPolytope:
+    """A ConvexPolytope of Drake's PolygonSurfaceMesh hull (polygons fanned into
+    triangles)."""
+    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())], float)
+    data, triangles, k = hull.face_data(), [], 0
+    while k < len(data):
+        n, ids = data[k], data[k + 1 : k + 1 + data[k]]
+        triangles += [(ids[0], ids[i], ids[i + 1]) for i in range(1, n - 1)]
+        k += n + 1
+    return ConvexPolytope(vertices, triangles)
 
 
 class ArmGeometry:
     """The arm's proximity shapes and how they move with q."""
 
-    def __init__(self, plant, scene_graph, instance, arm):
-        from pydrake.geometry import Cylinder, Role, Sphere
+    def __init__(self, plant, scene_graph, instance, arm, tip_frame=None):
+        from pydrake.geometry import Role
         from pydrake.multibody.tree import RevoluteJoint
 
         ctx = plant.CreateDefaultContext()
@@ -40,7 +115,7 @@ class ArmGeometry:
             self.axes[k] = X.rotation().matrix() @ np.asarray(j.revolute_axis(), float)
             self.points[k] = X.translation()
         inspector = scene_graph.model_inspector()
-        self.shapes = []  # (number of joints moving it, kind, dims, X_WG at q = 0 (4x4))
+        self.shapes = []  # (number of joints moving it, ArmShape, X_WG at q = 0 (4x4))
         for b in plant.GetBodyIndices(instance):
             body = plant.get_body(b)
             moved_by = 0
@@ -50,22 +125,35 @@ class ArmGeometry:
                 walk = by_child[walk.index()].parent_body()
             X_WB0 = body.EvalPoseInWorld(ctx).GetAsMatrix4()
             for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity):
-                shape = inspector.GetShape(g)
                 X_BG = inspector.GetPoseInFrame(g).GetAsMatrix4()
-                X0 = X_WB0 @ X_BG
-                if isinstance(shape, Cylinder):
-                    self.shapes.append((moved_by, "cylinder", (shape.radius(), shape.length()), X0))
-                elif isinstance(shape, Sphere):
-                    self.shapes.append((moved_by, "sphere", (shape.radius(),), X0))
+                self.shapes.append((moved_by, arm_shape(inspector, g), X_WB0 @ X_BG))
+        # The tip at q = 0 on the actual plant (the arm's tip frame, else the formula's).
+        if tip_frame is not None:
+            self.X_WT0 = tip_frame.CalcPoseInWorld(ctx).GetAsMatrix4()
+        else:
+            R, p = arm.tip_pose_matrix(np.zeros(7))
+            self.X_WT0 = np.eye(4)
+            self.X_WT0[:3, :3], self.X_WT0[:3, 3] = R, p
+        pts = arm.points(np.zeros(7))
+        base = np.asarray(arm.p_WB, float)
+        self._segments = [(base, pts["S"]), (pts["S"], pts["E"]), (pts["E"], pts["W"])]
+        self._segments.append((pts["W"], pts["T"]))
 
     def capsule_radii(self) -> tuple[float, float, float, float]:
-        """Radii of the capsules that cover the arm for the self-filter: the largest
-        primitive radius on the base column (moved by at most joint 1), the upper arm
-        (joints 2-3), the forearm (4-5) and the hand (6-7); 0 where a part has none."""
+        """Radii of the capsules that cover the arm for the self-filter, for the base
+        column (shapes moved by at most joint 1), the upper arm (joints 2-3), the forearm
+        (4-5) and the hand (6-7), at q = 0: the largest primitive radius, or for a hull
+        the largest distance of its vertices from that part's segment; 0 where a part
+        has none."""
         radii = [0.0, 0.0, 0.0, 0.0]
-        for moved_by, _, dims, _ in self.shapes:
+        for moved_by, shape, X0 in self.shapes:
             part = min(3, moved_by // 2)
-            radii[part] = max(radii[part], float(dims[0]))
+            if shape.kind == "polytope":
+                v = shape.polytope.vertices @ X0[:3, :3].T + X0[:3, 3]
+                r = float(segment_distances(*self._segments[part], v).max())
+            else:
+                r = float(shape.dims[0])
+            radii[part] = max(radii[part], r)
         return tuple(radii)
 
     def joint_transforms(self, q: np.ndarray) -> np.ndarray:
@@ -83,17 +171,24 @@ class ArmGeometry:
             T[:, k + 1] = T[:, k] @ E
         return T
 
+    def tip_poses(self, q: np.ndarray) -> np.ndarray:
+        """The actual plant's tip poses X_WT(q), (N, 4, 4): exact also where the S-R-S
+        formula is only fitted to a nearly S-R-S arm."""
+        return self.joint_transforms(q)[:, 7] @ self.X_WT0
+
     def clearance(self, q: np.ndarray, centers: np.ndarray, radius: float) -> np.ndarray:
         """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,)."""
         T = self.joint_transforms(q)
         centers = np.atleast_2d(centers)
         d = np.full(centers.shape[0], np.inf)
-        for moved_by, kind, dims, X0 in self.shapes:
+        # Primitives first: their exact distances bound which hull points need the exact
+        # (costlier) triangle distances.
+        for moved_by, shape, X0 in sorted(self.shapes, key=lambda s: s[1].kind == "polytope"):
             X = T[:, moved_by] @ X0  # (N, 4, 4)
-            if kind == "sphere":
-                di = np.linalg.norm(centers - X[:, :3, 3], axis=1) - dims[0]
-            else:  # the cylinder in each sample's frame
+            if shape.kind == "sphere":
+                di = np.linalg.norm(centers - X[:, :3, 3], axis=1) - shape.dims[0]
+            else:  # in each sample's frame of the shape
                 p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
-                di = cylinder_signed_distance(p, np.eye(4), *dims)
+                di = shape.local_signed_distance(p, upper=d)
             d = np.minimum(d, di)
         return d - radius

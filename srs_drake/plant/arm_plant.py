@@ -3,13 +3,11 @@ arm-only plant a controller uses for its inverse dynamics."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 
-from srs_drake.plant.models import ARM, add_model_package, model_path
+from srs_drake.plant.arm_description import PreparedArm, as_description, prepare_arm
+from srs_drake.plant.models import ARM
 
 
 def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, floor: bool = False):
@@ -64,25 +62,12 @@ def plant_from_model_file(path):
 
 
 def add_arm_model(plant, model) -> object:
-    """Parses one arm model into a plant (before Finalize) and returns its instance.
+    """Parses one arm into a plant (before Finalize) and returns its instance.
 
-    `model` is a shipped model's name or a path to an SDF/URDF file; package://srs_drake
-    resolves offline. A model whose file does not weld it to the world gets its single
-    root link welded at the origin.
+    `model`: a shipped model's name, a path to an SDF/URDF file, an ArmDescription or a
+    PreparedArm (plant.arm_description: packages, meshes, inertia, actuators, limits,
+    base weld and tip frame). package://srs_drake resolves offline.
     """
-    parser = Parser(plant)
-    add_model_package(parser)
-    path = model_path(model) if Path(str(model)).name == str(model) else Path(model)
-    instances = parser.AddModels(str(path))
-    if len(instances) != 1:
-        raise ValueError(f"{path}: expected one model, found {len(instances)}")
-    (instance,) = instances
-    world = plant.world_body()
-    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
-    if not any(j.parent_body().index() == world.index() for j in joints):
-        children = {j.child_body().index() for j in joints}
-        roots = [b for b in plant.GetBodyIndices(instance) if b not in children]
-        if len(roots) != 1:
-            raise ValueError(f"{path}: cannot find the single base link to weld")
-        plant.WeldFrames(world.body_frame(), plant.get_body(roots[0]).body_frame())
-    return instance
+    if not isinstance(model, PreparedArm):
+        model = prepare_arm(as_description(model))
+    return model.add_to(plant)

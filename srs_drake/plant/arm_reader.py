@@ -7,18 +7,34 @@ axis 1 and 4, 6 parallel to axis 2, and joint 5's axis must lie in the arm plane
 in-plane elbow offset is allowed). The base frame B has z along joint 1 (towards W) and y
 along joint 2; lengths and offsets are read in B. A formula FK is then compared with the
 plant's at a few configurations. Every refusal names the joint and what it broke.
+
+Real descriptions carry sub-millimetre offsets between axes that meet on the real robot.
+Distances up to `tolerance` are accepted: the S-R-S arm is then the one fitted to the
+axes (S on joint 1's axis where joint 2's passes closest, W likewise on joint 5's), its
+largest offset is reported (`SrsArm.srs_offset`), and srs_offset_warning samples the worst
+tip error its IK then makes on the actual plant. Axis directions must match to 1e-6 (cos).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from srs_drake.core.geometry import closest_points_of_lines, distance_point_to_line
-from srs_drake.core.kinematics import SrsArm
+from srs_drake.core.kinematics import IkError, SrsArm
+from srs_drake.plant.arm_description import (
+    ArmDescription,
+    ModelError,
+    prepare_arm,
+    revolute_chain,
+    warn_once,
+)
 from srs_drake.plant.arm_plant import plant_from_model_file
+
+ANGLE_TOLERANCE = 1e-6  # |cos| of the angle between axes that must be parallel/perpendicular
 
 
 def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6, arm_type=SrsArm):
@@ -34,7 +50,7 @@ def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6,
     if not plant.is_finalized():
         raise ValueError("reading an SrsArm needs a finalized plant")
     tip_frame = _tip_frame(plant, model_instance, tip_frame)
-    chain = _revolute_chain(plant, tip_frame)
+    chain = revolute_chain(plant, tip_frame)
     ctx = plant.CreateDefaultContext()
     axes = _ZeroPoseAxes(plant, ctx, chain, float(tolerance))
     S, W = axes.spherical_centres()
@@ -54,16 +70,86 @@ def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6,
     )
     arm.position_indices = tuple(j.position_start() for j in chain)
     arm.velocity_indices = tuple(j.velocity_start() for j in chain)
-    _verify_against_plant(arm, ctx, chain, tip_frame, axes.tol)
+    arm.srs_offset = max(axes.offsets, key=lambda o: o[1])
+    _verify_against_plant(arm, ctx, chain, tip_frame, 1e-4 + 20.0 * arm.srs_offset[1])
     return arm
 
 
-def load_srs_arm(path, tip_frame_name: str = "tip", tolerance: float = 1e-6, arm_type=SrsArm):
-    """The S-R-S arm of a model file (a shipped model's name or a path; base welded at the
-    world origin unless the file welds it)."""
-    plant, instance = plant_from_model_file(path)
-    tip = plant.GetFrameByName(tip_frame_name, instance)
-    return read_srs_arm(plant, instance, tip, tolerance, arm_type)
+def load_srs_arm(
+    path,
+    tip_frame_name: str = "tip",
+    tolerance: float = 1e-6,
+    arm_type=SrsArm,
+    tip_offset=(0.0, 0.0, 0.0),
+    packages=None,
+):
+    """The S-R-S arm of a model file (a shipped model's name, a path or an
+    ArmDescription; base welded at the world origin unless the file welds it), its tip
+    the frame `tip_frame_name` moved by `tip_offset` (m), package:// folders from
+    `packages` (name -> folder) and any package.xml above the file."""
+    if isinstance(path, ArmDescription):
+        description = path
+    else:
+        description = ArmDescription(
+            model=str(path),
+            tip_frame=tip_frame_name,
+            tip_offset=list(tip_offset),
+            packages=dict(packages or {}),
+            srs_tolerance=tolerance,
+        )
+    prepared = prepare_arm(description)
+    plant, instance = plant_from_model_file(prepared)
+    tip = plant.GetFrameByName(prepared.tip_frame_name, instance)
+    try:
+        arm = read_srs_arm(plant, instance, tip, prepared.srs_tolerance, arm_type)
+    except ValueError as e:
+        raise ModelError("arm.model", f"{prepared.source}: {e}") from None
+    warn_srs_offset(arm, plant, instance, tip, prepared.source)
+    return arm
+
+
+def warn_srs_offset(arm, plant, instance, tip_frame, source) -> None:
+    """Logs srs_offset_warning once per process and model, if the arm is nearly S-R-S."""
+    warning = srs_offset_warning(arm, plant, instance, tip_frame)
+    if warning:
+        warn_once(f"{Path(source).name}: {warning}")
+
+
+def srs_offset_warning(arm, plant, instance, tip_frame, samples: int = 200) -> str | None:
+    """None for an exact S-R-S arm (offsets below 1 um); else one line with the largest
+    offset and the worst tip error (mm, mrad) the fitted arm's IK makes on the actual
+    plant over random configurations within the limits (seeded)."""
+    where, offset = arm.srs_offset
+    if offset < 1e-6:
+        return None
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(0)
+    lo = np.maximum(arm.q_lower, -math.pi)
+    hi = np.minimum(arm.q_upper, math.pi)
+    worst_p = worst_R = 0.0
+    for _ in range(samples):
+        q = rng.uniform(lo, hi)
+        X = _plant_tip(plant, ctx, arm, tip_frame, q)
+        try:
+            q_ik = arm.ik_nearest(X, arm.arm_angle(q), q)
+        except (IkError, ValueError):
+            continue  # a singular draw: the arm angle is undefined there
+        Y = _plant_tip(plant, ctx, arm, tip_frame, q_ik)
+        worst_p = max(worst_p, float(np.linalg.norm(Y.translation() - X.translation())))
+        R = Y.rotation().matrix().T @ X.rotation().matrix()
+        worst_R = max(worst_R, math.acos(min(1.0, max(-1.0, 0.5 * (np.trace(R) - 1.0)))))
+    return (
+        f"nearly S-R-S: the largest axis offset is {offset * 1e3:.3g} mm ({where}); the "
+        f"S-R-S IK fitted to the axes misses the actual tip by up to {worst_p * 1e3:.3g} mm "
+        f"and {worst_R * 1e3:.3g} mrad ({samples} random configurations)"
+    )
+
+
+def _plant_tip(plant, ctx, arm, tip_frame, q):
+    x = plant.GetPositions(ctx)
+    x[list(arm.position_indices)] = q
+    plant.SetPositions(ctx, x)
+    return tip_frame.CalcPoseInWorld(ctx)
 
 
 def _tip_frame(plant, model_instance, tip_frame):
@@ -77,44 +163,6 @@ def _tip_frame(plant, model_instance, tip_frame):
     return plant.GetFrameByName("tip", model_instance)
 
 
-def _revolute_chain(plant, tip_frame) -> list:
-    """The seven revolute joints from the base to the tip, base first (welds skipped)."""
-    from pydrake.multibody.tree import RevoluteJoint, WeldJoint
-
-    inbound = {}  # the inbound joint of each body
-    for ji in plant.GetJointIndices():
-        j = plant.get_joint(ji)
-        inbound[j.child_body().index()] = j
-    chain = []
-    body = tip_frame.body()
-    world = plant.world_body().index()
-    while body.index() != world:
-        j = inbound.get(body.index())
-        if j is None:
-            break
-        if isinstance(j, RevoluteJoint):
-            chain.append(j)
-        elif not isinstance(j, WeldJoint):
-            if len(chain) >= 7:
-                break  # below the arm's base (e.g. a rail); the weld check reports it
-            raise ValueError(
-                f"joint '{j.name()}' is a {j.type_name()} joint; an S-R-S arm has only "
-                "revolute joints (and welds) between its base and tip"
-            )
-        body = j.parent_body()
-    chain.reverse()
-    if len(chain) != 7:
-        raise ValueError(
-            f"an S-R-S arm has 7 revolute joints between base and tip; found {len(chain)}"
-            + (f" ({', '.join(j.name() for j in chain)})" if chain else "")
-        )
-    base_body = chain[0].parent_body()
-    welded = {b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
-    if base_body.index() not in welded:
-        raise ValueError(f"the arm's base body '{base_body.name()}' is not welded to the world")
-    return chain
-
-
 @dataclass
 class _ZeroPoseAxes:
     """The joint axes at q = 0 (world frame) and the S-R-S pattern checks on them."""
@@ -125,6 +173,7 @@ class _ZeroPoseAxes:
     tol: float
 
     def __post_init__(self):
+        self.offsets = [("none", 0.0)]  # (where, distance) of every accepted offset
         self.names = [j.name() for j in self.chain]
         for j in self.chain:
             j.set_angle(self.ctx, 0.0)
@@ -138,7 +187,7 @@ class _ZeroPoseAxes:
     def parallel(self, i, ref, what) -> int:
         """The sign of axis i along ref; ValueError unless they are parallel."""
         c = float(self.axes[i] @ ref)
-        if abs(abs(c) - 1.0) > self.tol:
+        if abs(abs(c) - 1.0) > ANGLE_TOLERANCE:
             raise ValueError(
                 f"joint '{self.names[i]}' (joint {i + 1}) breaks the S-R-S pattern: its axis "
                 f"must be parallel to {what} at q = 0 (axes z, y, z, y, z, y, z); cos = {c:.6f}"
@@ -147,7 +196,7 @@ class _ZeroPoseAxes:
 
     def perpendicular(self, i, ref, what) -> None:
         c = float(self.axes[i] @ ref)
-        if abs(c) > self.tol:
+        if abs(c) > ANGLE_TOLERANCE:
             raise ValueError(
                 f"joint '{self.names[i]}' (joint {i + 1}) breaks the S-R-S pattern: its axis "
                 f"must be perpendicular to {what} at q = 0; cos = {c:.6f}"
@@ -159,20 +208,21 @@ class _ZeroPoseAxes:
         a, b, c = first, first + 1, first + 2
         self.perpendicular(b, axes[a], f"joint {a + 1}'s axis")
         X, _, dist = closest_points_of_lines(points[a], axes[a], points[b], axes[b])
-        if dist > self.tol:
-            raise ValueError(
-                f"joint '{names[b]}' (joint {b + 1}) axis misses joint {a + 1}'s axis by "
-                f"{dist:.3g} m: the {part} is not spherical"
-            )
+        self.offset(dist, f"joints '{names[a]}' and '{names[b]}'", f"the {part} is not spherical")
         if part == "shoulder":
             self.parallel(c, axes[a], "joint 1's axis")
         d = distance_point_to_line(X, points[c], axes[c])
-        if d > self.tol:
-            raise ValueError(
-                f"joint '{names[c]}' (joint {c + 1}) axis misses the {part} point by "
-                f"{d:.3g} m: the {part} is not spherical"
-            )
+        self.offset(d, f"joint '{names[c]}' and the {part} point", f"the {part} is not spherical")
         return X
+
+    def offset(self, distance: float, where: str, meaning: str) -> None:
+        """Records an offset between axes that should meet; ValueError beyond tol."""
+        if distance > self.tol:
+            raise ValueError(
+                f"{where}: the axes miss each other by {distance * 1e3:.3g} mm at q = 0 "
+                f"(tolerance {self.tol * 1e3:.3g} mm, arm.srs_tolerance): {meaning}"
+            )
+        self.offsets.append((where, float(distance)))
 
     def spherical_centres(self):
         """(S, W): the shoulder and wrist points."""
@@ -209,11 +259,11 @@ class _ZeroPoseAxes:
         # Elbow: joint 4's axis is the line (a_se, t, z_E) in B (any t); joint 5's axis is
         # (x5, 0, t) and must lie in the arm plane y = 0.
         p4, p5 = in_B(self.points[3]), in_B(self.points[4])
-        if abs(p5[1]) > tol:
-            raise ValueError(
-                f"joint '{names[4]}' (joint 5) axis is {p5[1]:.3g} m out of the arm plane at "
-                "q = 0: an out-of-plane elbow offset is not an S-R-S arm"
-            )
+        self.offset(
+            abs(float(p5[1])),
+            f"joint '{names[4]}' and the arm plane",
+            "an out-of-plane elbow offset is not an S-R-S arm",
+        )
         if abs(W_B[0] - p5[0]) > tol:
             raise ValueError("internal: the wrist point is off joint 5's axis")
         d_se, d_ew = float(p4[2] - S_B[2]), float(W_B[2] - p4[2])
@@ -250,7 +300,7 @@ def _limits(plant, chain) -> dict:
     }
 
 
-def _verify_against_plant(arm, ctx, chain, tip_frame, tol):
+def _verify_against_plant(arm, ctx, chain, tip_frame, threshold):
     """Compares the formula FK with the plant's at a few configurations."""
     rng = np.random.default_rng(0)
     for _ in range(5):
@@ -263,7 +313,7 @@ def _verify_against_plant(arm, ctx, chain, tip_frame, tol):
             float(np.abs(R - X.rotation().matrix()).max()),
             float(np.abs(p - X.translation()).max()),
         )
-        if err > 100.0 * tol:
+        if err > threshold:
             raise ValueError(
                 f"the model passed the S-R-S structure checks but its tip pose differs "
                 f"from the S-R-S formula by {err:.3g}; it is not an S-R-S arm"

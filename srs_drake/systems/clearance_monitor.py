@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Cylinder, QueryObject, Role, Sphere
+from pydrake.geometry import QueryObject, Role
 from pydrake.systems.framework import LeafSystem
 
 from srs_drake.core.callback_timing import timed
@@ -13,12 +13,14 @@ from srs_drake.core.geometry import (
     segment_to_convex_min,
     sphere_signed_distance,
 )
+from srs_drake.plant.arm_geometry import arm_shape
 
 
 class ClearanceMonitor(LeafSystem):
-    """Minimum signed distance between the arm's collision geometry (its cylinders and
-    spheres) and every scripted obstacle, from SceneGraph's geometry poses and exact
-    primitive distances (negative: penetration). Not from the camera: this is the ground
+    """Minimum signed distance between the arm's collision geometry and every scripted
+    obstacle, from SceneGraph's geometry poses and exact distances (negative:
+    penetration): spheres, cylinders and capsules as they are, boxes and meshes as their
+    convex hulls (plant.arm_geometry.arm_shape). Not from the camera: this is the ground
     truth the metrics judge the method by. Evaluated whenever its output is (every plant
     step when logged).
 
@@ -35,20 +37,11 @@ class ClearanceMonitor(LeafSystem):
     def __init__(self, scene_graph, plant, arm_instance, obstacle):
         super().__init__()
         inspector = scene_graph.model_inspector()
-        self._arm = []  # (geometry id, kind, dims)
+        self._arm = []  # (geometry id, ArmShape)
         for b in plant.GetBodyIndices(arm_instance):
             frame = plant.GetBodyFrameIdOrThrow(b)
             for g in inspector.GetGeometries(frame, Role.kProximity):
-                shape = inspector.GetShape(g)
-                if isinstance(shape, Cylinder):
-                    self._arm.append((g, "cylinder", (shape.radius(), shape.length())))
-                elif isinstance(shape, Sphere):
-                    self._arm.append((g, "sphere", (shape.radius(),)))
-                else:
-                    raise ValueError(
-                        f"ClearanceMonitor handles cylinders and spheres; the arm has a "
-                        f"{type(shape).__name__} ({inspector.GetName(g)})"
-                    )
+                self._arm.append((g, arm_shape(inspector, g)))
         self._obstacles = list(zip(obstacle.geometry_ids, obstacle.specs))
         n = len(self._obstacles)
         self._query = self.DeclareAbstractInputPort(
@@ -61,12 +54,16 @@ class ClearanceMonitor(LeafSystem):
     def _shape_functions(self, query):
         """One signed-distance function per arm shape (each convex), points (N, 3)."""
         fns = []
-        for g, kind, dims in self._arm:
+        for g, shape in self._arm:
             X = query.GetPoseInWorld(g).GetAsMatrix4()
-            if kind == "cylinder":
-                fns.append(lambda p, X=X, d=dims: cylinder_signed_distance(p, X, *d))
+            if shape.kind == "cylinder":
+                fns.append(lambda p, X=X, d=shape.dims: cylinder_signed_distance(p, X, *d))
+            elif shape.kind == "sphere":
+                fns.append(lambda p, c=X[:3, 3], r=shape.dims[0]: sphere_signed_distance(p, c, r))
             else:
-                fns.append(lambda p, c=X[:3, 3], r=dims[0]: sphere_signed_distance(p, c, r))
+                fns.append(
+                    lambda p, X=X, s=shape: s.local_signed_distance((p - X[:3, 3]) @ X[:3, :3])
+                )
         return fns
 
     def distances(self, query) -> np.ndarray:

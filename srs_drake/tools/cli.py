@@ -71,6 +71,7 @@ def _quiet_meshcat():
 def _cmd_run(args) -> int:
     from pathlib import Path
 
+    from srs_drake.assembly.diagram import check_arm
     from srs_drake.assembly.scenario import ScenarioError, load_scenarios, resolve_scenarios_path
     from srs_drake.assembly.simulate import run_scenario
     from srs_drake.tools import report
@@ -85,6 +86,8 @@ def _cmd_run(args) -> int:
     missing = [n for n in names if n not in scenarios]
     if missing:
         raise ScenarioError(f"{path}: no scenario named {missing}; it has {sorted(scenarios)}")
+    for name in names:  # every model problem before anything is written
+        check_arm(scenarios[name])
     meshcat = None
     if args.meshcat:
         meshcat = _quiet_meshcat()
@@ -144,6 +147,9 @@ def _cmd_sweep(args) -> int:
     )
 
     config = load_campaign(resolve_campaign_path(args.config), _overrides(args))
+    from srs_drake.assembly.diagram import check_arm
+
+    check_arm(config.scenario)  # a model problem before any row is computed
     if args.runs is not None:
         if args.runs < 1:
             raise CampaignError(f"--runs must be >= 1, got {args.runs}")
@@ -397,12 +403,13 @@ def main(argv=None) -> int:
     """Exit codes: 0 done, 2 bad input (one line naming it), 1 an internal error."""
     from srs_drake.assembly.scenario import ScenarioError, one_line
     from srs_drake.core.checks import ParameterError
+    from srs_drake.plant.arm_description import ModelError
     from srs_drake.tools.campaign.config import CampaignError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, CampaignError, ParameterError, MissingExtra) as e:
+    except (ScenarioError, CampaignError, ParameterError, ModelError, MissingExtra) as e:
         print(f"srs-drake {args.command}: {one_line(e)}", file=sys.stderr)
         return 2
 

@@ -11,6 +11,7 @@ from srs_drake.assembly.scenario import (
     ScenarioError,
     check_types,
     one_line,
+    resolve_arm_paths,
     resolve_scenarios_path,
     validate_scenario,
 )
@@ -107,6 +108,7 @@ def load_campaign(path, overrides: Overrides | None = None) -> CampaignConfig:
         raise CampaignError(f"{where}: {one_line(e)}") from None
     if overrides is not None:
         config = overrides.apply(config, CampaignConfig, where, CampaignError)
+    resolve_arm_paths(config.scenario.arm, path.parent)
     validate_campaign(config, where)
     config.scenario.source = str(path)
     return config

@@ -137,7 +137,7 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
 def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
     """Collisions by where the obstacle aimed (upper arm, forearm, hand: the segments of
     S-E-W-T at the task configuration) and by its speed (three equal bins), per method."""
-    pts = campaign_arm(config.scenario.arm.model).points(config.scenario.arm.q_task)
+    pts = campaign_arm(config.scenario.arm).points(config.scenario.arm.q_task)
     L = [float(np.linalg.norm(pts[b] - pts[a])) for a, b in (("S", "E"), ("E", "W"), ("W", "T"))]
     cuts = np.cumsum(L)[:2] / sum(L)
     v0, v1 = config.speed

@@ -13,12 +13,14 @@ from srs_drake.tools.campaign.config import CampaignConfig
 _ARMS = {}
 
 
-def campaign_arm(model: str):
-    if model not in _ARMS:
+def campaign_arm(arm_config):
+    """The SrsArm of a scenario's arm section (its description keys), read once."""
+    key = arm_config.settings()
+    if key not in _ARMS:
         from srs_drake.plant.arm_reader import load_srs_arm
 
-        _ARMS[model] = load_srs_arm(model)
-    return _ARMS[model]
+        _ARMS[key] = load_srs_arm(arm_config)
+    return _ARMS[key]
 
 
 def _task_waypoints(direction_xy, amplitude, speed, duration):
@@ -105,7 +107,7 @@ def _arm_at_arrival(arm, q0, task, duration: float, t_arrive: float, index: int)
 def sample_run(config: CampaignConfig, index: int):
     """(scenario, draws) of run `index`: the same for every method and every call."""
     rng = np.random.default_rng([int(config.seed), int(index)])
-    arm = campaign_arm(config.scenario.arm.model)
+    arm = campaign_arm(config.scenario.arm)
     camera_seed = int(rng.integers(2**31 - 1))
     q0, phi = _draw_start_pose(config, arm, rng, index)
     for attempt in range(1, 201):  # noqa: B007 (recorded in the draws)

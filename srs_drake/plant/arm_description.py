@@ -1,0 +1,733 @@
+"""A user's arm description, made ready for Drake: a URDF or SDF file, usually from a ROS
+package, usually with meshes, often written for kinematics only.
+
+`prepare_arm(ArmDescription(...))` checks the file once and returns a PreparedArm that
+adds the arm to any MultibodyPlant (the simulated one, a controller's, a probe's):
+
+- package:// URIs resolve through `packages` (name -> folder) and through any package.xml
+  beside or above the model file; an unknown package or a missing mesh is refused.
+- Meshes: Drake reads OBJ, VTK and glTF itself. STL, COLLADA (.dae) and PLY meshes are
+  converted once with trimesh into OBJ files in a cache outside the user's folder
+  (SRS_DRAKE_CACHE, else $XDG_CACHE_HOME/srs_drake, else ~/.cache/srs_drake), named by a
+  hash of the mesh file's bytes, and the description is rewritten there to point at them.
+  Collision meshes are then convex hulls for SceneGraph; the camera renders the visual
+  meshes.
+- Links without an inertial element, or with zero mass, get the inertia of their collision
+  geometry (convex hulls) at `density`, by Drake's CalcSpatialInertia, with one warning
+  listing them; `inertia: from_file` refuses such a file instead. The base (the root link
+  and what is welded to it) is exempt: it never moves.
+- Joint actuators: a URDF without transmissions has none; every joint of the arm gets one
+  with the file's effort limit. A limit of 0 or none means the controller does not
+  saturate that joint (one warning naming the joints).
+- Velocity limits: required (the vOTG and the IK's governor run on them). Missing ones are
+  refused naming the joints, unless `velocity_limits` gives all seven.
+- The base frame (default: the root link) is welded to the world at `base_pose`
+  [x, y, z, roll, pitch, yaw] (m, degrees) unless the file welds the model itself; the
+  tip is `tip_frame` moved by `tip_offset` (m, in that frame).
+
+Every problem is a ModelError: one line naming the file and the scenario key.
+"""
+
+import hashlib
+import logging
+import math
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from srs_drake.core.checks import Parameters
+from srs_drake.plant.models import add_model_package, model_path
+
+_log = logging.getLogger("srs_drake")
+
+CONVERTED_MESHES = (".stl", ".dae", ".ply")  # read with trimesh, written as OBJ
+DRAKE_MESHES = (".obj", ".vtk", ".gltf")
+TIP_FRAME = "srs_drake_tip"  # the frame added when the tip is offset or named otherwise
+DEFAULT_DENSITY = 1000.0  # kg/m^3, for inertia estimated from collision hulls
+
+
+class ModelError(ValueError):
+    """A model problem; str() is one line naming the key (and the file)."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(f"'{key}' {' '.join(str(message).split())}")
+        self.key = key
+
+
+@dataclass
+class ArmDescription(Parameters):
+    """Where the arm comes from and how to read it (the scenario's `arm` keys)."""
+
+    # A shipped model's name (srs_arm.sdf, srs_arm_elbow_offset.sdf) or a path to a .urdf
+    # or .sdf file (a relative path is relative to the scenario file's folder).
+    model: str = "srs_arm.sdf"
+    # package name -> folder, for package:// URIs (relative to the scenario file).
+    packages: dict[str, str] = field(default_factory=dict)
+    tip_frame: str = "tip"
+    tip_offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, tip frame
+    base_frame: str = ""  # default: the model's root link
+    base_pose: list[float] = field(default_factory=lambda: [0.0] * 6)  # m and degrees (rpy)
+    inertia: str = "estimate"  # or "from_file": refuse links without mass
+    density: float = DEFAULT_DENSITY  # kg/m^3, for estimated inertia
+    velocity_limits: list[float] = field(default_factory=list)  # rad/s, all 7 when given
+    # Offsets between axes that should meet (m) accepted as S-R-S, with a warning.
+    srs_tolerance: float = 1e-3
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+        self.require(len(self.tip_offset) == 3, "tip_offset", "needs 3 numbers [x, y, z]")
+        self.require(
+            len(self.base_pose) == 6, "base_pose", "needs 6 numbers [x, y, z, roll, pitch, yaw]"
+        )
+        self.require(
+            self.inertia in ("estimate", "from_file"),
+            "inertia",
+            f"must be 'estimate' or 'from_file', got {self.inertia!r}",
+        )
+        self.require(self.density > 0.0, "density", "must be > 0")
+        ok = not self.velocity_limits or (
+            len(self.velocity_limits) == 7 and all(v > 0.0 for v in self.velocity_limits)
+        )
+        self.require(ok, "velocity_limits", "must be 7 numbers > 0 (rad/s) when given")
+        self.require(self.srs_tolerance > 0.0, "srs_tolerance", "must be > 0")
+        self.require(
+            all(isinstance(k, str) and isinstance(v, str) for k, v in self.packages.items()),
+            "packages",
+            "must map package names to folders",
+        )
+
+    @property
+    def shipped(self) -> bool:
+        """Whether `model` is the bare name of a shipped model."""
+        from srs_drake.plant.models import models_dir
+
+        name = str(self.model)
+        return Path(name).name == name and (models_dir() / name).is_file()
+
+    def settings(self) -> tuple:
+        """The description's own fields (a subclass's extra ones left out)."""
+        return tuple((f.name, repr(getattr(self, f.name))) for f in fields(ArmDescription))
+
+
+@dataclass(frozen=True)
+class PreparedArm:
+    """An arm description checked and made readable by Drake; add_to(plant) adds it."""
+
+    source: str  # the user's file
+    file: str  # the file Drake parses (the source, or its rewritten copy in the cache)
+    packages: tuple  # (name, folder) pairs
+    tip_frame: str
+    tip_offset: tuple
+    base_frame: str
+    base_pose: tuple
+    velocity_limits: tuple  # () or 7 rad/s
+    efforts: tuple  # (joint name, effort limit from the file or inf)
+    srs_tolerance: float
+
+    @property
+    def tip_frame_name(self) -> str:
+        """The frame the arm's tip is (TIP_FRAME when tip_frame is moved or renamed)."""
+        moved = any(x != 0.0 for x in self.tip_offset)
+        return TIP_FRAME if moved or self.tip_frame != "tip" else "tip"
+
+    def add_to(self, plant):
+        """Parses the arm into a plant (before Finalize): welds its base, adds the tip
+        frame, actuators and velocity limits. Returns the model instance."""
+        from pydrake.multibody.parsing import Parser
+
+        parser = Parser(plant)
+        add_model_package(parser)
+        for name, folder in self.packages:
+            if not parser.package_map().Contains(name):
+                parser.package_map().Add(name, folder)
+        try:
+            instances = parser.AddModels(self.file)
+        except Exception as e:  # noqa: BLE001 (Drake's parse errors are RuntimeErrors)
+            raise ModelError("arm.model", f"{self.source}: {e}") from None
+        if len(instances) != 1:
+            raise ModelError(
+                "arm.model", f"{self.source}: expected one model, found {len(instances)}"
+            )
+        (instance,) = instances
+        self._weld_base(plant, instance)
+        tip = self._tip_frame(plant, instance)
+        try:
+            chain = revolute_chain(plant, tip, check_weld=False)
+        except ValueError as e:
+            raise ModelError("arm.model", f"{self.source}: {e}") from None
+        self._actuate(plant, chain)
+        if self.velocity_limits:
+            for j, v in zip(chain, self.velocity_limits):
+                j.set_velocity_limits([-v], [v])
+        return instance
+
+    def _frame(self, plant, instance, name: str, key: str):
+        if plant.HasFrameNamed(name, instance):
+            return plant.GetFrameByName(name, instance)
+        names = sorted(
+            plant.get_frame(f).name()
+            for f in plant.GetFrameIndices(instance)
+            if not plant.get_frame(f).name().startswith("__")
+        )
+        raise ModelError(key, f"{self.source}: no frame named {name!r}; it has {', '.join(names)}")
+
+    def _weld_base(self, plant, instance) -> None:
+        world = plant.world_body()
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
+        if any(j.parent_body().index() == world.index() for j in joints):
+            if self.base_frame or any(x != 0.0 for x in self.base_pose):
+                raise ModelError(
+                    "arm.base_pose", f"{self.source}: the file welds the arm to the world itself"
+                )
+            return
+        if self.base_frame:
+            base = self._frame(plant, instance, self.base_frame, "arm.base_frame")
+        else:
+            children = {j.child_body().index() for j in joints}
+            roots = [b for b in plant.GetBodyIndices(instance) if b not in children]
+            if len(roots) != 1:
+                raise ModelError(
+                    "arm.base_frame",
+                    f"{self.source}: several root links; name one in arm.base_frame",
+                )
+            base = plant.get_body(roots[0]).body_frame()
+        plant.WeldFrames(world.body_frame(), base, _pose(self.base_pose))
+
+    def _tip_frame(self, plant, instance):
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.tree import FixedOffsetFrame
+
+        frame = self._frame(plant, instance, self.tip_frame, "arm.tip_frame")
+        if self.tip_frame_name == TIP_FRAME:
+            offset = RigidTransform(np.asarray(self.tip_offset, float))
+            frame = plant.AddFrame(FixedOffsetFrame(TIP_FRAME, frame, offset))
+        return frame
+
+    def _actuate(self, plant, chain) -> None:
+        """An actuator on every arm joint; effort limits from the file, inf where none."""
+        efforts = dict(self.efforts)
+        actuated = {
+            plant.get_joint_actuator(a).joint().index(): plant.get_joint_actuator(a)
+            for a in plant.GetJointActuatorIndices()
+        }
+        for j in chain:
+            actuator = actuated.get(j.index())
+            if actuator is None:
+                plant.AddJointActuator(f"{j.name()}_actuator", j, efforts.get(j.name(), math.inf))
+            elif not actuator.effort_limit() > 0.0:
+                actuator.set_effort_limit(math.inf)
+
+
+def prepare_arm(description: ArmDescription) -> PreparedArm:
+    """The description checked once per process (cached on its settings and the file's
+    modification time); warnings are logged the first time."""
+    description.validate()
+    path = _model_file(description)
+    key = (str(path), path.stat().st_mtime_ns, description.settings())
+    if key not in _PREPARED:
+        _PREPARED[key] = _Preparation(description, path).run()
+    return _PREPARED[key]
+
+
+_PREPARED: dict = {}
+_WARNED: set = set()
+
+
+def warn_once(message: str) -> None:
+    """Logs a warning line once per process."""
+    if message not in _WARNED:
+        _WARNED.add(message)
+        _log.warning("%s", message)
+
+
+def as_description(model) -> ArmDescription:
+    """An ArmDescription of a shipped model's name, a path, or a description."""
+    if isinstance(model, ArmDescription):
+        return model
+    return ArmDescription(model=str(model))
+
+
+def _model_file(d: ArmDescription) -> Path:
+    if d.shipped:
+        return model_path(d.model)
+    if d.model.startswith("package://"):
+        path = _resolve_package_uri(d.model, _package_map(d, None), "arm.model", d.model)
+    else:
+        path = Path(d.model)
+    if not path.is_file():
+        raise ModelError("arm.model", f"{path}: no such model file")
+    if path.suffix.lower() not in (".urdf", ".sdf"):
+        raise ModelError("arm.model", f"{path}: must be a .urdf or .sdf file")
+    return path.resolve()
+
+
+class _Preparation:
+    """The steps of prepare_arm on one file."""
+
+    def __init__(self, d: ArmDescription, path: Path):
+        self.d, self.path = d, path
+        self.urdf = path.suffix.lower() == ".urdf"
+        self.packages = _package_map(d, path)
+
+    def run(self) -> PreparedArm:
+        ET.register_namespace("drake", "http://drake.mit.edu")  # keep Drake's prefix
+        try:
+            tree = ET.parse(self.path)
+        except (ET.ParseError, OSError) as e:
+            raise ModelError("arm.model", f"{self.path}: not readable XML ({e})") from None
+        root = tree.getroot()
+        changed = self._rewrite_meshes(root)
+        prepared = self._prepared(str(self.path), root)
+        if changed:
+            prepared = self._write(root, prepared)
+        massless, base = self._massless_links(root)
+        if massless and self.d.inertia == "from_file":
+            raise ModelError(
+                "arm.inertia",
+                f"{self.path}: links without mass: {', '.join(massless)} "
+                "(inertia: estimate fills them in from the collision geometry)",
+            )
+        if massless or base:  # the base's is never used (welded), but Drake warns of it
+            self._estimate_inertia(root, prepared, massless + base)
+            prepared = self._write(root, prepared)
+        if massless:
+            warn_once(
+                f"{self.path.name}: no mass in links {', '.join(massless)}: inertia estimated "
+                f"from their collision geometry at {self.d.density:g} kg/m^3"
+            )
+        self._check_limits(prepared)
+        return prepared
+
+    def _prepared(self, file: str, root) -> PreparedArm:
+        d = self.d
+        return PreparedArm(
+            source=str(self.path),
+            file=file,
+            packages=tuple(
+                (n, self.packages.GetPath(n))
+                for n in self.packages.GetPackageNames()
+                if n != "srs_drake"
+            ),
+            tip_frame=d.tip_frame,
+            tip_offset=tuple(float(x) for x in d.tip_offset),
+            base_frame=d.base_frame,
+            base_pose=tuple(float(x) for x in d.base_pose),
+            velocity_limits=tuple(float(x) for x in d.velocity_limits),
+            efforts=tuple(_file_efforts(root, self.urdf).items()),
+            srs_tolerance=float(d.srs_tolerance),
+        )
+
+    # ------------------------------------------------------------------ meshes
+    def _mesh_refs(self, root):
+        """(element, attribute or None, uri) of every mesh reference."""
+        if self.urdf:
+            return [(m, "filename", m.get("filename", "")) for m in root.iter("mesh")]
+        return [(u, None, (u.text or "").strip()) for m in root.iter("mesh") for u in m.iter("uri")]
+
+    def _rewrite_meshes(self, root) -> bool:
+        """Points every mesh reference at an absolute file (converted ones at the cache).
+        True if anything had to change for Drake to read the file."""
+        changed = False
+        for element, attribute, uri in self._mesh_refs(root):
+            mesh = self._resolve(uri)
+            suffix = mesh.suffix.lower()
+            if suffix in CONVERTED_MESHES:
+                mesh, changed = converted_mesh(mesh), True
+            elif suffix not in DRAKE_MESHES:
+                raise ModelError(
+                    "arm.model",
+                    f"{self.path}: mesh '{uri}' has an unsupported format '{suffix}' "
+                    f"(supported: {', '.join(DRAKE_MESHES + CONVERTED_MESHES)})",
+                )
+            new = f"file://{mesh}"
+            if attribute:
+                element.set(attribute, new)
+            else:
+                element.text = new
+        if self.urdf:
+            changed |= _drop_shadowed_materials(root)
+        return changed
+
+    def _resolve(self, uri: str) -> Path:
+        if uri.startswith("package://"):
+            path = _resolve_package_uri(uri, self.packages, "arm.packages", self.path)
+        elif uri.startswith("file://"):
+            path = Path(uri[len("file://") :])
+        elif "://" in uri:
+            raise ModelError("arm.model", f"{self.path}: mesh '{uri}': unsupported URI scheme")
+        else:
+            path = Path(uri) if Path(uri).is_absolute() else self.path.parent / uri
+        if not path.is_file():
+            raise ModelError("arm.model", f"{self.path}: mesh '{uri}' not found ({path})")
+        return path.resolve()
+
+    def _write(self, root, prepared: PreparedArm) -> PreparedArm:
+        """The rewritten description in the cache, named by its content."""
+        text = ET.tostring(root, encoding="unicode")
+        digest = hashlib.sha256(text.encode()).hexdigest()[:20]
+        out = cache_dir() / "models" / digest / self.path.name
+        if not out.is_file():
+            _atomic_write(out, text.encode())
+        return _replace(prepared, file=str(out))
+
+    # ------------------------------------------------------------------ inertia
+    def _probe(self, prepared: PreparedArm):
+        """(plant, scene_graph, instance) of the description, finalized."""
+        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+        from pydrake.systems.framework import DiagramBuilder
+
+        plant, scene_graph = AddMultibodyPlant(
+            MultibodyPlantConfig(time_step=0.0), DiagramBuilder()
+        )
+        instance = prepared.add_to(plant)
+        try:
+            plant.Finalize()
+        except Exception as e:  # noqa: BLE001
+            raise ModelError("arm.model", f"{self.path}: {e}") from None
+        return plant, scene_graph, instance
+
+    def _massless_links(self, root) -> tuple[list[str], list[str]]:
+        """(moving, base): links with no inertial element or zero mass, split into those
+        a joint moves and those of the base (the root and what is fixed to it)."""
+        moving = _moving_links(root, self.urdf)
+        out = ([], [])
+        for link in _links(root, self.urdf):
+            inertial = link.find("inertial")
+            if inertial is None or not _inertial_mass(inertial, self.urdf) > 0.0:
+                out[0 if link.get("name") in moving else 1].append(link.get("name"))
+        return out
+
+    def _estimate_inertia(self, root, prepared: PreparedArm, names) -> None:
+        by_name = {link.get("name"): link for link in _links(root, self.urdf)}
+        for name in names:  # a placeholder while the geometry is read (Drake warns of 0)
+            _set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3), self.urdf)
+        plant, scene_graph, instance = self._probe(self._write(root, prepared))
+        inspector = scene_graph.model_inspector()
+        for name in names:
+            body = plant.GetBodyByName(name, instance)
+            frame = plant.GetBodyFrameIdOrThrow(body.index())
+            geometries = _geometries_for_mass(inspector, frame)
+            if not geometries:
+                raise ModelError(
+                    "arm.inertia",
+                    f"{self.path}: link '{name}' has no mass and no geometry to estimate it from",
+                )
+            m, c, I_c = _hull_inertia(inspector, geometries, self.d.density)
+            _set_inertial(by_name[name], m, c, I_c, self.urdf)
+
+    def _check_limits(self, prepared: PreparedArm) -> None:
+        plant, _, instance = self._probe(prepared)
+        tip = plant.GetFrameByName(prepared.tip_frame_name, instance)
+        try:
+            chain = revolute_chain(plant, tip)
+        except ValueError as e:
+            raise ModelError("arm.tip_frame", f"{self.path}: {e}") from None
+        extra = plant.num_positions(instance) - 7
+        if extra:
+            raise ModelError(
+                "arm.model",
+                f"{self.path}: the model moves {extra} joint(s) besides the arm's seven (a "
+                "gripper?); weld them in the file",
+            )
+        if not np.array_equal(plant.MakeActuationMatrix(), np.eye(7)):
+            raise ModelError(
+                "arm.model", f"{self.path}: the actuators are not in the order of the joints"
+            )
+        if not prepared.velocity_limits:
+            missing = [j.name() for j in chain if not math.isfinite(j.velocity_upper_limits()[0])]
+            if missing:
+                raise ModelError(
+                    "arm.velocity_limits",
+                    f"{self.path}: no velocity limits on joints {', '.join(missing)}; give "
+                    "all seven in arm.velocity_limits (rad/s)",
+                )
+        efforts = dict(prepared.efforts)
+        unlimited = [
+            j.name()
+            for j in chain
+            if not (0.0 < efforts.get(j.name(), _actuator_limit(plant, j)) < math.inf)
+        ]
+        if unlimited:
+            warn_once(
+                f"{self.path.name}: no effort limits on joints {', '.join(unlimited)}: the "
+                "controller does not saturate them"
+            )
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def cache_dir() -> Path:
+    """Where converted meshes and rewritten descriptions are kept."""
+    env = os.environ.get("SRS_DRAKE_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "srs_drake"
+
+
+def converted_mesh(path: Path) -> Path:
+    """An OBJ copy of a mesh file trimesh reads (STL, DAE, PLY), in the cache, named by the
+    hash of its bytes; a scene's parts are joined with their transforms."""
+    data = path.read_bytes()
+    out = cache_dir() / "meshes" / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
+    if out.is_file():
+        return out
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(path), force="mesh")
+        vertices = np.asarray(mesh.vertices, float)
+        faces = np.asarray(mesh.faces, int)
+        if faces.size:
+            np.asarray(mesh.face_normals)
+    except Exception as e:  # noqa: BLE001 (trimesh raises many types)
+        raise ModelError("arm.model", f"{path}: mesh cannot be read ({e})") from None
+    if faces.size == 0 or not np.all(np.isfinite(vertices)):
+        raise ModelError("arm.model", f"{path}: mesh cannot be read (no triangles)")
+    normals = np.asarray(mesh.face_normals, float)  # flat shading: one normal a face
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices]
+    lines += [f"vn {x:.6g} {y:.6g} {z:.6g}" for x, y, z in normals]
+    lines += [
+        f"f {a + 1}//{k + 1} {b + 1}//{k + 1} {c + 1}//{k + 1}" for k, (a, b, c) in enumerate(faces)
+    ]
+    _atomic_write(out, ("\n".join(lines) + "\n").encode())
+    return out
+
+
+def _atomic_write(out: Path, data: bytes) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, out)
+
+
+def _resolve_package_uri(uri: str, packages, key: str, where) -> Path:
+    """The file of a package:// URI: the package from the map, else an installed Python
+    package of that name (where pip-installed descriptions live)."""
+    import importlib.util
+
+    name, _, rest = uri[len("package://") :].partition("/")
+    if not packages.Contains(name):
+        spec = importlib.util.find_spec(name) if name.isidentifier() else None
+        if spec is None or not spec.submodule_search_locations:
+            raise ModelError(
+                key,
+                f"{where}: package '{name}' of '{uri}' is not known: add it to arm.packages "
+                "or put its package.xml in its folder",
+            )
+        packages.Add(name, str(spec.submodule_search_locations[0]))
+    return Path(packages.GetPath(name)) / rest
+
+
+def _package_map(d: ArmDescription, path: Path | None):
+    """A PackageMap of arm.packages and every package.xml beside or above the model."""
+    from pydrake.multibody.parsing import PackageMap
+
+    packages = PackageMap.MakeEmpty()
+    for name, folder in d.packages.items():
+        if not (Path(folder).is_dir()):
+            raise ModelError(f"arm.packages.{name}", f"{folder}: no such folder")
+        packages.Add(name, str(Path(folder).resolve()))
+    for folder in [path.parent, *path.parent.parents] if path is not None else []:
+        xml = folder / "package.xml"
+        if xml.is_file():
+            try:
+                name = (ET.parse(xml).getroot().findtext("name") or "").strip()
+            except ET.ParseError:
+                continue
+            if name and not packages.Contains(name):
+                packages.Add(name, str(folder))
+    return packages
+
+
+def _pose(xyz_rpy_deg):
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    x = [float(v) for v in xyz_rpy_deg]
+    return RigidTransform(RollPitchYaw(np.radians(x[3:])), x[:3])
+
+
+def _replace(prepared: PreparedArm, **changes) -> PreparedArm:
+    from dataclasses import replace
+
+    return replace(prepared, **changes)
+
+
+def _drop_shadowed_materials(root) -> bool:
+    """Removes a URDF visual's material where its OBJ mesh brings its own (Drake ignores
+    the URDF's then, with a warning per mesh). True if any was removed."""
+    removed = False
+    for visual in root.iter("visual"):
+        mesh, material = visual.find("geometry/mesh"), visual.find("material")
+        if mesh is None or material is None or not mesh.get("filename", "").endswith(".obj"):
+            continue
+        path = Path(mesh.get("filename")[len("file://") :])
+        with open(path, errors="replace") as f:
+            own = any(line.startswith("mtllib") for line in f)
+        if own:
+            visual.remove(material)
+            removed = True
+    return removed
+
+
+def _links(root, urdf: bool):
+    return root.findall("link") if urdf else list(root.iter("link"))
+
+
+def _moving_links(root, urdf: bool) -> set:
+    """Names of the links that a non-fixed joint moves (directly or through others)."""
+    children = {}  # parent link -> [(child link, fixed)]
+    for joint in root.iter("joint"):
+        if urdf:
+            parent = joint.find("parent")
+            child = joint.find("child")
+            parent = parent.get("link") if parent is not None else None
+            child = child.get("link") if child is not None else None
+        else:
+            parent, child = joint.findtext("parent"), joint.findtext("child")
+        if parent and child:
+            fixed = joint.get("type") == "fixed"
+            children.setdefault(parent.strip(), []).append((child.strip(), fixed))
+    moving, stack = set(), [(p, False) for p in children]
+    while stack:
+        link, moved = stack.pop()
+        for child, fixed in children.get(link, []):
+            if (moved or not fixed) and child not in moving:
+                moving.add(child)
+                stack.append((child, True))
+    return moving
+
+
+def _inertial_mass(inertial, urdf: bool) -> float:
+    if inertial is None:
+        return 0.0
+    mass = inertial.find("mass")
+    if mass is None:
+        return 0.0 if urdf else 1.0  # SDF's default mass is 1 kg
+    try:
+        return float(mass.get("value") if urdf else (mass.text or "0"))
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def _file_efforts(root, urdf: bool) -> dict:
+    """joint name -> the effort limit the file gives (inf where it gives 0 or none)."""
+    out = {}
+    for joint in root.iter("joint"):
+        limit = joint.find("limit") if urdf else joint.find("axis/limit")
+        text = None
+        if limit is not None:
+            text = limit.get("effort") if urdf else limit.findtext("effort")
+        try:
+            effort = float(text) if text is not None else math.inf
+        except ValueError:
+            effort = math.inf
+        out[joint.get("name")] = effort if effort > 0.0 else math.inf
+    return out
+
+
+def _actuator_limit(plant, joint) -> float:
+    for a in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(a)
+        if actuator.joint().index() == joint.index():
+            return actuator.effort_limit()
+    return math.inf
+
+
+def _world_welded(plant):
+    return [b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())]
+
+
+def _geometries_for_mass(inspector, frame):
+    """The frame's collision geometries, else its visual ones."""
+    from pydrake.geometry import Role
+
+    for role in (Role.kProximity, Role.kIllustration):
+        ids = inspector.GetGeometries(frame, role)
+        if ids:
+            return ids
+    return []
+
+
+def _hull_inertia(inspector, geometries, density: float):
+    """(mass, centre of mass, inertia about it) of the shapes (meshes as their convex
+    hulls), in the body frame."""
+    from pydrake.geometry import Convex, Mesh
+    from pydrake.multibody.tree import CalcSpatialInertia
+
+    m_total, first, I_o = 0.0, np.zeros(3), np.zeros((3, 3))
+    for g in geometries:
+        shape = inspector.GetShape(g)
+        if isinstance(shape, Mesh):
+            shape = Convex(shape.source(), shape.scale3())
+        M = CalcSpatialInertia(shape, density)
+        X_BG = inspector.GetPoseInFrame(g)
+        M_B = M.ReExpress(X_BG.rotation()).Shift(-X_BG.translation())
+        m_total += M_B.get_mass()
+        first += M_B.get_mass() * M_B.get_com()
+        I_o += M_B.CalcRotationalInertia().CopyToFullMatrix3()
+    c = first / m_total
+    I_c = I_o - m_total * (float(c @ c) * np.eye(3) - np.outer(c, c))
+    return m_total, c, I_c
+
+
+def _set_inertial(link, m: float, c, I, urdf: bool) -> None:
+    for old in link.findall("inertial"):
+        link.remove(old)
+    inertial = ET.SubElement(link, "inertial")
+    names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    values = (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
+    if urdf:
+        ET.SubElement(inertial, "origin", xyz=" ".join(f"{x:.9g}" for x in c), rpy="0 0 0")
+        ET.SubElement(inertial, "mass", value=f"{m:.9g}")
+        ET.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(names, values)})
+    else:
+        ET.SubElement(inertial, "pose").text = " ".join(f"{x:.9g}" for x in c) + " 0 0 0"
+        ET.SubElement(inertial, "mass").text = f"{m:.9g}"
+        inertia = ET.SubElement(inertial, "inertia")
+        for k, v in zip(names, values):
+            ET.SubElement(inertia, k).text = f"{v:.9g}"
+
+
+def revolute_chain(plant, tip_frame, check_weld: bool = True) -> list:
+    """The seven revolute joints from the base to the tip, base first (welds skipped).
+    ValueError naming what is wrong if there are not seven, or (check_weld, finalized
+    plant) the base is not welded to the world."""
+    from pydrake.multibody.tree import RevoluteJoint, WeldJoint
+
+    inbound = {}  # the inbound joint of each body
+    for ji in plant.GetJointIndices():
+        j = plant.get_joint(ji)
+        inbound[j.child_body().index()] = j
+    chain = []
+    body = tip_frame.body()
+    world = plant.world_body().index()
+    while body.index() != world:
+        j = inbound.get(body.index())
+        if j is None:
+            break
+        if isinstance(j, RevoluteJoint):
+            chain.append(j)
+        elif not isinstance(j, WeldJoint):
+            if len(chain) >= 7:
+                break  # below the arm's base (e.g. a rail); the weld check reports it
+            raise ValueError(
+                f"joint '{j.name()}' is a {j.type_name()} joint; an S-R-S arm has only "
+                "revolute joints (and welds) between its base and tip"
+            )
+        body = j.parent_body()
+    chain.reverse()
+    if len(chain) != 7:
+        raise ValueError(
+            f"an S-R-S arm has 7 revolute joints between base and tip; found {len(chain)}"
+            + (f" ({', '.join(j.name() for j in chain)})" if chain else "")
+        )
+    if check_weld:
+        base_body = chain[0].parent_body()
+        if base_body.index() not in _world_welded(plant):
+            raise ValueError(f"the arm's base body '{base_body.name()}' is not welded to the world")
+    return chain

@@ -1,0 +1,263 @@
+"""A user's own arm: a kinematics-only URDF with STL meshes and package:// URIs runs a
+scenario with the warnings it deserves; every model problem is one line naming the key;
+the clearance to a mesh arm is exact."""
+
+import json
+import logging
+
+import numpy as np
+import pytest
+
+from srs_drake.plant.arm_description import ArmDescription, ModelError, prepare_arm
+from srs_drake.tools.cli import main
+
+from .arm_files import TIP, random_q, write_arm_package
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("SRS_DRAKE_CACHE", str(tmp_path / "cache"))
+
+
+def _scenario(folder, arm_keys: dict, duration: float = 1.0) -> str:
+    """A scenario file in `folder` whose arm section is arm_keys (paths relative to it)."""
+    from pydrake.common.yaml import yaml_dump
+
+    body = {
+        "short": {
+            "duration": duration,
+            "arm": arm_keys,
+            "obstacle": {"radius": 0.05, "waypoints": [[0.0, 0.3, 0.5, 0.7]]},
+        }
+    }
+    path = folder / "scenario.yaml"
+    path.write_text(yaml_dump(body))
+    return str(path)
+
+
+def _arm_keys(**changes) -> dict:
+    keys = {"model": "test_arm/urdf/arm.urdf", **TIP}
+    keys.update(changes)
+    return keys
+
+
+def test_kinematics_only_urdf_runs_with_one_warning_line_each(tmp_path, caplog, capsys):
+    write_arm_package(tmp_path)
+    out = tmp_path / "out"
+    with caplog.at_level(logging.WARNING, logger="srs_drake"):
+        rc = main(
+            [
+                "run",
+                "--scenarios",
+                _scenario(tmp_path, _arm_keys()),
+                "--out",
+                str(out),
+                "--no-replay",
+                "--no-baseline",
+            ]
+        )
+    assert rc == 0, capsys.readouterr().err
+    warnings = [r.getMessage() for r in caplog.records if r.name == "srs_drake"]
+    assert all("\n" not in w for w in warnings)
+    mass = [w for w in warnings if "no mass in links" in w]
+    effort = [w for w in warnings if "no effort limits" in w]
+    offset = [w for w in warnings if "nearly S-R-S" in w]
+    assert len(mass) == len(effort) == len(offset) == 1, warnings
+    assert "l1, l2, l3, l4, l5, l6, l7" in mass[0] and "base" not in mass[0]
+    assert "j1, j2, j3, j4, j5, j6, j7" in effort[0]
+    assert "0.4 mm" in offset[0] and "'j1' and 'j2'" in offset[0]
+    metrics = json.loads((out / "short" / "metrics.json").read_text())
+    assert metrics["ik_failures"] == 0 and metrics["joint_limit_violations"] == 0
+    # Measured on the actual plant: the fitted S-R-S IK's error stays near the offset.
+    assert metrics["max_tip_position_deviation_m"] < 2e-3
+
+
+def test_estimated_inertia_is_the_hulls_at_the_stated_density(tmp_path):
+    from srs_drake.plant.arm_plant import plant_from_model_file
+
+    urdf = write_arm_package(tmp_path)
+    prepared = prepare_arm(ArmDescription(model=str(urdf), density=2000.0, **TIP))
+    plant, instance = plant_from_model_file(prepared)
+    body = plant.GetBodyByName("l3", instance)
+    # The STL cylinder (24 sides, r 6 cm, 22 cm long): the hull is the 24-gon prism.
+    area = 0.5 * 24 * 0.06**2 * np.sin(2 * np.pi / 24)
+    assert body.default_mass() == pytest.approx(2000.0 * area * 0.22, rel=1e-6)
+    assert body.default_com() == pytest.approx([0.0, 0.0, 0.11], abs=1e-9)
+
+
+def _refusal(tmp_path, capsys, arm_keys, q_task=None):
+    keys = dict(arm_keys)
+    if q_task is not None:
+        keys["q_task"] = q_task
+    out = tmp_path / "out"
+    rc = main(["run", "--scenarios", _scenario(tmp_path, keys), "--out", str(out), "--no-replay"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and not out.exists(), err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "change, key, says",
+    [
+        ({"model": "test_arm/urdf/missing.urdf"}, "arm.model", "no such model file"),
+        ({"tip_frame": "flange"}, "arm.tip_frame", "no frame named 'flange'"),
+        ({"srs_tolerance": 1e-4}, "arm.model", "'j1' and 'j2': the axes miss each other by 0.4 mm"),
+        ({"inertia": "from_file"}, "arm.inertia", "links without mass: l1, l2"),
+        ({"packages": {"test_arm": "nowhere"}}, "arm.packages.test_arm", "no such folder"),
+    ],
+)
+def test_model_problems_are_one_line(tmp_path, capsys, change, key, says):
+    write_arm_package(tmp_path)
+    err = _refusal(tmp_path, capsys, _arm_keys(**change))
+    assert f"'{key}'" in err and says in err and "scenario 'short'" in err
+
+
+def test_q_task_outside_the_limits_is_one_line(tmp_path, capsys):
+    write_arm_package(tmp_path)
+    err = _refusal(tmp_path, capsys, _arm_keys(), q_task=[0.0, 2.5, 0.0, -1.6, 0.0, 0.9, 0.0])
+    assert "'arm.q_task'" in err and "outside the joint limits" in err and "arm.urdf" in err
+
+
+def test_unknown_package_and_unreadable_mesh_are_one_line(tmp_path, capsys):
+    urdf = write_arm_package(tmp_path)
+    urdf.write_text(urdf.read_text().replace("package://test_arm/meshes/l2", "package://other/l2"))
+    err = _refusal(tmp_path, capsys, _arm_keys())
+    assert "'arm.packages'" in err and "package 'other'" in err and "arm.urdf" in err
+    urdf = write_arm_package(tmp_path / "b")
+    (urdf.parent.parent / "meshes" / "l3.stl").write_bytes(b"solid nonsense\nfacet oops\n")
+    err = _refusal(tmp_path, capsys, _arm_keys(model="b/test_arm/urdf/arm.urdf"))
+    assert "'arm.model'" in err and "l3.stl" in err and "cannot be read" in err
+
+
+def test_missing_velocity_limits_are_refused_unless_given(tmp_path, capsys):
+    write_arm_package(tmp_path, velocity=False)
+    err = _refusal(tmp_path, capsys, _arm_keys())
+    assert "'arm.velocity_limits'" in err and "j1, j2, j3, j4, j5, j6, j7" in err
+    arm = prepare_arm(
+        ArmDescription(
+            model=str(tmp_path / "test_arm/urdf/arm.urdf"), velocity_limits=[1.0] * 7, **TIP
+        )
+    )
+    assert arm.velocity_limits == (1.0,) * 7
+
+
+def test_not_srs_is_one_line(tmp_path, capsys):
+    urdf = write_arm_package(tmp_path)
+    text = urdf.read_text().replace('name="j4" type="revolute"', 'name="j4" type="prismatic"')
+    urdf.write_text(text)
+    err = _refusal(tmp_path, capsys, _arm_keys())
+    assert "'arm.tip_frame'" in err or "'arm.model'" in err
+    assert "prismatic" in err and "arm.urdf" in err
+
+
+# ---------------------------------------------------------------- clearance to meshes
+
+
+@pytest.fixture(scope="module")
+def mesh_arm(tmp_path_factory):
+    """The kinematics-only arm in a diagram: plant, SceneGraph, ArmGeometry, monitor."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from srs_drake.plant.arm_geometry import ArmGeometry
+    from srs_drake.plant.arm_plant import add_arm_plant
+    from srs_drake.plant.arm_reader import read_srs_arm
+
+    folder = tmp_path_factory.mktemp("mesh_arm")
+    urdf = write_arm_package(folder)
+    prepared = prepare_arm(ArmDescription(model=str(urdf), **TIP))
+    builder = DiagramBuilder()
+    plant, sg, inst = add_arm_plant(builder, model=prepared)
+    diagram = builder.Build()
+    tip = plant.GetFrameByName(prepared.tip_frame_name, inst)
+    arm = read_srs_arm(plant, inst, tip, prepared.srs_tolerance)
+    return diagram, plant, sg, inst, arm, ArmGeometry(plant, sg, inst, arm)
+
+
+def _hull_distance_qp(vertices, p) -> float:
+    """Brute force, independent of the triangles: min |V^T lam - p| over the simplex of
+    the hull's vertices (a QP for Clarabel)."""
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+    prog = MathematicalProgram()
+    lam = prog.NewContinuousVariables(vertices.shape[0])
+    prog.AddBoundingBoxConstraint(0.0, 1.0, lam)
+    prog.AddLinearEqualityConstraint(np.ones((1, lam.size)), [1.0], lam)
+    prog.Add2NormSquaredCost(vertices.T, p, lam)
+    result = ClarabelSolver().Solve(prog)
+    assert result.is_success()
+    return float(np.linalg.norm(vertices.T @ result.GetSolution(lam) - p))
+
+
+def test_clearance_to_a_mesh_arm_is_the_exact_hull_distance(mesh_arm):
+    """ArmGeometry (PoE, vectorised) against a QP over each hull's vertices posed by
+    Drake's own kinematics, at random configurations and obstacle positions."""
+    diagram, plant, sg, inst, arm, geometry = mesh_arm
+    from pydrake.geometry import Role
+
+    ctx = diagram.CreateDefaultContext()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+    inspector = sg.model_inspector()
+    rng = np.random.default_rng(7)
+    qs = random_q(arm, rng, 12)
+    checked = inside = 0
+    for q in qs:
+        plant.SetPositions(pctx, inst, q)
+        pts = arm.points(q)
+        centers = np.array([pts[k] for k in "SEWT"])[rng.integers(0, 4, 6)]
+        centers += rng.normal(0.0, 0.08, centers.shape)
+        got = geometry.clearance(np.tile(q, (len(centers), 1)), centers, 0.0)
+        query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
+        for c, d in zip(centers, got):
+            best = np.inf
+            for b in plant.GetBodyIndices(inst):
+                for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity):
+                    hull = inspector.GetShape(g).GetConvexHull()
+                    V = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+                    X = query.GetPoseInWorld(g)
+                    p = X.inverse().multiply(c)
+                    normals = np.array([hull.face_normal(f) for f in range(hull.num_faces())])
+                    offsets = [
+                        normals[f] @ V[hull.element(f).vertex(0)] for f in range(len(normals))
+                    ]
+                    depth = (normals @ p - offsets).max()
+                    best = min(best, depth if depth <= 0.0 else _hull_distance_qp(V, p))
+            inside += best < 0.0
+            assert d == pytest.approx(best, abs=1e-6)
+            checked += 1
+    assert checked == 72 and inside > 0
+
+
+def test_monitor_and_offline_clearance_agree_on_a_mesh_arm(mesh_arm):
+    from srs_drake.systems.clearance_monitor import ClearanceMonitor
+
+    diagram, plant, sg, inst, arm, geometry = mesh_arm
+    rng = np.random.default_rng(3)
+    ctx = diagram.CreateDefaultContext()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+
+    class _Obstacle:  # the monitor needs the obstacle's geometry ids and specs only
+        geometry_ids, specs = [], []
+
+    monitor = ClearanceMonitor(sg, plant, inst, _Obstacle())
+    for q in random_q(arm, rng, 20):
+        plant.SetPositions(pctx, inst, q)
+        query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
+        c = arm.points(q)["E"] + rng.normal(0.0, 0.1, 3)
+        fns = monitor._shape_functions(query)
+        live = min(float(fn(c[None, :])[0]) for fn in fns)
+        assert live == pytest.approx(geometry.clearance(q[None, :], c[None, :], 0.0)[0], abs=1e-9)
+
+
+def test_self_filter_capsules_cover_the_mesh_arm(mesh_arm):
+    *_, geometry = mesh_arm
+    radii = geometry.capsule_radii()
+    # The STL cylinders (r 7 cm base, 6 cm links) drawn as 24-gons: the capsule radius is
+    # the polygon's corner radius, and a link's end cap may reach past its segment.
+    assert radii[0] == pytest.approx(0.07, abs=2e-3)
+    assert all(0.06 - 1e-9 <= r <= 0.1 for r in radii[1:]), radii
+
+
+def test_model_errors_name_the_key():
+    with pytest.raises(ModelError, match="'arm.model'.*no such model file"):
+        prepare_arm(ArmDescription(model="no_such_arm.sdf"))

@@ -261,3 +261,15 @@ def test_self_filter_capsules_cover_the_mesh_arm(mesh_arm):
 def test_model_errors_name_the_key():
     with pytest.raises(ModelError, match="'arm.model'.*no such model file"):
         prepare_arm(ArmDescription(model="no_such_arm.sdf"))
+
+
+def test_self_filter_score_against_the_label_image():
+    """The fitted capsules remove every arm pixel and keep most of an obstacle 3 cm or
+    more from the arm (the README's figures are the 40-frame run)."""
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.tools.analysis.self_filter import self_filter_score
+
+    score = self_filter_score(load_scenario("elbow"), frames=8, seed=1)
+    assert score["arm_pixels"] > 10_000 and score["obstacle_pixels_3cm_plus"] > 1_000
+    assert score["arm_pixels_removed_share"] > 0.999
+    assert score["obstacle_pixels_kept_share_3cm_plus"] > 0.95

@@ -141,45 +141,70 @@ def point_triangle_distances(p, a, b, c) -> np.ndarray:
 
 class ConvexPolytope:
     """A convex polytope (a mesh's convex hull) by its boundary triangles, in its own
-    frame: the signed distance of points to it, exact (negative inside)."""
+    frame: the signed distance of points to it, exact (negative inside).
+
+    Inside, the distance to the boundary is the least distance to a facet plane. Outside,
+    the closest point lies on a triangle whose plane has the point on its outer side (the
+    point minus its projection is in the normal cone there), so only those triangles are
+    measured: the plane distance where the point projects inside the triangle, else the
+    distance to the triangle's nearest edge.
+    """
 
     def __init__(self, vertices, triangles):
         self.vertices = np.asarray(vertices, float)
-        self.triangles = np.asarray(triangles, int)
-        a, b, c = (self.vertices[self.triangles[:, k]] for k in range(3))
-        n = np.cross(b - a, c - a)
+        triangles = np.asarray(triangles, int)
+        a, b, c = (self.vertices[triangles[:, k]] for k in range(3))
+        n = np.cross(b - a, c - a)  # the winding normal
         nn = np.linalg.norm(n, axis=1)
         keep = nn > 1e-14
-        self.a, self.b, self.c = a[keep], b[keep], c[keep]
-        self.normals = n[keep] / nn[keep, None]
+        a, b, c, n = a[keep], b[keep], c[keep], n[keep] / nn[keep, None]
         centroid = self.vertices.mean(axis=0)
-        flip = np.einsum("ij,ij->i", self.normals, self.a - centroid) < 0.0  # point outwards
-        self.normals[flip] *= -1.0
-        self.offsets = np.einsum("ij,ij->i", self.normals, self.a)
-        self.center = centroid
-        self.bound = float(np.linalg.norm(self.vertices - centroid, axis=1).max())
+        out = np.where(np.einsum("ij,ij->i", n, a - centroid) < 0.0, -1.0, 1.0)
+        self.normals = n * out[:, None]  # outward
+        self.offsets = np.einsum("ij,ij->i", self.normals, a)
+        # Per edge (a-b, b-c, c-a): its start, direction, squared length, and the in-plane
+        # normal n x e that points into the triangle.
+        self.starts = np.stack([a, b, c])
+        self.edges = np.stack([b - a, c - b, a - c])
+        self.lengths2 = np.einsum("kij,kij->ki", self.edges, self.edges)
+        self.inward = np.cross(n[None, :, :], self.edges)
 
-    def signed_distance(self, points: np.ndarray, upper=None, chunk: int = 256) -> np.ndarray:
-        """Signed distance of points (N, 3) in the polytope's frame: inside, minus the
-        distance to the nearest facet plane (exact for a convex set); outside, the
-        distance to the nearest boundary triangle. With `upper` (N,), a point whose lower
-        bound (its largest facet-plane distance) is already >= upper gets that bound
-        instead: a minimum over shapes is then still exact, for less work."""
+    def bounds(self, points: np.ndarray):
+        """(lower, upper) bounds of the signed distance of points (N, 3): the largest
+        facet-plane distance (exact inside) and the distance to the nearest vertex."""
         points = np.atleast_2d(np.asarray(points, float))
-        out = np.empty(points.shape[0])
-        for s in range(0, points.shape[0], chunk):
-            p = points[s : s + chunk]
-            plane = p @ self.normals.T - self.offsets  # (n, M)
-            d = plane.max(axis=1)
-            outside = d > 0.0
-            if upper is not None:
-                outside &= d < np.asarray(upper, float)[s : s + chunk]
-            if outside.any():
-                d[outside] = point_triangle_distances(p[outside], self.a, self.b, self.c).min(
-                    axis=1
-                )
-            out[s : s + chunk] = d
-        return out
+        lower = (points @ self.normals.T - self.offsets).max(axis=1)
+        d2 = (
+            np.einsum("ij,ij->i", points, points)[:, None]
+            - 2.0 * points @ self.vertices.T
+            + np.einsum("ij,ij->i", self.vertices, self.vertices)[None, :]
+        )
+        upper = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+        return lower, np.where(lower <= 0.0, lower, np.maximum(upper, lower))
+
+    def signed_distance(self, points: np.ndarray, upper=None) -> np.ndarray:
+        """Signed distance of points (N, 3) in the polytope's frame. With `upper` (N,), a
+        point whose lower bound is already >= upper gets that bound instead: a minimum
+        over shapes is then still exact, for less work."""
+        points = np.atleast_2d(np.asarray(points, float))
+        plane = points @ self.normals.T - self.offsets  # (N, M)
+        d = plane.max(axis=1)
+        todo = d > 0.0
+        if upper is not None:
+            todo &= d < np.asarray(upper, float)
+        for i in np.flatnonzero(todo):
+            d[i] = self._outside(points[i], plane[i])
+        return d
+
+    def _outside(self, p, plane) -> float:
+        seen = plane > 0.0
+        w = p[None, None, :] - self.starts[:, seen]  # (3, k, 3)
+        inside = np.all(np.einsum("eki,eki->ek", w, self.inward[:, seen]) >= 0.0, axis=0)
+        best = float(plane[seen][inside].min()) if inside.any() else math.inf
+        e, L2 = self.edges[:, seen], self.lengths2[:, seen]
+        t = np.clip(np.einsum("eki,eki->ek", w, e) / L2, 0.0, 1.0)
+        r = w - t[..., None] * e
+        return min(best, math.sqrt(float(np.einsum("eki,eki->ek", r, r).min())))
 
 
 def cross3(a, b) -> np.ndarray:

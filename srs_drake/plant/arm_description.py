@@ -31,7 +31,6 @@ Every problem is a ModelError: one line naming the file and the scenario key.
 import hashlib
 import logging
 import math
-import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -39,7 +38,32 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake.core.checks import Parameters
+from srs_drake.plant.description_files import (
+    atomic_write,
+    cache_dir,
+    converted_mesh,
+    drop_shadowed_materials,
+    file_efforts,
+    inertial_mass,
+    links,
+    moving_links,
+    package_map,
+    resolve_package_uri,
+    set_inertial,
+)
+from srs_drake.plant.errors import ModelError
 from srs_drake.plant.models import add_model_package, model_path
+
+__all__ = [
+    "TIP_FRAME",
+    "ArmDescription",
+    "ModelError",
+    "PreparedArm",
+    "as_description",
+    "prepare_arm",
+    "revolute_chain",
+    "warn_once",
+]
 
 _log = logging.getLogger("srs_drake")
 
@@ -47,14 +71,6 @@ CONVERTED_MESHES = (".stl", ".dae", ".ply")  # read with trimesh, written as OBJ
 DRAKE_MESHES = (".obj", ".vtk", ".gltf")
 TIP_FRAME = "srs_drake_tip"  # the frame added when the tip is offset or named otherwise
 DEFAULT_DENSITY = 1000.0  # kg/m^3, for inertia estimated from collision hulls
-
-
-class ModelError(ValueError):
-    """A model problem; str() is one line naming the key (and the file)."""
-
-    def __init__(self, key: str, message: str):
-        super().__init__(f"'{key}' {' '.join(str(message).split())}")
-        self.key = key
 
 
 @dataclass
@@ -254,7 +270,7 @@ def _model_file(d: ArmDescription) -> Path:
     if d.shipped:
         return model_path(d.model)
     if d.model.startswith("package://"):
-        path = _resolve_package_uri(d.model, _package_map(d, None), "arm.model", d.model)
+        path = resolve_package_uri(d.model, package_map(d.packages, None), "arm.model", d.model)
     else:
         path = Path(d.model)
     if not path.is_file():
@@ -270,7 +286,7 @@ class _Preparation:
     def __init__(self, d: ArmDescription, path: Path):
         self.d, self.path = d, path
         self.urdf = path.suffix.lower() == ".urdf"
-        self.packages = _package_map(d, path)
+        self.packages = package_map(d.packages, path)
 
     def run(self) -> PreparedArm:
         ET.register_namespace("drake", "http://drake.mit.edu")  # keep Drake's prefix
@@ -316,7 +332,7 @@ class _Preparation:
             base_frame=d.base_frame,
             base_pose=tuple(float(x) for x in d.base_pose),
             velocity_limits=tuple(float(x) for x in d.velocity_limits),
-            efforts=tuple(_file_efforts(root, self.urdf).items()),
+            efforts=tuple(file_efforts(root, self.urdf).items()),
             srs_tolerance=float(d.srs_tolerance),
         )
 
@@ -348,12 +364,12 @@ class _Preparation:
             else:
                 element.text = new
         if self.urdf:
-            changed |= _drop_shadowed_materials(root)
+            changed |= drop_shadowed_materials(root)
         return changed
 
     def _resolve(self, uri: str) -> Path:
         if uri.startswith("package://"):
-            path = _resolve_package_uri(uri, self.packages, "arm.packages", self.path)
+            path = resolve_package_uri(uri, self.packages, "arm.packages", self.path)
         elif uri.startswith("file://"):
             path = Path(uri[len("file://") :])
         elif "://" in uri:
@@ -370,7 +386,7 @@ class _Preparation:
         digest = hashlib.sha256(text.encode()).hexdigest()[:20]
         out = cache_dir() / "models" / digest / self.path.name
         if not out.is_file():
-            _atomic_write(out, text.encode())
+            atomic_write(out, text.encode())
         return _replace(prepared, file=str(out))
 
     # ------------------------------------------------------------------ inertia
@@ -392,18 +408,18 @@ class _Preparation:
     def _massless_links(self, root) -> tuple[list[str], list[str]]:
         """(moving, base): links with no inertial element or zero mass, split into those
         a joint moves and those of the base (the root and what is fixed to it)."""
-        moving = _moving_links(root, self.urdf)
+        moving = moving_links(root, self.urdf)
         out = ([], [])
-        for link in _links(root, self.urdf):
+        for link in links(root, self.urdf):
             inertial = link.find("inertial")
-            if inertial is None or not _inertial_mass(inertial, self.urdf) > 0.0:
+            if inertial is None or not inertial_mass(inertial, self.urdf) > 0.0:
                 out[0 if link.get("name") in moving else 1].append(link.get("name"))
         return out
 
     def _estimate_inertia(self, root, prepared: PreparedArm, names) -> None:
-        by_name = {link.get("name"): link for link in _links(root, self.urdf)}
+        by_name = {link.get("name"): link for link in links(root, self.urdf)}
         for name in names:  # a placeholder while the geometry is read (Drake warns of 0)
-            _set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3), self.urdf)
+            set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3), self.urdf)
         plant, scene_graph, instance = self._probe(self._write(root, prepared))
         inspector = scene_graph.model_inspector()
         for name in names:
@@ -416,7 +432,7 @@ class _Preparation:
                     f"{self.path}: link '{name}' has no mass and no geometry to estimate it from",
                 )
             m, c, I_c = _hull_inertia(inspector, geometries, self.d.density)
-            _set_inertial(by_name[name], m, c, I_c, self.urdf)
+            set_inertial(by_name[name], m, c, I_c, self.urdf)
 
     def _check_limits(self, prepared: PreparedArm) -> None:
         plant, _, instance = self._probe(prepared)
@@ -460,90 +476,6 @@ class _Preparation:
 # ---------------------------------------------------------------------- helpers
 
 
-def cache_dir() -> Path:
-    """Where converted meshes and rewritten descriptions are kept."""
-    env = os.environ.get("SRS_DRAKE_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "srs_drake"
-
-
-def converted_mesh(path: Path) -> Path:
-    """An OBJ copy of a mesh file trimesh reads (STL, DAE, PLY), in the cache, named by the
-    hash of its bytes; a scene's parts are joined with their transforms."""
-    data = path.read_bytes()
-    out = cache_dir() / "meshes" / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
-    if out.is_file():
-        return out
-    import trimesh
-
-    try:
-        mesh = trimesh.load(str(path), force="mesh")
-        vertices = np.asarray(mesh.vertices, float)
-        faces = np.asarray(mesh.faces, int)
-        if faces.size:
-            np.asarray(mesh.face_normals)
-    except Exception as e:  # noqa: BLE001 (trimesh raises many types)
-        raise ModelError("arm.model", f"{path}: mesh cannot be read ({e})") from None
-    if faces.size == 0 or not np.all(np.isfinite(vertices)):
-        raise ModelError("arm.model", f"{path}: mesh cannot be read (no triangles)")
-    normals = np.asarray(mesh.face_normals, float)  # flat shading: one normal a face
-    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices]
-    lines += [f"vn {x:.6g} {y:.6g} {z:.6g}" for x, y, z in normals]
-    lines += [
-        f"f {a + 1}//{k + 1} {b + 1}//{k + 1} {c + 1}//{k + 1}" for k, (a, b, c) in enumerate(faces)
-    ]
-    _atomic_write(out, ("\n".join(lines) + "\n").encode())
-    return out
-
-
-def _atomic_write(out: Path, data: bytes) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, out)
-
-
-def _resolve_package_uri(uri: str, packages, key: str, where) -> Path:
-    """The file of a package:// URI: the package from the map, else an installed Python
-    package of that name (where pip-installed descriptions live)."""
-    import importlib.util
-
-    name, _, rest = uri[len("package://") :].partition("/")
-    if not packages.Contains(name):
-        spec = importlib.util.find_spec(name) if name.isidentifier() else None
-        if spec is None or not spec.submodule_search_locations:
-            raise ModelError(
-                key,
-                f"{where}: package '{name}' of '{uri}' is not known: add it to arm.packages "
-                "or put its package.xml in its folder",
-            )
-        packages.Add(name, str(spec.submodule_search_locations[0]))
-    return Path(packages.GetPath(name)) / rest
-
-
-def _package_map(d: ArmDescription, path: Path | None):
-    """A PackageMap of arm.packages and every package.xml beside or above the model."""
-    from pydrake.multibody.parsing import PackageMap
-
-    packages = PackageMap.MakeEmpty()
-    for name, folder in d.packages.items():
-        if not (Path(folder).is_dir()):
-            raise ModelError(f"arm.packages.{name}", f"{folder}: no such folder")
-        packages.Add(name, str(Path(folder).resolve()))
-    for folder in [path.parent, *path.parent.parents] if path is not None else []:
-        xml = folder / "package.xml"
-        if xml.is_file():
-            try:
-                name = (ET.parse(xml).getroot().findtext("name") or "").strip()
-            except ET.ParseError:
-                continue
-            if name and not packages.Contains(name):
-                packages.Add(name, str(folder))
-    return packages
-
-
 def _pose(xyz_rpy_deg):
     from pydrake.math import RigidTransform, RollPitchYaw
 
@@ -555,79 +487,6 @@ def _replace(prepared: PreparedArm, **changes) -> PreparedArm:
     from dataclasses import replace
 
     return replace(prepared, **changes)
-
-
-def _drop_shadowed_materials(root) -> bool:
-    """Removes a URDF visual's material where its OBJ mesh brings its own (Drake ignores
-    the URDF's then, with a warning per mesh). True if any was removed."""
-    removed = False
-    for visual in root.iter("visual"):
-        mesh, material = visual.find("geometry/mesh"), visual.find("material")
-        if mesh is None or material is None or not mesh.get("filename", "").endswith(".obj"):
-            continue
-        path = Path(mesh.get("filename")[len("file://") :])
-        with open(path, errors="replace") as f:
-            own = any(line.startswith("mtllib") for line in f)
-        if own:
-            visual.remove(material)
-            removed = True
-    return removed
-
-
-def _links(root, urdf: bool):
-    return root.findall("link") if urdf else list(root.iter("link"))
-
-
-def _moving_links(root, urdf: bool) -> set:
-    """Names of the links that a non-fixed joint moves (directly or through others)."""
-    children = {}  # parent link -> [(child link, fixed)]
-    for joint in root.iter("joint"):
-        if urdf:
-            parent = joint.find("parent")
-            child = joint.find("child")
-            parent = parent.get("link") if parent is not None else None
-            child = child.get("link") if child is not None else None
-        else:
-            parent, child = joint.findtext("parent"), joint.findtext("child")
-        if parent and child:
-            fixed = joint.get("type") == "fixed"
-            children.setdefault(parent.strip(), []).append((child.strip(), fixed))
-    moving, stack = set(), [(p, False) for p in children]
-    while stack:
-        link, moved = stack.pop()
-        for child, fixed in children.get(link, []):
-            if (moved or not fixed) and child not in moving:
-                moving.add(child)
-                stack.append((child, True))
-    return moving
-
-
-def _inertial_mass(inertial, urdf: bool) -> float:
-    if inertial is None:
-        return 0.0
-    mass = inertial.find("mass")
-    if mass is None:
-        return 0.0 if urdf else 1.0  # SDF's default mass is 1 kg
-    try:
-        return float(mass.get("value") if urdf else (mass.text or "0"))
-    except (TypeError, ValueError):
-        return 0.0
-
-
-def _file_efforts(root, urdf: bool) -> dict:
-    """joint name -> the effort limit the file gives (inf where it gives 0 or none)."""
-    out = {}
-    for joint in root.iter("joint"):
-        limit = joint.find("limit") if urdf else joint.find("axis/limit")
-        text = None
-        if limit is not None:
-            text = limit.get("effort") if urdf else limit.findtext("effort")
-        try:
-            effort = float(text) if text is not None else math.inf
-        except ValueError:
-            effort = math.inf
-        out[joint.get("name")] = effort if effort > 0.0 else math.inf
-    return out
 
 
 def _actuator_limit(plant, joint) -> float:
@@ -673,24 +532,6 @@ def _hull_inertia(inspector, geometries, density: float):
     c = first / m_total
     I_c = I_o - m_total * (float(c @ c) * np.eye(3) - np.outer(c, c))
     return m_total, c, I_c
-
-
-def _set_inertial(link, m: float, c, I, urdf: bool) -> None:
-    for old in link.findall("inertial"):
-        link.remove(old)
-    inertial = ET.SubElement(link, "inertial")
-    names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-    values = (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
-    if urdf:
-        ET.SubElement(inertial, "origin", xyz=" ".join(f"{x:.9g}" for x in c), rpy="0 0 0")
-        ET.SubElement(inertial, "mass", value=f"{m:.9g}")
-        ET.SubElement(inertial, "inertia", {k: f"{v:.9g}" for k, v in zip(names, values)})
-    else:
-        ET.SubElement(inertial, "pose").text = " ".join(f"{x:.9g}" for x in c) + " 0 0 0"
-        ET.SubElement(inertial, "mass").text = f"{m:.9g}"
-        inertia = ET.SubElement(inertial, "inertia")
-        for k, v in zip(names, values):
-            ET.SubElement(inertia, k).text = f"{v:.9g}"
 
 
 def revolute_chain(plant, tip_frame, check_weld: bool = True) -> list:

@@ -181,14 +181,20 @@ class ArmGeometry:
         T = self.joint_transforms(q)
         centers = np.atleast_2d(centers)
         d = np.full(centers.shape[0], np.inf)
-        # Primitives first: their exact distances bound which hull points need the exact
-        # (costlier) triangle distances.
-        for moved_by, shape, X0 in sorted(self.shapes, key=lambda s: s[1].kind == "polytope"):
+        hulls = []  # (points in the hull's frame, hull, lower bound)
+        for moved_by, shape, X0 in self.shapes:
             X = T[:, moved_by] @ X0  # (N, 4, 4)
             if shape.kind == "sphere":
-                di = np.linalg.norm(centers - X[:, :3, 3], axis=1) - shape.dims[0]
-            else:  # in each sample's frame of the shape
-                p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
-                di = shape.local_signed_distance(p, upper=d)
-            d = np.minimum(d, di)
+                d = np.minimum(d, np.linalg.norm(centers - X[:, :3, 3], axis=1) - shape.dims[0])
+                continue
+            p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
+            if shape.kind != "polytope":
+                d = np.minimum(d, shape.local_signed_distance(p))
+                continue
+            lower, upper = shape.polytope.bounds(p)
+            d = np.minimum(d, upper)  # the nearest vertex: an upper bound of the minimum
+            hulls.append((p, shape.polytope, lower))
+        # Exact only where a hull's lower bound is below the least upper bound.
+        for p, hull, lower in hulls:
+            d = np.minimum(d, np.where(lower < d, hull.signed_distance(p, upper=d), np.inf))
         return d - radius

@@ -66,18 +66,41 @@ class ClearanceMonitor(LeafSystem):
                 )
         return fns
 
+    def _point_clearance(self, query, c) -> float:
+        """The least signed distance of point c to the arm's shapes: primitives exactly,
+        then hulls in the order of their lower bounds while one can still be nearer."""
+        d, hulls = np.inf, []
+        for g, shape in self._arm:
+            X = query.GetPoseInWorld(g).GetAsMatrix4()
+            p = ((c - X[:3, 3]) @ X[:3, :3])[None, :]
+            if shape.kind == "polytope":
+                lower, upper = shape.polytope.bounds(p)
+                hulls.append((float(lower[0]), p, shape))
+                d = min(d, float(upper[0]))
+            elif shape.kind == "cylinder":
+                d = min(d, float(cylinder_signed_distance(c[None, :], X, *shape.dims)[0]))
+            elif shape.kind == "sphere":
+                d = min(d, float(sphere_signed_distance(c[None, :], X[:3, 3], shape.dims[0])[0]))
+            else:
+                d = min(d, float(shape.local_signed_distance(p)[0]))
+        for lower, p, shape in sorted(hulls, key=lambda h: h[0]):
+            if lower >= d:
+                break
+            d = min(d, float(shape.polytope.signed_distance(p, upper=[d])[0]))
+        return d
+
     def distances(self, query) -> np.ndarray:
         """Clearance to each obstacle (m): the minimum over the arm's shapes of the exact
         signed distance (sphere: at its centre, minus its radius; capsule: the minimum
         along its axis, a convex problem per shape, minus its radius)."""
-        fns = self._shape_functions(query)
         out = []
         for g, spec in self._obstacles:
             X = query.GetPoseInWorld(g)
             c = X.translation()
             if spec.shape == "sphere":
-                d = min(float(fn(c[None, :])[0]) for fn in fns)
+                d = self._point_clearance(query, np.asarray(c, float))
             else:
+                fns = self._shape_functions(query)
                 axis = X.rotation().matrix()[:, 2] * (0.5 * spec.length)
                 d = min(segment_to_convex_min(fn, c - axis, c + axis) for fn in fns)
             out.append(d - spec.radius)

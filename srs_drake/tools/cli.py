@@ -215,6 +215,8 @@ def _cmd_diagram(args) -> int:
 def _cmd_analyze(args) -> int:
     if args.kind == "frequency":
         return _analyze_frequency(args)
+    if args.kind == "self-filter":
+        return _analyze_self_filter(args)
     if args.kind == "timing":
         return _analyze_timing(args)
     from pathlib import Path
@@ -254,6 +256,19 @@ def _analyze_timing(args) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     timing.plot(rep, folder / "timing.png")
     _write_json(args, rep, scenario)
+    return 0
+
+
+def _analyze_self_filter(args) -> int:
+    from srs_drake.tools.analysis import self_filter
+
+    scenario = _analysis_scenario(args)
+    from srs_drake.assembly.diagram import check_arm
+
+    check_arm(scenario)
+    score = self_filter.self_filter_score(scenario, frames=10 if args.quick else 40)
+    print(self_filter.format_score(score))
+    _write_json(args, score, scenario)
     return 0
 
 
@@ -353,11 +368,13 @@ def build_parser() -> argparse.ArgumentParser:
     ).set_defaults(func=_cmd_run)
     listing = sub.add_parser("list", help="list the scenarios of a file")
     _options(listing, scenarios).set_defaults(func=_cmd_list)
-    analyze = sub.add_parser("analyze", help="timing, stability and frequency analyses")
+    analyze = sub.add_parser(
+        "analyze", help="timing, stability, frequency and self-filter analyses"
+    )
     _options(
         analyze,
-        (("kind",), {"choices": ["stability", "timing", "frequency"]}),
-        (("name",), {"nargs": "?", "help": "scenario (timing, frequency)"}),
+        (("kind",), {"choices": ["stability", "timing", "frequency", "self-filter"]}),
+        (("name",), {"nargs": "?", "help": "scenario (timing, frequency, self-filter)"}),
         json_out,
         (("--quick",), {"action": "store_true", "help": "a smaller parameter map"}),
         scenarios,

@@ -58,8 +58,10 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
 
 def bench_loop(quick: bool = False) -> dict[str, float]:
     """Closed-loop real-time factors in one run: the whole diagram (camera 640x480 at
-    30 Hz), the same without perception and reaction, and a camera-only diagram (plant,
-    SceneGraph, RgbdSensor, DepthSensor: the render bound)."""
+    30 Hz), the same without perception and reaction, a camera-only diagram (plant,
+    SceneGraph, RgbdSensor, DepthSensor: the render bound), and the whole diagram on the
+    KUKA iiwa 14 mesh description of scenarios/iiwa.yaml (when pybullet, which ships it,
+    is installed) against the shipped primitive model's."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
@@ -86,8 +88,8 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
         plant, sg, inst = add_arm_plant(builder, q0=scenario.arm.q_task, floor=True)
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
         builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(inst))
-        camera, intr, _, _ = add_depth_camera(builder, sg)
-        sensor = builder.AddSystem(DepthSensor(intr.width, intr.height))
+        camera, _, _, _ = add_depth_camera(builder, sg, scenario.camera)
+        sensor = builder.AddSystem(DepthSensor(scenario.camera))
         builder.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
         return builder.Build()
 
@@ -104,4 +106,26 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
     out["realtime_factor_vs_camera_only"] = (
         out["realtime_factor"] / out["realtime_factor_camera_only"]
     )
+    mesh = _mesh_arm_scenario(duration)
+    if mesh is not None:
+        out["realtime_factor_mesh_arm"] = statistics.median(
+            rtf(build_diagram(mesh).diagram) for _ in range(reps)
+        )
+        out["mesh_arm_vs_shipped"] = out["realtime_factor_mesh_arm"] / out["realtime_factor"]
     return out
+
+
+def _mesh_arm_scenario(duration: float):
+    """iiwa.yaml's elbow experiment, or None (one line) if its description is missing."""
+    from srs_drake.assembly.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario("elbow", "iiwa")
+        from srs_drake.plant.arm_description import prepare_arm
+
+        prepare_arm(scenario.arm)
+    except (ScenarioError, ValueError) as e:
+        print(f"bench: no mesh-arm row: {e}")
+        return None
+    scenario.duration = duration
+    return scenario

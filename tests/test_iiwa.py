@@ -70,3 +70,49 @@ def test_the_paper_experiments_on_the_iiwa_meshes(tmp_path):
         if name == "minor-risk":
             assert m["max_tip_position_deviation_m"] < 2e-3
             assert m["max_tip_orientation_deviation_rad"] < 2e-3
+
+
+def _tracking_error(plant_time_step: float) -> float:
+    """Largest joint error (rad) of the iiwa (joint damping 0.5 N m s/rad in its URDF)
+    following q(t) = q0 + 0.2 (1 - cos(2 pi t)) on every joint for 1 s (from rest)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from srs_drake.plant.arm_description import ArmDescription
+    from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+    from srs_drake.systems.impedance_controller import ImpedanceController
+
+    model = ArmDescription(model=IIWA, tip_frame="lbr_iiwa_link_7")
+    q0 = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
+    t = np.linspace(0.0, 1.0, 201)
+    q = q0[:, None] + 0.2 * (1.0 - np.cos(2 * np.pi * t))[None, :]
+    traj = PiecewisePolynomial.CubicShapePreserving(t, q, zero_end_point_derivatives=False)
+    builder = DiagramBuilder()
+    plant, _, inst = add_arm_plant(builder, model=model, q0=q0)
+    ctrl = builder.AddSystem(
+        ImpedanceController(
+            make_controller_plant(model), 400.0, 1.0, plant_time_step=plant_time_step
+        )
+    )
+    x_d = builder.AddSystem(TrajectorySource(traj, output_derivative_order=1))
+    a_d = builder.AddSystem(TrajectorySource(traj.derivative(2)))
+    builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
+    builder.Connect(x_d.get_output_port(), ctrl.GetInputPort("desired_state"))
+    builder.Connect(a_d.get_output_port(), ctrl.GetInputPort("desired_acceleration"))
+    builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(inst))
+    log = LogVectorOutput(plant.get_state_output_port(inst), builder, publish_period=1e-3)
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.AdvanceTo(1.0)
+    data = log.FindLog(sim.get_context())
+    return float(np.abs(data.data()[:7] - traj.vector_values(data.sample_times())).max())
+
+
+def test_the_controller_compensates_the_discrete_plants_implicit_damping():
+    """Drake's discrete plant applies joint damping at the end-of-step velocity; with the
+    plant's time step the controller compensates it there, and tracks far better on the
+    iiwa's light distal links."""
+    explicit, implicit = _tracking_error(0.0), _tracking_error(1e-3)
+    assert implicit < 0.2 * explicit and implicit < 2e-3, (explicit, implicit)

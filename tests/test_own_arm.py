@@ -244,8 +244,9 @@ def test_monitor_and_offline_clearance_agree_on_a_mesh_arm(mesh_arm):
         plant.SetPositions(pctx, inst, q)
         query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
         c = arm.points(q)["E"] + rng.normal(0.0, 0.1, 3)
-        fns = monitor._shape_functions(query)
-        live = min(float(fn(c[None, :])[0]) for fn in fns)
+        live = monitor._point_clearance(query, c)
+        by_shape = min(float(fn(c[None, :])[0]) for fn in monitor._shape_functions(query))
+        assert live == pytest.approx(by_shape, abs=1e-12)
         assert live == pytest.approx(geometry.clearance(q[None, :], c[None, :], 0.0)[0], abs=1e-9)
 
 
@@ -256,6 +257,21 @@ def test_self_filter_capsules_cover_the_mesh_arm(mesh_arm):
     # the polygon's corner radius, and a link's end cap may reach past its segment.
     assert radii[0] == pytest.approx(0.07, abs=2e-3)
     assert all(0.06 - 1e-9 <= r <= 0.1 for r in radii[1:]), radii
+
+
+def test_link_capsules_cover_every_hull_vertex(mesh_arm):
+    """The mesh arm's self-filter capsules (one per link) contain every vertex of every
+    collision hull, at random configurations."""
+    *_, arm, geometry = mesh_arm
+    capsules = geometry.link_capsules()
+    rng = np.random.default_rng(5)
+    for q in random_q(arm, rng, 20):
+        T = geometry.joint_transforms(q)[0]
+        world = [
+            shape.polytope.vertices @ (T[k] @ X0)[:3, :3].T + (T[k] @ X0)[:3, 3]
+            for k, shape, X0 in geometry.shapes
+        ]
+        assert capsules(q).surface_distance(np.concatenate(world)).max() <= 1e-9
 
 
 def test_model_errors_name_the_key():

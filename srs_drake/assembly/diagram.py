@@ -188,7 +188,12 @@ class _Assembly:
         controller_plant = make_controller_plant(self.model)
         self.controller = self.add(
             "impedance_controller",
-            ImpedanceController(controller_plant, s.arm.stiffness, s.arm.damping_ratio),
+            ImpedanceController(
+                controller_plant,
+                s.arm.stiffness,
+                s.arm.damping_ratio,
+                plant_time_step=s.arm.time_step,
+            ),
         )
         self.monitor = self.add(
             "clearance_monitor",
@@ -207,11 +212,22 @@ class _Assembly:
         self.systems["rgbd_sensor"] = camera
         sensor = self.add("depth_sensor", DepthSensor(s.camera))
         b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
-        radii = self.geometry.capsule_radii()
+        g = self.geometry
+        # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
+        # forearm, hand) of the largest primitive radius.
+        links = g.link_capsules() if g.has_hulls else None
         self.extractor = self.add(
             "obstacle_extractor",
             ObstacleExtractor(
-                self.arm, intr, R_WC, p_WC, s.camera, s.extractor, s.reaction.num_points, radii
+                self.arm,
+                intr,
+                R_WC,
+                p_WC,
+                s.camera,
+                s.extractor,
+                s.reaction.num_points,
+                g.capsule_radii(),
+                links,
             ),
         )
         b.Connect(sensor.GetOutputPort("depth_image"), self.extractor.GetInputPort("depth_image"))

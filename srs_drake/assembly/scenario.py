@@ -293,7 +293,7 @@ def paper_scenarios_path() -> Path:
 
 def resolve_scenarios_path(name_or_path=None) -> Path:
     """A scenario or campaign file: a path, or the name of a shipped one
-    (srs_drake/scenarios/NAME.yaml: paper, beyond, campaign); None gives paper.yaml."""
+    (srs_drake/scenarios/NAME.yaml: paper, beyond, iiwa, campaign); None gives paper.yaml."""
     if not name_or_path:
         return paper_scenarios_path()
     p = Path(name_or_path)

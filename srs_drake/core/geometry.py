@@ -169,6 +169,11 @@ class ConvexPolytope:
         self.lengths2 = np.einsum("kij,kij->ki", self.edges, self.edges)
         self.inward = np.cross(n[None, :, :], self.edges)
 
+    def lower_bound(self, points: np.ndarray) -> np.ndarray:
+        """The largest facet-plane distance of points (N, 3): exact inside, a lower bound
+        outside."""
+        return (np.atleast_2d(points) @ self.normals.T - self.offsets).max(axis=1)
+
     def bounds(self, points: np.ndarray):
         """(lower, upper) bounds of the signed distance of points (N, 3): the largest
         facet-plane distance (exact inside) and the distance to the nearest vertex."""

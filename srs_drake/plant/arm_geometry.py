@@ -171,6 +171,16 @@ class ArmGeometry:
             T[:, k + 1] = T[:, k] @ E
         return T
 
+    @property
+    def has_hulls(self) -> bool:
+        """Whether any collision shape is a hull (a mesh or a box)."""
+        return any(shape.kind == "polytope" for _, shape, _ in self.shapes)
+
+    def link_capsules(self) -> LinkCapsules:
+        """One capsule per collision shape, moving with its link (for the self-filter of a
+        mesh arm, where four part capsules would be far too thick)."""
+        return LinkCapsules(self)
+
     def tip_poses(self, q: np.ndarray) -> np.ndarray:
         """The actual plant's tip poses X_WT(q), (N, 4, 4): exact also where the S-R-S
         formula is only fitted to a nearly S-R-S arm."""
@@ -198,3 +208,52 @@ class ArmGeometry:
         for p, hull, lower in hulls:
             d = np.minimum(d, np.where(lower < d, hull.signed_distance(p, upper=d), np.inf))
         return d - radius
+
+
+class LinkCapsules:
+    """A covering capsule per collision shape, fitted at q = 0: a hull's along its
+    vertices' principal axis, with the least radius that covers every vertex and the
+    shortest segment for it; a cylinder's along its axis; a sphere's of zero length.
+    Called with q, the capsules in the world frame (perception.ArmCapsules)."""
+
+    def __init__(self, geometry: ArmGeometry):
+        self._geometry = geometry
+        moved, a, b, r = [], [], [], []
+        for moved_by, shape, X0 in geometry.shapes:
+            ends, radius = _covering_capsule(shape, X0)
+            moved.append(moved_by)
+            a.append(ends[0])
+            b.append(ends[1])
+            r.append(radius)
+        self.moved_by = np.array(moved)
+        self.a0, self.b0, self.r = np.array(a), np.array(b), np.array(r)
+
+    def __call__(self, q):
+        from srs_drake.core.perception import ArmCapsules
+
+        T = self._geometry.joint_transforms(np.asarray(q, float))[0][self.moved_by]  # (n, 4, 4)
+        a = np.einsum("nij,nj->ni", T[:, :3, :3], self.a0) + T[:, :3, 3]
+        b = np.einsum("nij,nj->ni", T[:, :3, :3], self.b0) + T[:, :3, 3]
+        return ArmCapsules(a, b, self.r)
+
+
+def _covering_capsule(shape, X0):
+    """((a, b), r) in the world frame at q = 0 covering the shape."""
+    R, t = X0[:3, :3], X0[:3, 3]
+    if shape.kind == "sphere":
+        return (t, t), float(shape.dims[0])
+    if shape.kind in ("cylinder", "capsule"):
+        half = 0.5 * shape.dims[1] * R[:, 2]
+        return (t - half, t + half), float(shape.dims[0])
+    v = shape.polytope.vertices @ R.T + t
+    m = v.mean(axis=0)
+    e = np.linalg.svd(v - m, full_matrices=False)[2][0]
+    along = (v - m) @ e
+    radial = np.linalg.norm((v - m) - np.outer(along, e), axis=1)
+    r = float(radial.max())
+    reach = np.sqrt(np.maximum(r * r - radial * radial, 0.0))
+    lo, hi = float((along + reach).min()), float((along - reach).max())
+    if lo > hi:  # a short blob: a sphere about its middle
+        c = m + 0.5 * (lo + hi) * e
+        return (c, c), float(np.linalg.norm(v - c, axis=1).max())
+    return (m + lo * e, m + hi * e), r

@@ -74,9 +74,7 @@ class ClearanceMonitor(LeafSystem):
             X = query.GetPoseInWorld(g).GetAsMatrix4()
             p = ((c - X[:3, 3]) @ X[:3, :3])[None, :]
             if shape.kind == "polytope":
-                lower, upper = shape.polytope.bounds(p)
-                hulls.append((float(lower[0]), p, shape))
-                d = min(d, float(upper[0]))
+                hulls.append((float(shape.polytope.lower_bound(p)[0]), p, shape))
             elif shape.kind == "cylinder":
                 d = min(d, float(cylinder_signed_distance(c[None, :], X, *shape.dims)[0]))
             elif shape.kind == "sphere":

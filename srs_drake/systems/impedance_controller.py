@@ -36,7 +36,10 @@ class _ImpedanceLaw:
         self._plant.SetPositionsAndVelocities(self._ctx, x)
         vdot = ad + self._K * (xd[:n] - x[:n]) + self._D * (xd[n:] - x[n:])
         self._plant.CalcForceElementsContribution(self._ctx, self._forces)
-        return self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
+        tau = self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
+        if self._implicit is not None:  # the discrete plant damps v_next = v + h vdot
+            tau = tau + self._implicit * vdot
+        return tau
 
     @timed
     def _calc_tau(self, context, output):
@@ -64,7 +67,10 @@ def ImpedanceController_(T):
         The plant's own inverse dynamics (CalcForceElementsContribution, so gravity and
         joint damping, then CalcInverseDynamics), per-joint stiffness K (1/s^2) and a
         damping ratio (D = 2 zeta sqrt(K)); the torque is clamped to the effort limits
-        (flagged per joint on `saturation`). Scalar-convertible (float, AutoDiffXd) so
+        (flagged per joint on `saturation`). With `plant_time_step` h > 0 (the simulated
+        plant is discrete), joint damping b is compensated at the end-of-step velocity,
+        as Drake's discrete solver applies it implicitly: tau += b h vdot (nothing changes
+        for joints without damping; on light distal links with damping it matters). Scalar-convertible (float, AutoDiffXd) so
         that Drake's Linearize works on plant + controller.
 
         .. pydrake_system::
@@ -83,7 +89,14 @@ def ImpedanceController_(T):
         """
 
         def _construct(
-            self, plant, stiffness, damping_ratio, effort_limits=None, clamp=True, converter=None
+            self,
+            plant,
+            stiffness,
+            damping_ratio,
+            effort_limits=None,
+            clamp=True,
+            plant_time_step=0.0,
+            converter=None,
         ):
             LeafSystem_[T].__init__(self, converter)
             if not plant.is_finalized():
@@ -105,6 +118,9 @@ def ImpedanceController_(T):
                     effort_limits[act.joint().velocity_start()] = act.effort_limit()
             self._limits = np.asarray(effort_limits, float)
             self._clamp = bool(clamp)
+            self._time_step = float(plant_time_step)
+            b = _joint_damping(plant)
+            self._implicit = b * self._time_step if self._time_step > 0 and b.any() else None
             self._x = self.DeclareVectorInputPort("estimated_state", 2 * n)
             self._xd = self.DeclareVectorInputPort("desired_state", 2 * n)
             self._ad = self.DeclareVectorInputPort("desired_acceleration", n)
@@ -120,10 +136,23 @@ def ImpedanceController_(T):
                 other._zeta,
                 other._limits,
                 other._clamp,
+                other._time_step,
                 converter=converter,
             )
 
     return Impl
+
+
+def _joint_damping(plant) -> np.ndarray:
+    """Viscous damping per velocity (N m s / rad) of the plant's joints."""
+    b = np.zeros(plant.num_velocities())
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.num_velocities():
+            b[joint.velocity_start() : joint.velocity_start() + joint.num_velocities()] = (
+                joint.default_damping_vector()
+            )
+    return b
 
 
 def _value(t):

@@ -55,7 +55,9 @@ class ObstacleExtractor(LeafSystem):
     obstacle_points is 3 k (world frame), obstacle_found and obstacle_distance k (k =
     num_points); arm_state is [q, v] (14); status has the fields of ExtractorStatus. The
     period and valid depth range are the camera's (CameraConfig); capsule_radii (base,
-    upper arm, forearm, hand) are the arm's, from its collision geometry.
+    upper arm, forearm, hand) are the arm's, from its collision geometry; link_capsules
+    (a function of q giving perception.ArmCapsules, e.g. ArmGeometry.link_capsules() of a
+    mesh arm) replaces those four capsules.
     """
 
     def __init__(
@@ -68,6 +70,7 @@ class ObstacleExtractor(LeafSystem):
         params: ExtractorParams | None = None,
         num_points: int = 1,
         capsule_radii=None,
+        link_capsules=None,
     ):
         super().__init__()
         self._arm = arm
@@ -80,6 +83,7 @@ class ObstacleExtractor(LeafSystem):
         if self._k < 1:
             raise ValueError(f"num_points must be >= 1, got {num_points}")
         self._radii = capsule_radii
+        self._link_capsules = link_capsules
         self._p_W_base = arm.p_WB.copy()
         self._warned = set()
         k = self._k
@@ -133,7 +137,10 @@ class ObstacleExtractor(LeafSystem):
 
     def extract(self, depth: np.ndarray, q) -> tuple[np.ndarray, np.ndarray]:
         """The extraction on one depth array with the arm at q (as the update does)."""
-        capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base, self._radii)
+        if self._link_capsules is not None:
+            capsules = self._link_capsules(q)
+        else:
+            capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base, self._radii)
         return extract_obstacles(
             depth,
             self._intr,

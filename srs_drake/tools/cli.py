@@ -304,7 +304,7 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-_SCENARIOS_HELP = "scenario file or shipped name: paper (default), beyond"
+_SCENARIOS_HELP = "scenario file or shipped name: paper (default), beyond, iiwa"
 EXIT_CODES = "exit codes: 0 done, 2 bad input (one line naming it), 1 an internal error"
 SET_HELP = "override a key of the file (dotted, the value in YAML; repeatable)"
 RATE = "the live view's real-time rate (default 1)"

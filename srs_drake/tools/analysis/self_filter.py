@@ -5,10 +5,11 @@ On random arm configurations (around the scenario's q_task) with a sphere placed
 random clearance from the arm's collision geometry, the scenario's camera renders a
 depth and a label image of the same frame. Every valid pixel inside the workspace box
 is back-projected and classified by the extractor's own test (farther than self_margin
-from the arm's capsules: kept). Reported: the share of the arm's pixels that the filter
-removes, and the share of the obstacle's pixels that it keeps, over the frames whose true
-clearance (ArmGeometry: the arm's collision geometry) is at least 3 cm, and apart for
-1-3 cm. The capsules are those the extractor uses: fitted to the arm's own geometry.
+from the arm's capsules: kept): four part capsules on an arm of primitives, one capsule
+per link on a mesh arm, as the diagram builds them. Reported: the share of the arm's
+pixels that the filter removes, and the share of the obstacle's pixels that it keeps
+over the frames whose true clearance (ArmGeometry: the arm's collision geometry) is at
+least 3 cm, and apart for 1-3 cm.
 """
 
 import numpy as np
@@ -40,7 +41,10 @@ def self_filter_score(scenario, frames: int = 40, seed: int = 0, spread: float =
     share = {k: (v[1] / v[0] if v[0] else float("nan")) for k, v in counts.items()}
     return {
         "frames": frames,
-        "capsule_radii_m": list(rig.radii),
+        "capsules": "per link" if rig.links is not None else "per part",
+        "capsule_radii_m": [
+            float(r) for r in (rig.links.r if rig.links is not None else rig.radii)
+        ],
         "arm_pixels": counts["arm"][0],
         "arm_pixels_removed_share": share["arm"],
         "obstacle_pixels_3cm_plus": counts["far"][0],
@@ -52,7 +56,7 @@ def self_filter_score(scenario, frames: int = 40, seed: int = 0, spread: float =
 
 def format_score(score: dict) -> str:
     return (
-        f"self-filter over {score['frames']} frames (capsule radii "
+        f"self-filter over {score['frames']} frames (capsules {score['capsules']}, radii "
         f"{', '.join(f'{r:.3f}' for r in score['capsule_radii_m'])} m): arm pixels removed "
         f"{100 * score['arm_pixels_removed_share']:.2f} % of {score['arm_pixels']}; obstacle "
         f"pixels kept {100 * score['obstacle_pixels_kept_share_3cm_plus']:.2f} % at >= 3 cm "
@@ -107,6 +111,7 @@ class _LabelRig:
         self.arm = read_srs_arm(self.plant, self.inst, tip, model.srs_tolerance)
         self.geometry = ArmGeometry(self.plant, sg, self.inst, self.arm, tip)
         self.radii = self.geometry.capsule_radii()
+        self.links = self.geometry.link_capsules() if self.geometry.has_hulls else None
         # The sphere jumps to frame k's place at t = k (waypoints set per frame).
         spec = ObstacleSpec([[float(k), 0.0, 5.0, 0.0] for k in range(frames)], self.radius)
         self.obstacle = b.AddSystem(ScriptedObstacle(sg, [spec]))
@@ -149,7 +154,10 @@ class _LabelRig:
         depth = np.asarray(self.sensor.depth_image_32F_output_port().Eval(sensor_ctx).data)[..., 0]
         label = np.asarray(self.sensor.label_image_output_port().Eval(sensor_ctx).data)[..., 0]
         p, lab = self._points(depth, label)
-        capsules = ArmCapsules.from_points(self.arm.points(q), self.arm.p_WB, self.radii)
+        if self.links is not None:
+            capsules = self.links(q)
+        else:
+            capsules = ArmCapsules.from_points(self.arm.points(q), self.arm.p_WB, self.radii)
         kept = capsules.surface_distance(p) > self.s.extractor.self_margin
         is_arm = np.isin(lab, self.arm_labels)
         is_obstacle = lab == OBSTACLE_LABEL_BASE

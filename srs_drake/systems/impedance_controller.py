@@ -70,8 +70,9 @@ def ImpedanceController_(T):
         (flagged per joint on `saturation`). With `plant_time_step` h > 0 (the simulated
         plant is discrete), joint damping b is compensated at the end-of-step velocity,
         as Drake's discrete solver applies it implicitly: tau += b h vdot (nothing changes
-        for joints without damping; on light distal links with damping it matters). Scalar-convertible (float, AutoDiffXd) so
-        that Drake's Linearize works on plant + controller.
+        for joints without damping; on light distal links with damping it matters).
+        Scalar-convertible (float, AutoDiffXd) so that Drake's Linearize works on plant +
+        controller.
 
         .. pydrake_system::
 

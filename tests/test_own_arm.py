@@ -4,6 +4,7 @@ the clearance to a mesh arm is exact."""
 
 import json
 import logging
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,3 +290,79 @@ def test_self_filter_score_against_the_label_image():
     assert score["arm_pixels"] > 10_000 and score["obstacle_pixels_3cm_plus"] > 1_000
     assert score["arm_pixels_removed_share"] > 0.999
     assert score["obstacle_pixels_kept_share_3cm_plus"] > 0.95
+
+
+def test_base_pose_places_the_arm(tmp_path):
+    urdf = write_arm_package(tmp_path)
+    arm = _arm(urdf, base_pose=[0.1, -0.2, 0.05, 0.0, 0.0, 90.0])
+    home = _arm(urdf)
+    q = np.array([0.2, 0.5, -0.1, -1.2, 0.3, 0.8, 0.1])
+    R_z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    R, p = arm.tip_pose_matrix(q)
+    R0, p0 = home.tip_pose_matrix(q)
+    assert np.allclose(p, R_z @ p0 + [0.1, -0.2, 0.05], atol=1e-9)
+    assert np.allclose(R, R_z @ R0, atol=1e-9)
+
+
+def _arm(urdf, **keys):
+    from srs_drake.plant.arm_reader import load_srs_arm
+
+    return load_srs_arm(ArmDescription(model=str(urdf), **TIP, **keys))
+
+
+def test_base_frame_names_a_link_and_a_welded_file_refuses_a_base_pose(tmp_path):
+    urdf = write_arm_package(tmp_path)
+    with pytest.raises(ModelError, match="'arm.base_frame'.*no frame named 'plinth'"):
+        _arm(urdf, base_frame="plinth")
+    welded = urdf.read_text().replace(
+        '<link name="base">',
+        '<link name="world"/><joint name="fix" type="fixed">'
+        '<parent link="world"/><child link="base"/></joint><link name="base">',
+    )
+    urdf.write_text(welded)
+    assert _arm(urdf).p_WB == pytest.approx([0.0, 0.0, 0.0])
+    with pytest.raises(ModelError, match="'arm.base_pose'.*welds the arm to the world"):
+        _arm(urdf, base_pose=[0.1, 0, 0, 0, 0, 0])
+
+
+def _collada(vertices, faces) -> str:
+    """A minimal COLLADA 1.4 document of one triangle mesh (what CAD exporters write,
+    without materials)."""
+    pos = " ".join(f"{x:.6f}" for x in np.asarray(vertices).ravel())
+    idx = " ".join(str(i) for i in np.asarray(faces).ravel())
+    return f"""<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+<asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+<library_geometries><geometry id="g"><mesh>
+<source id="p"><float_array id="pa" count="{len(vertices) * 3}">{pos}</float_array>
+<technique_common><accessor source="#pa" count="{len(vertices)}" stride="3">
+<param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+</accessor></technique_common></source>
+<vertices id="v"><input semantic="POSITION" source="#p"/></vertices>
+<triangles count="{len(faces)}"><input semantic="VERTEX" source="#v" offset="0"/>
+<p>{idx}</p></triangles></mesh></geometry></library_geometries>
+<library_visual_scenes><visual_scene id="s"><node id="n">
+<instance_geometry url="#g"/></node></visual_scene></library_visual_scenes>
+<scene><instance_visual_scene url="#s"/></scene></COLLADA>
+"""
+
+
+def test_collada_meshes_are_converted(tmp_path):
+    """A .dae mesh converted once, by content, into the cache, and measured as its hull."""
+    import trimesh
+
+    from srs_drake.plant.description_files import cache_dir
+
+    urdf = write_arm_package(tmp_path)
+    mesh = trimesh.creation.cylinder(radius=0.06, height=0.2, sections=24)
+    mesh.apply_translation([0.0, 0.0, 0.1])
+    dae = urdf.parent.parent / "meshes" / "l2.dae"
+    dae.write_text(_collada(mesh.vertices, mesh.faces))
+    urdf.write_text(urdf.read_text().replace("meshes/l2.stl", "meshes/l2.dae"))
+    arm = _arm(urdf)
+    assert arm.d_se == pytest.approx(0.42)
+    objs = sorted((cache_dir() / "meshes").glob("*.obj"))
+    sources = {p.read_bytes() for p in dae.parent.iterdir()}  # equal files share a copy
+    assert len(objs) == len({p.read_bytes() for p in objs}) == len(sources)
+    prepared = prepare_arm(ArmDescription(model=str(urdf), **TIP))
+    assert str(dae) not in Path(prepared.file).read_text()  # rewritten to its OBJ copy

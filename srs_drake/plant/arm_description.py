@@ -411,6 +411,8 @@ class _Preparation:
         moving = moving_links(root, self.urdf)
         out = ([], [])
         for link in links(root, self.urdf):
+            if link.get("name") == "world":  # Drake's world body, not the model's
+                continue
             inertial = link.find("inertial")
             if inertial is None or not inertial_mass(inertial, self.urdf) > 0.0:
                 out[0 if link.get("name") in moving else 1].append(link.get("name"))

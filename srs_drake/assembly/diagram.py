@@ -36,6 +36,7 @@ from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
 from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
+from srs_drake.systems.qp_controller import QpVelocityDamper
 from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
@@ -49,6 +50,8 @@ class MethodPlan:
     perceives: bool  # camera, depth sensor and extractor
     reacts: bool  # the RVG sets the vOTG's target (else the task does)
     scales_speed: bool  # ProximitySpeedScale between the IK's governor and the vOTG
+    qp: bool = False  # QpVelocityDamper commands the controller (no vOTG, IK or RVG)
+    obstacle_velocity: bool = False  # the QP's dampers use the obstacle's velocity
 
 
 PLANS = {
@@ -57,6 +60,8 @@ PLANS = {
     "tip-only": MethodPlan(True, True, False),
     "stop-only": MethodPlan(True, False, True),
     "none": MethodPlan(False, False, False),
+    "qp": MethodPlan(True, False, False, qp=True),
+    "qp-vel": MethodPlan(True, False, False, qp=True, obstacle_velocity=True),
 }
 assert tuple(PLANS) == METHODS
 
@@ -114,14 +119,17 @@ def build_diagram(
     a = _Assembly(scenario, method, log_period)
     a.add_plant()
     a.add_obstacles()
-    a.add_joint_control()
+    a.add_joint_control(plan.qp)
     if plan.perceives:
         a.add_perception()
-    if plan.reacts:
+    if plan.qp:
+        a.add_qp(plan.obstacle_velocity)
+    elif plan.reacts:
         a.add_reaction()
     else:
         a.builder.Connect(a.task.get_output_port(), a.otg.GetInputPort("pose_target"))
-    a.connect_joint_control(plan.scales_speed)
+    if not plan.qp:
+        a.connect_joint_control(plan.scales_speed)
     a.add_loggers()
     if meshcat is not None:
         a.add_meshcat(meshcat)
@@ -181,11 +189,14 @@ class _Assembly:
             self.scene_graph.get_source_pose_port(self.obstacle.source_id),
         )
 
-    def add_joint_control(self):
+    def add_joint_control(self, qp: bool = False):
         s, arm, q = self.s, self.arm, self.q_task
-        self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, s.votg))
-        self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
+        if not qp:
+            self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, s.votg))
+            self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
+            self.command = self.otg.GetOutputPort("pose_command")
         controller_plant = make_controller_plant(self.model)
+        self.controller_plant = controller_plant
         self.controller = self.add(
             "impedance_controller",
             ImpedanceController(
@@ -247,6 +258,40 @@ class _Assembly:
         b.Connect(self.otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
         b.Connect(rvg.GetOutputPort("pose_target"), self.otg.GetInputPort("pose_target"))
 
+    def add_qp(self, obstacle_velocity: bool):
+        """The QP peer between the perception and the controller."""
+        s, b = self.s, self.builder
+        plant = self.controller_plant
+        tip = plant.GetFrameByName(self.model.tip_frame_name)
+        qp = self.add(
+            "qp_velocity_damper",
+            QpVelocityDamper(
+                plant,
+                self.arm,
+                tip,
+                self.q_task,
+                s.qp,
+                self.geometry.capsule_radii(),
+                s.reaction.num_points,
+                s.votg,
+                s.arm.time_step,
+                s.camera.period,
+                obstacle_velocity,
+            ),
+        )
+        b.Connect(self.state, qp.GetInputPort("arm_state"))
+        b.Connect(self.task.get_output_port(), qp.GetInputPort("task_pose"))
+        for name in ("obstacle_points", "obstacle_found"):
+            b.Connect(self.extractor.GetOutputPort(name), qp.GetInputPort(name))
+        for name in ("desired_state", "desired_acceleration"):
+            b.Connect(qp.GetOutputPort(name), self.controller.GetInputPort(name))
+        b.Connect(self.state, self.controller.GetInputPort("estimated_state"))
+        b.Connect(
+            self.controller.GetOutputPort("actuation"),
+            self.plant.get_actuation_input_port(self.instance),
+        )
+        self.command = qp.GetOutputPort("pose_command")
+
     def connect_joint_control(self, scales_speed: bool):
         b = self.builder
         speed_scale = self.ik.GetOutputPort("speed_scale")
@@ -272,8 +317,11 @@ class _Assembly:
 
     def add_loggers(self):
         self.log("arm_state", self.state)
-        self.log("pose_command", self.otg.GetOutputPort("pose_command"))
-        self.log("ik_status", self.ik.GetOutputPort("status"))
+        self.log("pose_command", self.command)
+        if "analytic_ik" in self.systems:
+            self.log("ik_status", self.ik.GetOutputPort("status"))
+        if "qp_velocity_damper" in self.systems:
+            self.log("qp_status", self.systems["qp_velocity_damper"].GetOutputPort("status"))
         self.log("obstacle_center", self.obstacle.GetOutputPort("p_WO"))
         self.log("task_pose", self.task.get_output_port())
         # Sampled every 10 ms: the exact clearance at every plant step is computed from the
@@ -303,7 +351,7 @@ class _Assembly:
             markers.GetOutputPort("geometry_pose"),
             self.scene_graph.get_source_pose_port(markers.source_id),
         )
-        b.Connect(self.otg.GetOutputPort("pose_command"), markers.GetInputPort("pose_command"))
+        b.Connect(self.command, markers.GetInputPort("pose_command"))
         if perceives:
             points = self.extractor.GetOutputPort("obstacle_points")
             found = self.extractor.GetOutputPort("obstacle_found")

@@ -18,6 +18,7 @@ import numpy as np
 from srs_drake.assembly.diagram import BuiltDiagram, rvg_params
 from srs_drake.core.geometry import segment_distances, triangle_distances
 from srs_drake.systems.analytic_ik import AnalyticIkStatus
+from srs_drake.systems.qp_controller import QpStatus
 from srs_drake.systems.reaction_vector_generator import REACTION_FIELDS
 
 # Back at the task pose: within these of it (tip position m, orientation rad, arm angle rad).
@@ -46,10 +47,18 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
         "max_arm_angle_excursion_rad": float(dev_psi.max()),
         "max_joint_speed_ratio": float((np.abs(v) / arm.velocity_limits[:, None]).max()),
         "joint_limit_violations": int(np.count_nonzero(np.any((q < lo) | (q > hi), axis=0))),
-        "ik_failures": int(logs["ik_status"][1][AnalyticIkStatus._fields.index("failures")].max()),
+        "ik_failures": command_failures(logs),
         "finite": bool(np.all(np.isfinite(x))),
         "_deviations": (dev_p, dev_R, dev_psi),
     }
+
+
+def command_failures(logs) -> int:
+    """Failures of what turns the task into joint commands: the IK's (vOTG methods), or
+    the QP's infeasible solves, after which it braked (qp, qp-vel)."""
+    if "ik_status" in logs:
+        return int(logs["ik_status"][1][AnalyticIkStatus._fields.index("failures")].max())
+    return int(logs["qp_status"][1][QpStatus._fields.index("infeasible")].max())
 
 
 def tip_deviation(arm, q: np.ndarray, task: np.ndarray, tips=None):

@@ -17,6 +17,7 @@ from srs_drake.core.pose_otg import VotgConfig
 from srs_drake.core.reaction import RvgParams
 from srs_drake.plant.arm_description import ArmDescription
 from srs_drake.systems.proximity_speed_scale import StopOnlyConfig
+from srs_drake.systems.qp_controller import QpParams
 from srs_drake.systems.scripted_obstacle import ObstacleSpec
 
 DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
@@ -29,7 +30,10 @@ DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 #   stop-only  no reaction; the vOTG's speed scaled by exp(k (d - d_thr)) near the
 #              perceived obstacle (MoveIt Servo style), never moving away
 #   none       no avoidance: the arm follows the task and the obstacle moves as scripted
-METHODS = ("rvg", "rvg-event", "tip-only", "stop-only", "none")
+#   qp         the reactive QP peer (NEO's velocity dampers, systems.qp_controller) on the
+#              same perception: joint velocities from a QP at qp.period, no vOTG or IK
+#   qp-vel     qp with the perceived obstacle's velocity in its dampers
+METHODS = ("rvg", "rvg-event", "tip-only", "stop-only", "none", "qp", "qp-vel")
 
 
 class ScenarioError(ValueError):
@@ -77,13 +81,15 @@ class Scenario:
     method: str = "rvg"
     baseline: str = "none"
     stop_only: StopOnlyConfig = dc.field(default_factory=StopOnlyConfig)
+    # The QP peer (methods qp, qp-vel).
+    qp: QpParams = dc.field(default_factory=QpParams)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
 
 
 # The sections that are parameter classes of the layers below, each validated by itself.
-_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only")
+_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only", "qp")
 
 
 def validate_scenario(s: Scenario, where: str) -> None:

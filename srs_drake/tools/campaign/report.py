@@ -18,6 +18,8 @@ _LABELS = {
     "tip-only": "tip only",
     "stop-only": "stop-only scaling",
     "none": "no avoidance",
+    "qp": "QP velocity dampers (NEO)",
+    "qp-vel": "QP dampers + obstacle velocity",
 }
 
 

@@ -1,0 +1,69 @@
+"""The QP peer (NEO's velocity dampers): every solution satisfies its dampers and bounds,
+or the QP says it is infeasible and the command brakes within the acceleration bound;
+and in the diagram it gets exactly the RVG's perception."""
+
+import numpy as np
+import pytest
+
+from srs_drake.assembly.diagram import build_diagram
+from srs_drake.assembly.scenario import load_scenario
+from srs_drake.core.pose import pack_pose
+
+
+@pytest.fixture(scope="module")
+def built():
+    s = load_scenario("elbow")
+    s.reaction.num_points = 2  # two clusters, as the RVG would get them
+    return build_diagram(s, method="qp-vel")
+
+
+def test_random_states_satisfy_every_damper_and_bound(built):
+    qp = built.systems["qp_velocity_damper"].qp
+    arm, p = built.arm, built.scenario.qp
+    rng = np.random.default_rng(11)
+    q_task = np.asarray(built.scenario.arm.q_task)
+    solved = braked = rows = 0
+    for _ in range(2000):
+        q = np.clip(q_task + rng.uniform(-1.0, 1.0, 7), arm.q_lower, arm.q_upper)
+        qdot_prev = rng.uniform(-0.5, 0.5, 7) * arm.velocity_limits
+        R, tip = arm.tip_pose_matrix(q)
+        task = pack_pose(tip + rng.normal(0.0, 0.05, 3), R, arm.arm_angle(q) + rng.normal(0, 0.2))
+        pts = arm.points(q)
+        points = np.array([pts[k] for k in rng.choice(["P", "E", "A", "W", "T"], 2)])
+        points += rng.normal(0.0, 0.15, points.shape)
+        found = rng.random(2) < 0.8
+        v_o = rng.normal(0.0, 0.5, (2, 3))
+        sol = qp.solve(q, qdot_prev, task, points, found, v_o)
+        if sol.ok:
+            solved += 1
+            rows += len(sol.ub)
+            assert np.all(sol.A @ sol.qdot <= sol.ub + 1e-6)
+            assert np.all(sol.qdot >= sol.lower - 1e-6) and np.all(sol.qdot <= sol.upper + 1e-6)
+            assert np.all(np.abs(sol.qdot) <= arm.velocity_limits + 1e-6)
+        else:
+            braked += 1
+            step = p.acceleration * p.period
+            assert np.all(np.abs(sol.qdot - qdot_prev) <= step + 1e-12)
+            assert np.all(np.abs(sol.qdot) <= np.abs(qdot_prev))
+    assert solved > 1500 and rows > 1000, (solved, braked, rows)
+
+
+def test_the_qp_gets_the_rvgs_perception(built):
+    """The extractor feeds the QP as it feeds the RVG; no vOTG, IK or RVG is built."""
+    systems = built.systems
+    assert "obstacle_extractor" in systems and "qp_velocity_damper" in systems
+    assert not {"vector_otg", "analytic_ik", "reaction_vector_generator"} & set(systems)
+    diagram = built.diagram
+    edges = {
+        (isys.get_name(), isys.get_input_port(i).get_name()): (
+            osys.get_name(),
+            osys.get_output_port(o).get_name(),
+        )
+        for (isys, i), (osys, o) in diagram.connection_map().items()
+    }
+    for name in ("obstacle_points", "obstacle_found"):
+        assert edges[("qp_velocity_damper", name)] == ("obstacle_extractor", name)
+    assert edges[("impedance_controller", "desired_state")] == (
+        "qp_velocity_damper",
+        "desired_state",
+    )

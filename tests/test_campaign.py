@@ -111,6 +111,8 @@ def test_shipped_campaign_loads():
         "tip-only",
         "stop-only",
         "none",
+        "qp",
+        "qp-vel",
     }
 
 

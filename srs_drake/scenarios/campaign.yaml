@@ -10,7 +10,7 @@
 description: "RVG vs baselines, random approaches (0.2-0.5 m/s, Kinect noise)"
 runs: 216
 seed: 2026
-methods: [rvg, rvg-event, tip-only, stop-only, none]
+methods: [rvg, rvg-event, tip-only, stop-only, none, qp, qp-vel]
 start_pose_spread: 0.3
 task_amplitude: 0.08
 task_speed: 0.08

@@ -13,7 +13,9 @@ from srs_drake.tools.bench.timing import median_time_per_call
 
 def bench_rvg(quick: bool = False) -> dict[str, float]:
     """One RVG update (points, reaction, eq. (9), feasibility step) through the system's
-    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle."""
+    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle; and
+    one QP solve of the qp peer with the same obstacle point (it runs every 10 ms, the
+    RVG every 120 ms)."""
     from srs_drake.core.kinematics import SrsArm
     from srs_drake.core.reaction import RvgParams
     from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
@@ -35,7 +37,30 @@ def bench_rvg(quick: bool = False) -> dict[str, float]:
 
     t_obstacle = median_time_per_call(lambda: update([1.0]), calls, repeats)
     t_free = median_time_per_call(lambda: update([0.0]), calls, repeats)
-    return {"rvg_update_us": 1e6 * t_obstacle, "rvg_update_no_obstacle_us": 1e6 * t_free}
+    t_qp = _qp_solve_time(q, arm.points(q)["E"] + [0.0, 0.12, 0.0], calls, repeats)
+    return {
+        "rvg_update_us": 1e6 * t_obstacle,
+        "rvg_update_no_obstacle_us": 1e6 * t_free,
+        "qp_solve_us": 1e6 * t_qp,
+        "qp_solve_vs_rvg_update": t_qp / t_obstacle,
+    }
+
+
+def _qp_solve_time(q, obstacle, calls: int, repeats: int) -> float:
+    """One QP of the qp peer (Jacobians, dampers, OSQP) with the same obstacle point."""
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.core.pose import pack_pose
+
+    built = build_diagram(load_scenario("elbow"), method="qp")
+    qp = built.systems["qp_velocity_damper"].qp
+    arm = built.arm
+    R, p = arm.tip_pose_matrix(q)
+    task = pack_pose(p, R, arm.arm_angle(q))
+    points, found = np.array([obstacle]), np.array([True])
+    return median_time_per_call(
+        lambda: qp.solve(q, np.zeros(7), task, points, found), calls, repeats
+    )
 
 
 def bench_control(quick: bool = False) -> dict[str, float]:

@@ -279,3 +279,36 @@ def test_summary_counts_and_intervals():
     assert s["collision_rate"] == 0.2
     assert s["collision_rate_ci95"] == list(wilson_interval(2, 10))
     assert s["min_clearance_min_m"] == -0.02
+
+
+def test_depth_bands_and_task_cost_count_the_rows():
+    from srs_drake.tools.campaign.statistics import summarize
+
+    def row(run, clearance, dev, ret):
+        return {
+            "method": "rvg",
+            "run": run,
+            "error": "",
+            "collided": clearance < 0.0,
+            "min_clearance_m": clearance,
+            "reaction_latency_s": 0.1,
+            "joint_limit_violations": 0,
+            "all_finite": True,
+            "ik_failures": 0,
+            "max_joint_speed_ratio": 0.5,
+            "max_tip_position_deviation_m": dev,
+            "return_time_s": ret,
+        }
+
+    rows = [
+        row(0, 0.02, 0.1, 0.5),
+        row(1, -0.005, 0.2, 1.5),
+        row(2, -0.015, 0.3, float("inf")),
+        row(3, -0.03, 0.4, float("nan")),
+        row(4, -0.08, 0.5, 2.5),
+    ]
+    s = summarize(rows)["rvg"]
+    assert s["collisions"] == 4
+    assert [s[f"collisions_deeper_than_{b}cm"] for b in (1, 2, 5)] == [3, 2, 1]
+    assert s["tip_deviation_median_m"] == 0.3 and s["tip_deviation_max_m"] == 0.5
+    assert s["return_time_median_s"] == 1.5 and s["never_returned_runs"] == 1

@@ -8,7 +8,7 @@ import numpy as np
 
 from srs_drake.tools.campaign.config import CampaignConfig
 from srs_drake.tools.campaign.sampling import campaign_arm
-from srs_drake.tools.campaign.statistics import paired_counts, summarize
+from srs_drake.tools.campaign.statistics import DEPTH_BANDS, paired_counts, summarize
 from srs_drake.tools.campaign.table import read_rows
 from srs_drake.tools.outputs import write_json
 
@@ -53,6 +53,26 @@ def format_summary(summary: dict) -> str:
             f"{_ms(s['reaction_latency_p95_s'])} / {_ms(s['reaction_latency_max_s'])} | "
             f"{s['max_joint_speed_ratio']:.3f} | {s['joint_limit_violations']} | "
             f"{s['ik_failure_runs']} | {s['non_finite_runs']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def format_depth_and_cost(summary: dict) -> str:
+    """Collision depth bands and the task's cost of avoiding, per method (Markdown)."""
+    bands = [round(b * 100) for b in DEPTH_BANDS]
+    lines = [
+        "| method | collisions | "
+        + " | ".join(f"> {b} cm" for b in bands)
+        + " | tip deviation median / max (mm) | return median (s) | never returned |",
+        "|---|---|" + "---|" * len(bands) + "---|---|---|",
+    ]
+    for m, s in summary.items():
+        deeper = " | ".join(str(s[f"collisions_deeper_than_{b}cm"]) for b in bands)
+        ret = s["return_time_median_s"]
+        lines.append(
+            f"| {_LABELS.get(m, m)} | {s['collisions']} | {deeper} | "
+            f"{1e3 * s['tip_deviation_median_m']:.0f} / {1e3 * s['tip_deviation_max_m']:.0f} | "
+            f"{'n/a' if not math.isfinite(ret) else f'{ret:.2f}'} | {s['never_returned_runs']} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -194,6 +214,8 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
                 f"| {_LABELS.get(m, m)} | {p['runs']} | {p['only_rvg']} | {p[f'only_{m}']} |"
             )
         text.append("")
+    text.append("\nCollision depth, and what avoiding costs the task\n")
+    text.append(format_depth_and_cost(summary))
     text.append("\nCollisions by the target's part of the arm and by the obstacle's speed\n")
     text.append(breakdown(config, rows, methods))
     if errors:

@@ -9,6 +9,7 @@ from srs_drake.assembly.scenario import (
 )
 
 Z95 = 1.959963984540054
+DEPTH_BANDS = (0.01, 0.02, 0.05)  # m: collisions deeper than these are counted apart
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -56,7 +57,26 @@ def summarize(rows: list[dict], methods=None) -> dict:
             "max_joint_speed_ratio": float(
                 max((r["max_joint_speed_ratio"] for r in ok), default=math.nan)
             ),
+            **_depth_and_cost(ok, c),
         }
+    return out
+
+
+def _depth_and_cost(ok: list[dict], clearance: np.ndarray) -> dict:
+    """Collisions deeper than each band, and what avoidance costs the task: the largest
+    tip deviation (median and max over runs) and the time to return (median over the runs
+    that returned; and how many never did)."""
+    out = {
+        f"collisions_deeper_than_{round(b * 100)}cm": int(np.count_nonzero(clearance < -b))
+        for b in DEPTH_BANDS
+    }
+    dev = np.array([r["max_tip_position_deviation_m"] for r in ok], float)
+    ret = np.array([r["return_time_s"] for r in ok], float)
+    back = ret[np.isfinite(ret)]
+    out["tip_deviation_median_m"] = float(np.median(dev)) if dev.size else math.nan
+    out["tip_deviation_max_m"] = float(dev.max()) if dev.size else math.nan
+    out["return_time_median_s"] = float(np.median(back)) if back.size else math.nan
+    out["never_returned_runs"] = int(np.count_nonzero(np.isinf(ret)))
     return out
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from srs_drake.plant.arm_description import ArmDescription, ModelError, prepare_arm
+from srs_drake.plant.arm_description import ArmDescription, ModelError
+from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.tools.cli import main
 
 from .arm_files import TIP, random_q, write_arm_package

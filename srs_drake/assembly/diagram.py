@@ -25,9 +25,10 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogV
 from srs_drake.assembly.scenario import METHODS, Scenario, ScenarioError
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.core.reaction import RvgParams
-from srs_drake.plant.arm_description import ModelError, prepare_arm
+from srs_drake.plant.arm_description import ModelError
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
+from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk

@@ -1,8 +1,9 @@
 """A user's arm description, made ready for Drake: a URDF or SDF file, usually from a ROS
 package, usually with meshes, often written for kinematics only.
 
-`prepare_arm(ArmDescription(...))` checks the file once and returns a PreparedArm that
-adds the arm to any MultibodyPlant (the simulated one, a controller's, a probe's):
+`plant.arm_preparation.prepare_arm(ArmDescription(...))` checks the file once and returns
+a PreparedArm that adds the arm to any MultibodyPlant (the simulated one, a controller's,
+a probe's):
 
 - package:// URIs resolve through `packages` (name -> folder) and through any package.xml
   beside or above the model file; an unknown package or a missing mesh is refused.
@@ -28,31 +29,16 @@ adds the arm to any MultibodyPlant (the simulated one, a controller's, a probe's
 Every problem is a ModelError: one line naming the file and the scenario key.
 """
 
-import hashlib
 import logging
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
 from srs_drake.core.checks import Parameters
-from srs_drake.plant.description_files import (
-    atomic_write,
-    cache_dir,
-    converted_mesh,
-    drop_shadowed_materials,
-    file_efforts,
-    inertial_mass,
-    links,
-    moving_links,
-    package_map,
-    resolve_package_uri,
-    set_inertial,
-)
 from srs_drake.plant.errors import ModelError
-from srs_drake.plant.models import add_model_package, model_path
+from srs_drake.plant.models import add_model_package
 
 __all__ = [
     "TIP_FRAME",
@@ -60,15 +46,13 @@ __all__ = [
     "ModelError",
     "PreparedArm",
     "as_description",
-    "prepare_arm",
     "revolute_chain",
     "warn_once",
+    "world_welded_bodies",
 ]
 
 _log = logging.getLogger("srs_drake")
 
-CONVERTED_MESHES = (".stl", ".dae", ".ply")  # read with trimesh, written as OBJ
-DRAKE_MESHES = (".obj", ".vtk", ".gltf")
 TIP_FRAME = "srs_drake_tip"  # the frame added when the tip is offset or named otherwise
 DEFAULT_DENSITY = 1000.0  # kg/m^3, for inertia estimated from collision hulls
 
@@ -237,18 +221,6 @@ class PreparedArm:
                 actuator.set_effort_limit(math.inf)
 
 
-def prepare_arm(description: ArmDescription) -> PreparedArm:
-    """The description checked once per process (cached on its settings and the file's
-    modification time); warnings are logged the first time."""
-    description.validate()
-    path = _model_file(description)
-    key = (str(path), path.stat().st_mtime_ns, description.settings())
-    if key not in _PREPARED:
-        _PREPARED[key] = _Preparation(description, path).run()
-    return _PREPARED[key]
-
-
-_PREPARED: dict = {}
 _WARNED: set = set()
 
 
@@ -266,215 +238,6 @@ def as_description(model) -> ArmDescription:
     return ArmDescription(model=str(model))
 
 
-def _model_file(d: ArmDescription) -> Path:
-    if d.shipped:
-        return model_path(d.model)
-    if d.model.startswith("package://"):
-        path = resolve_package_uri(d.model, package_map(d.packages, None), "arm.model", d.model)
-    else:
-        path = Path(d.model)
-    if not path.is_file():
-        raise ModelError("arm.model", f"{path}: no such model file")
-    if path.suffix.lower() not in (".urdf", ".sdf"):
-        raise ModelError("arm.model", f"{path}: must be a .urdf or .sdf file")
-    return path.resolve()
-
-
-class _Preparation:
-    """The steps of prepare_arm on one file."""
-
-    def __init__(self, d: ArmDescription, path: Path):
-        self.d, self.path = d, path
-        self.urdf = path.suffix.lower() == ".urdf"
-        self.packages = package_map(d.packages, path)
-
-    def run(self) -> PreparedArm:
-        ET.register_namespace("drake", "http://drake.mit.edu")  # keep Drake's prefix
-        try:
-            tree = ET.parse(self.path)
-        except (ET.ParseError, OSError) as e:
-            raise ModelError("arm.model", f"{self.path}: not readable XML ({e})") from None
-        root = tree.getroot()
-        changed = self._rewrite_meshes(root)
-        prepared = self._prepared(str(self.path), root)
-        if changed:
-            prepared = self._write(root, prepared)
-        massless, base = self._massless_links(root)
-        if massless and self.d.inertia == "from_file":
-            raise ModelError(
-                "arm.inertia",
-                f"{self.path}: links without mass: {', '.join(massless)} "
-                "(inertia: estimate fills them in from the collision geometry)",
-            )
-        if massless or base:  # the base's is never used (welded), but Drake warns of it
-            self._estimate_inertia(root, prepared, massless + base)
-            prepared = self._write(root, prepared)
-        if massless:
-            warn_once(
-                f"{self.path.name}: no mass in links {', '.join(massless)}: inertia estimated "
-                f"from their collision geometry at {self.d.density:g} kg/m^3"
-            )
-        self._check_limits(prepared)
-        return prepared
-
-    def _prepared(self, file: str, root) -> PreparedArm:
-        d = self.d
-        return PreparedArm(
-            source=str(self.path),
-            file=file,
-            packages=tuple(
-                (n, self.packages.GetPath(n))
-                for n in self.packages.GetPackageNames()
-                if n != "srs_drake"
-            ),
-            tip_frame=d.tip_frame,
-            tip_offset=tuple(float(x) for x in d.tip_offset),
-            base_frame=d.base_frame,
-            base_pose=tuple(float(x) for x in d.base_pose),
-            velocity_limits=tuple(float(x) for x in d.velocity_limits),
-            efforts=tuple(file_efforts(root, self.urdf).items()),
-            srs_tolerance=float(d.srs_tolerance),
-        )
-
-    # ------------------------------------------------------------------ meshes
-    def _mesh_refs(self, root):
-        """(element, attribute or None, uri) of every mesh reference."""
-        if self.urdf:
-            return [(m, "filename", m.get("filename", "")) for m in root.iter("mesh")]
-        return [(u, None, (u.text or "").strip()) for m in root.iter("mesh") for u in m.iter("uri")]
-
-    def _rewrite_meshes(self, root) -> bool:
-        """Points every mesh reference at an absolute file (converted ones at the cache).
-        True if anything had to change for Drake to read the file."""
-        changed = False
-        for element, attribute, uri in self._mesh_refs(root):
-            mesh = self._resolve(uri)
-            suffix = mesh.suffix.lower()
-            if suffix in CONVERTED_MESHES:
-                mesh, changed = converted_mesh(mesh), True
-            elif suffix not in DRAKE_MESHES:
-                raise ModelError(
-                    "arm.model",
-                    f"{self.path}: mesh '{uri}' has an unsupported format '{suffix}' "
-                    f"(supported: {', '.join(DRAKE_MESHES + CONVERTED_MESHES)})",
-                )
-            new = f"file://{mesh}"
-            if attribute:
-                element.set(attribute, new)
-            else:
-                element.text = new
-        if self.urdf:
-            changed |= drop_shadowed_materials(root)
-        return changed
-
-    def _resolve(self, uri: str) -> Path:
-        if uri.startswith("package://"):
-            path = resolve_package_uri(uri, self.packages, "arm.packages", self.path)
-        elif uri.startswith("file://"):
-            path = Path(uri[len("file://") :])
-        elif "://" in uri:
-            raise ModelError("arm.model", f"{self.path}: mesh '{uri}': unsupported URI scheme")
-        else:
-            path = Path(uri) if Path(uri).is_absolute() else self.path.parent / uri
-        if not path.is_file():
-            raise ModelError("arm.model", f"{self.path}: mesh '{uri}' not found ({path})")
-        return path.resolve()
-
-    def _write(self, root, prepared: PreparedArm) -> PreparedArm:
-        """The rewritten description in the cache, named by its content."""
-        text = ET.tostring(root, encoding="unicode")
-        digest = hashlib.sha256(text.encode()).hexdigest()[:20]
-        out = cache_dir() / "models" / digest / self.path.name
-        if not out.is_file():
-            atomic_write(out, text.encode())
-        return _replace(prepared, file=str(out))
-
-    # ------------------------------------------------------------------ inertia
-    def _probe(self, prepared: PreparedArm):
-        """(plant, scene_graph, instance) of the description, finalized."""
-        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-        from pydrake.systems.framework import DiagramBuilder
-
-        plant, scene_graph = AddMultibodyPlant(
-            MultibodyPlantConfig(time_step=0.0), DiagramBuilder()
-        )
-        instance = prepared.add_to(plant)
-        try:
-            plant.Finalize()
-        except Exception as e:  # noqa: BLE001
-            raise ModelError("arm.model", f"{self.path}: {e}") from None
-        return plant, scene_graph, instance
-
-    def _massless_links(self, root) -> tuple[list[str], list[str]]:
-        """(moving, base): links with no inertial element or zero mass, split into those
-        a joint moves and those of the base (the root and what is fixed to it)."""
-        moving = moving_links(root, self.urdf)
-        out = ([], [])
-        for link in links(root, self.urdf):
-            if link.get("name") == "world":  # Drake's world body, not the model's
-                continue
-            inertial = link.find("inertial")
-            if inertial is None or not inertial_mass(inertial, self.urdf) > 0.0:
-                out[0 if link.get("name") in moving else 1].append(link.get("name"))
-        return out
-
-    def _estimate_inertia(self, root, prepared: PreparedArm, names) -> None:
-        by_name = {link.get("name"): link for link in links(root, self.urdf)}
-        for name in names:  # a placeholder while the geometry is read (Drake warns of 0)
-            set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3), self.urdf)
-        plant, scene_graph, instance = self._probe(self._write(root, prepared))
-        inspector = scene_graph.model_inspector()
-        for name in names:
-            body = plant.GetBodyByName(name, instance)
-            frame = plant.GetBodyFrameIdOrThrow(body.index())
-            geometries = _geometries_for_mass(inspector, frame)
-            if not geometries:
-                raise ModelError(
-                    "arm.inertia",
-                    f"{self.path}: link '{name}' has no mass and no geometry to estimate it from",
-                )
-            m, c, I_c = _hull_inertia(inspector, geometries, self.d.density)
-            set_inertial(by_name[name], m, c, I_c, self.urdf)
-
-    def _check_limits(self, prepared: PreparedArm) -> None:
-        plant, _, instance = self._probe(prepared)
-        tip = plant.GetFrameByName(prepared.tip_frame_name, instance)
-        try:
-            chain = revolute_chain(plant, tip)
-        except ValueError as e:
-            raise ModelError("arm.tip_frame", f"{self.path}: {e}") from None
-        extra = plant.num_positions(instance) - 7
-        if extra:
-            raise ModelError(
-                "arm.model",
-                f"{self.path}: the model moves {extra} joint(s) besides the arm's seven (a "
-                "gripper?); weld them in the file",
-            )
-        if not np.array_equal(plant.MakeActuationMatrix(), np.eye(7)):
-            raise ModelError(
-                "arm.model", f"{self.path}: the actuators are not in the order of the joints"
-            )
-        if not prepared.velocity_limits:
-            missing = [j.name() for j in chain if not math.isfinite(j.velocity_upper_limits()[0])]
-            if missing:
-                raise ModelError(
-                    "arm.velocity_limits",
-                    f"{self.path}: no velocity limits on joints {', '.join(missing)}; give "
-                    "all seven in arm.velocity_limits (rad/s)",
-                )
-        efforts = dict(prepared.efforts)
-        unlimited = [
-            j.name()
-            for j in chain
-            if not (0.0 < efforts.get(j.name(), _actuator_limit(plant, j)) < math.inf)
-        ]
-        if unlimited:
-            warn_once(
-                f"{self.path.name}: no effort limits on joints {', '.join(unlimited)}: the "
-                "controller does not saturate them"
-            )
-
-
 # ---------------------------------------------------------------------- helpers
 
 
@@ -485,55 +248,8 @@ def _pose(xyz_rpy_deg):
     return RigidTransform(RollPitchYaw(np.radians(x[3:])), x[:3])
 
 
-def _replace(prepared: PreparedArm, **changes) -> PreparedArm:
-    from dataclasses import replace
-
-    return replace(prepared, **changes)
-
-
-def _actuator_limit(plant, joint) -> float:
-    for a in plant.GetJointActuatorIndices():
-        actuator = plant.get_joint_actuator(a)
-        if actuator.joint().index() == joint.index():
-            return actuator.effort_limit()
-    return math.inf
-
-
-def _world_welded(plant):
+def world_welded_bodies(plant):
     return [b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())]
-
-
-def _geometries_for_mass(inspector, frame):
-    """The frame's collision geometries, else its visual ones."""
-    from pydrake.geometry import Role
-
-    for role in (Role.kProximity, Role.kIllustration):
-        ids = inspector.GetGeometries(frame, role)
-        if ids:
-            return ids
-    return []
-
-
-def _hull_inertia(inspector, geometries, density: float):
-    """(mass, centre of mass, inertia about it) of the shapes (meshes as their convex
-    hulls), in the body frame."""
-    from pydrake.geometry import Convex, Mesh
-    from pydrake.multibody.tree import CalcSpatialInertia
-
-    m_total, first, I_o = 0.0, np.zeros(3), np.zeros((3, 3))
-    for g in geometries:
-        shape = inspector.GetShape(g)
-        if isinstance(shape, Mesh):
-            shape = Convex(shape.source(), shape.scale3())
-        M = CalcSpatialInertia(shape, density)
-        X_BG = inspector.GetPoseInFrame(g)
-        M_B = M.ReExpress(X_BG.rotation()).Shift(-X_BG.translation())
-        m_total += M_B.get_mass()
-        first += M_B.get_mass() * M_B.get_com()
-        I_o += M_B.CalcRotationalInertia().CopyToFullMatrix3()
-    c = first / m_total
-    I_c = I_o - m_total * (float(c @ c) * np.eye(3) - np.outer(c, c))
-    return m_total, c, I_c
 
 
 def revolute_chain(plant, tip_frame, check_weld: bool = True) -> list:
@@ -571,6 +287,6 @@ def revolute_chain(plant, tip_frame, check_weld: bool = True) -> list:
         )
     if check_weld:
         base_body = chain[0].parent_body()
-        if base_body.index() not in _world_welded(plant):
+        if base_body.index() not in world_welded_bodies(plant):
             raise ValueError(f"the arm's base body '{base_body.name()}' is not welded to the world")
     return chain

@@ -6,7 +6,8 @@ from __future__ import annotations
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 
-from srs_drake.plant.arm_description import PreparedArm, as_description, prepare_arm
+from srs_drake.plant.arm_description import PreparedArm, as_description
+from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.plant.models import ARM
 
 

@@ -28,11 +28,11 @@ from srs_drake.core.kinematics import IkError, SrsArm
 from srs_drake.plant.arm_description import (
     ArmDescription,
     ModelError,
-    prepare_arm,
     revolute_chain,
     warn_once,
 )
 from srs_drake.plant.arm_plant import plant_from_model_file
+from srs_drake.plant.arm_preparation import prepare_arm
 
 ANGLE_TOLERANCE = 1e-6  # |cos| of the angle between axes that must be parallel/perpendicular
 

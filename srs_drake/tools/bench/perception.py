@@ -121,7 +121,7 @@ def _mesh_arm_scenario(duration: float):
 
     try:
         scenario = load_scenario("elbow", "iiwa")
-        from srs_drake.plant.arm_description import prepare_arm
+        from srs_drake.plant.arm_preparation import prepare_arm
 
         prepare_arm(scenario.arm)
     except (ScenarioError, ValueError) as e:

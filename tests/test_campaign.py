@@ -271,6 +271,8 @@ def test_summary_counts_and_intervals():
                 "all_finite": True,
                 "max_joint_speed_ratio": 0.5,
                 "ik_failures": 0,
+                "max_tip_position_deviation_m": 0.1,
+                "return_time_s": 1.0,
             }
         )
     rows.append(dict(rows[0], run=10, error="ValueError: x", collided=math.nan))

@@ -212,21 +212,29 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
     html = tmp_path / "replay.html"
     html.write_text(meshcat.StaticHtml())
     shot = tmp_path / "replay.png"
-    subprocess.run(
-        [
-            *headless_chromium(chromium, tmp_path / "profile"),
-            "--use-gl=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--host-resolver-rules=MAP * ~NOTFOUND",
-            "--window-size=800,600",
-            "--virtual-time-budget=3000",
-            f"--screenshot={shot}",
-            html.as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=300,
-    )
+    # Headless Chromium now and then hangs on a loaded machine before it renders: one more
+    # try with a fresh profile (the page itself is checked below either way).
+    for attempt in range(2):
+        try:
+            subprocess.run(
+                [
+                    *headless_chromium(chromium, tmp_path / f"profile{attempt}"),
+                    "--use-gl=swiftshader",
+                    "--enable-unsafe-swiftshader",
+                    "--host-resolver-rules=MAP * ~NOTFOUND",
+                    "--window-size=800,600",
+                    "--virtual-time-budget=3000",
+                    f"--screenshot={shot}",
+                    html.as_uri(),
+                ],
+                check=True,
+                capture_output=True,
+                timeout=150,
+            )
+            break
+        except subprocess.TimeoutExpired:
+            if attempt:
+                raise
     import matplotlib.image
 
     img = matplotlib.image.imread(str(shot))[:, :, :3]

@@ -103,16 +103,22 @@ def test_bad_campaign_files_name_the_key(tmp_path):
         load_campaign(tmp_path / "missing.yaml")
 
 
-def test_shipped_campaign_loads():
+def test_shipped_campaigns_load():
+    from srs_drake.assembly.scenario import METHODS
+
     config = load_campaign(resolve_campaign_path("campaign"))
-    assert config.runs >= 200 and set(config.methods) == {
+    assert config.runs >= 200 and set(config.methods) == set(METHODS)
+    fast = load_campaign(resolve_campaign_path("campaign-fast"))
+    assert fast.runs >= 200 and fast.speed == [0.5, 1.6] and fast.seed != config.seed
+    assert set(fast.methods) == {
         "rvg",
         "rvg-event",
-        "tip-only",
-        "stop-only",
-        "none",
+        "rvg-plus",
+        "rvg-plus-event",
         "qp",
         "qp-vel",
+        "tip-only",
+        "none",
     }
 
 

@@ -78,6 +78,7 @@ def test_no_obstacle_keeps_the_target_and_nan_points_are_counted_not_used():
         rejected_points=1,
         feasibility_adjustments=0,
         event_updates=0,
+        remembered_updates=0,
     )
 
 

@@ -16,6 +16,7 @@ the same way. The scenario's parameter classes are handed to the systems as they
 """
 
 import dataclasses as dc
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,7 +25,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogV
 
 from srs_drake.assembly.scenario import METHODS, Scenario, ScenarioError
 from srs_drake.core.kinematics import SrsArm
-from srs_drake.core.reaction import RvgParams
+from srs_drake.core.reaction import RvgParams, RvgPlusParams
 from srs_drake.plant.arm_description import ModelError
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
@@ -63,6 +64,12 @@ PLANS = {
     "none": MethodPlan(False, False, False),
     "qp": MethodPlan(True, False, False, qp=True),
     "qp-vel": MethodPlan(True, False, False, qp=True, obstacle_velocity=True),
+    "rvg-plus": MethodPlan(True, True, False),
+    "rvg-plus-event": MethodPlan(True, True, False),
+    "rvg+memory": MethodPlan(True, True, False),
+    "rvg+never-freeze": MethodPlan(True, True, False),
+    "rvg+early": MethodPlan(True, True, False),
+    "rvg+near-filter": MethodPlan(True, True, False),
 }
 assert tuple(PLANS) == METHODS
 
@@ -88,13 +95,23 @@ class BuiltDiagram:
 
 
 def rvg_params(s: Scenario, method: str = "rvg") -> RvgParams:
-    """The scenario's RVG parameters as the method runs them: "rvg-event" sets the event
-    trigger, "tip-only" Gamma = {tip}."""
-    if method == "rvg-event":
+    """The scenario's RVG parameters as the method runs them: "rvg-event" and
+    "rvg-plus-event" set the event trigger, "tip-only" Gamma = {tip}."""
+    if method in ("rvg-event", "rvg-plus-event"):
         return dc.replace(s.reaction, trigger="event")
     if method == "tip-only":
         return dc.replace(s.reaction, modes=["tip"])
     return s.reaction
+
+
+def plus_params(s: Scenario, method: str) -> RvgPlusParams | None:
+    """The fixes a method runs: all of the scenario's rvg_plus for "rvg-plus" and
+    "rvg-plus-event", one alone for "rvg+<fix>", None (the paper's RVG) otherwise."""
+    if method in ("rvg-plus", "rvg-plus-event"):
+        return s.rvg_plus
+    if method.startswith("rvg+"):
+        return s.rvg_plus.only(method[4:].replace("-", "_"))
+    return None
 
 
 def check_arm(scenario: Scenario) -> None:
@@ -226,8 +243,16 @@ class _Assembly:
         b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
         g = self.geometry
         # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
-        # forearm, hand) of the largest primitive radius.
-        links = g.link_capsules() if g.has_hulls else None
+        # forearm, hand) of the largest primitive radius. The near filter of rvg-plus:
+        # per-link capsules on every arm, and obstacle points near the arm kept.
+        plus = plus_params(s, self.method)
+        near = plus is not None and plus.near_filter
+        links = g.link_capsules() if g.has_hulls or near else None
+        extractor = s.extractor
+        if near:
+            extractor = dc.replace(
+                extractor, near_margin=plus.near_margin, link_distance=plus.link_distance
+            )
         self.extractor = self.add(
             "obstacle_extractor",
             ObstacleExtractor(
@@ -236,7 +261,7 @@ class _Assembly:
                 R_WC,
                 p_WC,
                 s.camera,
-                s.extractor,
+                extractor,
                 s.reaction.num_points,
                 g.capsule_radii(),
                 links,
@@ -250,7 +275,14 @@ class _Assembly:
         params = rvg_params(self.s, self.method)
         rvg = self.add(
             "reaction_vector_generator",
-            ReactionVectorGenerator(self.arm, self.q_task, params, self.s.camera.period),
+            ReactionVectorGenerator(
+                self.arm,
+                self.q_task,
+                params,
+                self.s.camera.period,
+                plus_params(self.s, self.method),
+                self.geometry.capsule_radii(),
+            ),
         )
         for name in ("obstacle_points", "obstacle_found"):
             b.Connect(self.extractor.GetOutputPort(name), rvg.GetInputPort(name))
@@ -373,7 +405,7 @@ class _Assembly:
     def build(self) -> BuiltDiagram:
         diagram = self.builder.Build()
         m = self.method
-        diagram.set_name("srs_drake" if m == "rvg" else f"srs_drake_{m.replace('-', '_')}")
+        diagram.set_name("srs_drake" if m == "rvg" else "srs_drake_" + re.sub(r"\W", "_", m))
         return BuiltDiagram(
             diagram,
             self.s,

@@ -14,7 +14,7 @@ from pathlib import Path
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.perception import CameraConfig, ExtractorParams
 from srs_drake.core.pose_otg import VotgConfig
-from srs_drake.core.reaction import RvgParams
+from srs_drake.core.reaction import RvgParams, RvgPlusParams
 from srs_drake.plant.arm_description import ArmDescription
 from srs_drake.systems.proximity_speed_scale import StopOnlyConfig
 from srs_drake.systems.qp_controller import QpParams
@@ -33,7 +33,22 @@ DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 #   qp         the reactive QP peer (NEO's velocity dampers, systems.qp_controller) on the
 #              same perception: joint velocities from a QP at qp.period, no vOTG or IK
 #   qp-vel     qp with the perceived obstacle's velocity in its dampers
-METHODS = ("rvg", "rvg-event", "tip-only", "stop-only", "none", "qp", "qp-vel")
+METHODS = (
+    "rvg",
+    "rvg-event",
+    "tip-only",
+    "stop-only",
+    "none",
+    "qp",
+    "qp-vel",
+    "rvg-plus",
+    "rvg-plus-event",
+    # The ablation of rvg-plus: the paper's RVG with one fix alone.
+    "rvg+memory",
+    "rvg+never-freeze",
+    "rvg+early",
+    "rvg+near-filter",
+)
 
 
 class ScenarioError(ValueError):
@@ -83,13 +98,15 @@ class Scenario:
     stop_only: StopOnlyConfig = dc.field(default_factory=StopOnlyConfig)
     # The QP peer (methods qp, qp-vel).
     qp: QpParams = dc.field(default_factory=QpParams)
+    # The RVG's fixes beyond the paper (methods rvg-plus, rvg-plus-event, rvg+<fix>).
+    rvg_plus: RvgPlusParams = dc.field(default_factory=RvgPlusParams)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
 
 
 # The sections that are parameter classes of the layers below, each validated by itself.
-_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only", "qp")
+_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only", "qp", "rvg_plus")
 
 
 def validate_scenario(s: Scenario, where: str) -> None:

@@ -17,9 +17,9 @@ import numpy as np
 
 from srs_drake.core.kinematics import IkError
 from srs_drake.core.reaction import RvgParams
-from srs_drake.core.so3 import exp_matrix, log_matrix
+from srs_drake.core.so3 import exp_matrix, log_matrix, orthonormalize
 
-__all__ = ["branch_limits", "feasible_target", "path_is_feasible"]
+__all__ = ["branch_limits", "feasible_by_component", "feasible_target", "path_is_feasible"]
 
 
 def branch_limits(arm, branch, params: RvgParams):
@@ -136,3 +136,80 @@ def feasible_target(arm, branch, q_hint, command, previous, candidate, params: R
     if best is not None:
         return best
     return previous, -1.0
+
+
+def _largest_share(ok, make, steps: int = 6):
+    """The pose make(f) for the largest f in [0, 1] found feasible by bisection (f = 1
+    tried first), or None if even the smallest tried share is not."""
+    if ok(make(1.0)):
+        return make(1.0)
+    lo_f, hi_f, best = 0.0, 1.0, None
+    for _ in range(steps):
+        f = 0.5 * (lo_f + hi_f)
+        pose = make(f)
+        if ok(pose):
+            best, lo_f = pose, f
+        else:
+            hi_f = f
+    return best
+
+
+def _with_reaction(pose, reaction):
+    """pose with the whole reaction added (eq. (9)'s reaction part)."""
+    p, R, psi = pose
+    R_new = orthonormalize(reaction.R_theta @ R) if reaction.omega > 0.0 else R
+    return p + reaction.dp_WT, R_new, psi + reaction.dpsi
+
+
+def feasible_by_component(arm, branch, q_hint, command, previous, base, reaction, params, p_WS):
+    """[ext, rvg-plus "never freeze"] The new target built feasible part by part.
+
+    The whole candidate (base plus the reaction) when it is feasible. Otherwise, base: the previous target moved by the task and the attraction (eq. (9) without the
+    reaction), taken whole when feasible (else the largest feasible share of the step from
+    `previous`); then the reaction's parts are added in turn, delta psi (clamped into the
+    nearest feasible arm-angle interval if it leaves it), the tool rotation R_theta and
+    RV_T, each whole if the result is feasible, else its largest feasible share; what is
+    left of RV_T then slides along the boundary of the reach (its component along the
+    shoulder (p_WS) to tip direction removed), again by its largest feasible share. A part
+    that cannot move is dropped, the others still move. Returns (pose, parts) with parts
+    the number of reaction parts that were cut or dropped."""
+    lo, hi = branch_limits(arm, branch, params)
+    n = params.path_points
+
+    def ok(pose):
+        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
+
+    whole = _with_reaction(base, reaction)
+    if ok(whole):
+        return whole, 0
+    pose = _largest_share(ok, lambda f: _interpolate(previous, base, f)) or previous
+    cut = 0
+    p, R, psi = pose
+    if reaction.dpsi != 0.0:
+        moved = _largest_share(ok, lambda f: (p, R, psi + f * reaction.dpsi))
+        if moved is None or moved[2] != psi + reaction.dpsi:
+            cut += 1
+            clamped = _clamp_psi(arm, (p, R, psi + reaction.dpsi), branch, lo, hi)
+            if clamped is not None and ok((p, R, clamped)):
+                moved = (p, R, clamped)
+        pose = moved or pose
+    p, R, psi = pose
+    if reaction.omega > 0.0:
+        w = reaction.omega * np.asarray(reaction.axis, float)
+        moved = _largest_share(ok, lambda f: (p, exp_matrix(f * w) @ R, psi))
+        cut += moved is None or not np.allclose(moved[1], reaction.R_theta @ R)
+        pose = moved or pose
+    p, R, psi = pose
+    dp = np.asarray(reaction.dp_WT, float)
+    if np.any(dp != 0.0):
+        moved = _largest_share(ok, lambda f: (p + f * dp, R, psi)) or pose
+        rest = p + dp - moved[0]
+        if np.any(rest != 0.0):  # slide the rest along the reach's boundary
+            cut += 1
+            p1 = moved[0]
+            radial = p1 - np.asarray(p_WS, float)
+            u = radial / max(float(np.linalg.norm(radial)), 1e-9)
+            tangent = rest - (rest @ u) * u
+            moved = _largest_share(ok, lambda f: (p1 + f * tangent, R, psi)) or moved
+        pose = moved
+    return pose, cut

@@ -51,6 +51,9 @@ class CameraConfig(Parameters):
     frame_drop: float = 0.0  # probability that a frame is lost (the output holds)
     latency_frames: int = 0  # the output is the frame captured k periods earlier
     seed: int = 0
+    # Blind windows [[start, end], ...] (s): a frame captured in one reads no return at
+    # every pixel (the obstacle hidden from the camera; a fault for tests and scenarios).
+    blind: list[list[float]] = field(default_factory=list)
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
@@ -74,6 +77,13 @@ class CameraConfig(Parameters):
             self.require(0.0 <= getattr(self, name) < 1.0, name, "must be in [0, 1)")
         ok = int(self.latency_frames) == self.latency_frames and self.latency_frames >= 0
         self.require(ok, "latency_frames", "must be a whole number >= 0")
+        for i, w in enumerate(self.blind):
+            ok = len(w) == 2 and all(math.isfinite(x) for x in w) and w[0] <= w[1]
+            self.require(ok, f"blind[{i}]", f"must be [start, end] with start <= end, got {w}")
+
+    def is_blind(self, t: float) -> bool:
+        """Whether a frame captured at time t falls in a blind window."""
+        return any(a <= t <= b for a, b in self.blind)
 
     @property
     def fov_y(self) -> float:
@@ -176,6 +186,12 @@ class ExtractorParams(Parameters):
     stride: int = 1  # use every stride-th pixel in both directions
     cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
     min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
+    # [ext, rvg-plus "near filter"] 0: off. Else a point between near_margin and
+    # self_margin from the capsules is kept when it joins, through points link_distance
+    # apart, points beyond self_margin (an obstacle close to the arm is not hidden; the
+    # arm's own noisy pixels, which join nothing, still are).
+    near_margin: float = 0.0
+    link_distance: float = 0.015
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
@@ -192,6 +208,12 @@ class ExtractorParams(Parameters):
         )
         self.require(self.min_points >= 1, "min_points", "must be >= 1")
         self.require(self.self_margin >= 0.0, "self_margin", "must be >= 0")
+        self.require(
+            0.0 <= self.near_margin <= self.self_margin,
+            "near_margin",
+            f"must be in [0, self_margin], got {self.near_margin!r}",
+        )
+        self.require(self.link_distance > 0.0, "link_distance", "must be > 0")
         self.require(self.cluster_radius > 0.0, "cluster_radius", "must be > 0")
 
 
@@ -217,6 +239,28 @@ class _RayCache:
 
 
 _RAYS = _RayCache()
+
+
+def self_filter(p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams) -> np.ndarray:
+    """Which points (N, 3) at surface distances `dist` (N,) are not the arm's: those beyond
+    self_margin, and with near_margin > 0 those beyond near_margin that join them through
+    a chain of points link_distance apart."""
+    keep = dist > params.self_margin
+    if params.near_margin <= 0.0 or not keep.any():
+        return keep
+    candidate = np.flatnonzero((dist > params.near_margin) & ~keep)
+    frontier = p_W[keep]
+    r2 = params.link_distance**2
+    while candidate.size and frontier.shape[0]:
+        c = p_W[candidate]
+        near = np.zeros(candidate.size, bool)
+        for start in range(0, frontier.shape[0], 512):  # bounded memory
+            f = frontier[start : start + 512]
+            d2 = ((c[:, None, :] - f[None, :, :]) ** 2).sum(axis=2)
+            near |= (d2 <= r2).any(axis=1)
+        keep[candidate[near]] = True
+        frontier, candidate = c[near], candidate[~near]
+    return keep
 
 
 def extract_obstacles(
@@ -260,7 +304,7 @@ def extract_obstacles(
     if p_W.shape[0] < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)
     dist = arm.surface_distance(p_W)
-    keep = dist > params.self_margin
+    keep = self_filter(p_W, dist, params)
     p_W, dist = p_W[keep], dist[keep]
     if p_W.shape[0] < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)

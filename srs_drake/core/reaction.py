@@ -14,7 +14,7 @@ runs at 8.3 Hz.
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -29,8 +29,11 @@ from srs_drake.core.so3 import axis_angle_matrix, exp_matrix, log_matrix, orthon
 
 __all__ = [
     "MODES",
+    "PLUS_FIXES",
+    "Closeness",
     "Reaction",
     "RvgParams",
+    "RvgPlusParams",
     "RvgState",
     "combine_reactions",
     "reaction",
@@ -152,6 +155,67 @@ class RvgParams(Parameters):
         return 7.0 * self.rho / 8.0
 
 
+# The fixes of rvg-plus, each a switch of RvgPlusParams.
+PLUS_FIXES = ("memory", "never_freeze", "early", "near_filter")
+
+
+@dataclass
+class RvgPlusParams(Parameters):
+    """[ext] The RVG's fixes beyond the paper (methods rvg-plus and rvg-plus-event; the
+    ablation methods rvg+<fix> switch on one alone). The scenario's `rvg_plus` section.
+    Chosen from the campaign's failure analysis and the arm's speed limits, not tuned on
+    the campaign's draws."""
+
+    # Obstacle memory: a point the extractor no longer reports is held for memory_time,
+    # moved with its estimated velocity for at most extrapolation_time; meanwhile the
+    # psi-sign latch is kept and the attraction to the task is suspended.
+    memory: bool = True
+    memory_time: float = 0.5  # s
+    extrapolation_time: float = 0.25  # s
+    velocity_filter: float = 0.5  # weight of a new velocity estimate (differences of points)
+    # Never freeze: feasibility per component (the task and attraction part first, then
+    # delta psi, the tool rotation, RV_T), each reaction component cut to the largest
+    # feasible share instead of the whole step being dropped.
+    never_freeze: bool = True
+    # Earlier and rate-aware: distances from the link surfaces, shortened by the closing
+    # speed times contact_horizon, and delta psi as a displacement of the threatened point
+    # of S-E-W (k_psi = 1 / its distance r_perp to the S-W axis, tapering to 0 within
+    # r_perp_min of the axis).
+    early: bool = True
+    contact_horizon: float = 0.3  # s
+    r_perp_min: float = 0.1  # m
+    # Self-filter: a point between near_margin and the extractor's self_margin from the
+    # arm's per-link capsules is kept when it joins (link_distance, chained) obstacle
+    # points beyond self_margin.
+    near_filter: bool = True
+    near_margin: float = 0.01  # m
+    link_distance: float = 0.015  # m
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+        for name in PLUS_FIXES:
+            v = getattr(self, name)
+            self.require(isinstance(v, bool), name, f"must be true or false, got {v!r}")
+        for name in (
+            "memory_time",
+            "extrapolation_time",
+            "contact_horizon",
+            "near_margin",
+            "link_distance",
+        ):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
+            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
+        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
+        self.require(self.r_perp_min > 0.0, "r_perp_min", "must be > 0")
+
+    def only(self, fix: str) -> "RvgPlusParams":
+        """These parameters with `fix` alone switched on (the ablation)."""
+        if fix not in PLUS_FIXES:
+            raise ValueError(f"unknown fix {fix!r}; known: {', '.join(PLUS_FIXES)}")
+        return replace(self, **{f: f == fix for f in PLUS_FIXES})
+
+
 # ---------------------------------------------------------------- eq. (2)
 
 
@@ -212,15 +276,64 @@ class Reaction:
         return Reaction(np.zeros(3), np.eye(3), 0.0, np.zeros(3), 0.0)
 
 
+@dataclass(frozen=True)
+class Closeness:
+    """[ext, rvg-plus "early"] How close a point of the arm is, for eqs. (1)-(8): its
+    distance to O less the radius of its link, less the closing speed (the rate at which
+    that distance falls, from the arm's and the obstacle's velocities) times `horizon`,
+    never below 0. The arm angle's step is then the displacement of the nearest point N
+    of S-E-W: a swing by delta psi moves N by r_perp delta psi (r_perp: N's distance to
+    the S-W axis), so delta psi = rv(d_N) / r_perp moves it by rv; within r_perp_min of
+    the axis, where a swing barely moves N, the step tapers to 0 as rv r_perp /
+    r_perp_min^2 (a threat at the wrist is the tip's and the tool's to answer)."""
+
+    radii: tuple  # capsule radii: base column, upper arm, forearm, hand (m)
+    horizon: float  # s
+    r_perp_min: float  # m
+    v_O: np.ndarray  # the obstacle point's velocity (world frame, m/s)
+    v_points: dict  # velocities of the arm's points S, P, E, A, W, T (m/s)
+
+    def distance(self, O, X, v_X, radius: float) -> float:
+        """The effective distance from O to the surface around arm point X."""
+        OX = np.asarray(X, float) - O
+        d = float(np.linalg.norm(OX))
+        closing = 0.0
+        if d > _EPS:
+            closing = -float(OX @ (np.asarray(v_X, float) - self.v_O)) / d
+        return max(0.0, d - radius - self.horizon * max(0.0, closing))
+
+    def on_segment(self, a: str, b: str, points, O):
+        """The nearest point of segment a-b to O, its velocity (interpolated) and the
+        fraction along it."""
+        A, B = np.asarray(points[a], float), np.asarray(points[b], float)
+        C = closest_point_on_segment(A, B, O)
+        L2 = float((B - A) @ (B - A))
+        f = float((C - A) @ (B - A)) / L2 if L2 > _EPS else 0.0
+        v = (1.0 - f) * np.asarray(self.v_points[a]) + f * np.asarray(self.v_points[b])
+        return C, v
+
+
+# The capsule radius index (base, upper arm, forearm, hand) of each representative point.
+_POINT_RADIUS = {"P": 1, "E": 1, "A": 2, "W": 2, "T": 3}
+
+
 def reaction(
-    arm_points, R_WT, p_WO, params: RvgParams, state: RvgState | None = None, index: int = 0
+    arm_points,
+    R_WT,
+    p_WO,
+    params: RvgParams,
+    state: RvgState | None = None,
+    index: int = 0,
+    closeness: Closeness | None = None,
 ) -> Reaction:
     """The reaction to one obstacle point O (eqs. (1)-(8) with the sign fixes, caps included).
 
     arm_points: dict with "S", "P", "E", "A", "W", "T" (world frame, from SrsArm.points of
     the measured configuration); R_WT the tip orientation used for the tool axis. With a
     `state`, the psi sign hysteresis and latch and the degenerate tip direction persist
-    across calls (entry `index`). Modes not in params.modes give zero components.
+    across calls (entry `index`). Modes not in params.modes give zero components. With
+    `closeness` (rvg-plus), distances are measured as Closeness says; without it, as the
+    paper does (point to point).
     """
     S, P, E, A, W, T = (np.asarray(arm_points[k], float) for k in ("S", "P", "E", "A", "W", "T"))
     O = np.asarray(p_WO, float).reshape(3)
@@ -244,6 +357,9 @@ def reaction(
     else:
         prev = state.tip_direction[index]
         dir_T = prev if prev is not None else -u_WT
+    if closeness is not None:
+        _, v_C = closeness.on_segment("W", "T", arm_points, O)
+        dC = closeness.distance(O, C, v_C, closeness.radii[3])
     RV_T = rv(dC) * dir_T
 
     # X: nearest of P, E, A, W; RV_X by eqs. (1)-(2).
@@ -259,6 +375,9 @@ def reaction(
         dir_X = unit(n_plane)
         if dir_X is None:
             dir_X = -u_WT
+    if closeness is not None:
+        r = closeness.radii[_POINT_RADIUS[names[k]]]
+        dX = closeness.distance(O, X, closeness.v_points[names[k]], r)
     RV_X = rv(dX) * dir_X
 
     # R_theta (eqs. 3-6): omega = k_theta |WT x mu|, axis unit(mu x u_WT) [fix].
@@ -275,13 +394,35 @@ def reaction(
     # delta psi (eqs. 7-8): magnitude from X and Q (nearest point of triangle S, E, W).
     Q = closest_point_on_triangle(S, E, W, O)
     OQ = Q - O
-    r_psi = rv(math.sqrt(dX * dX + float(OQ @ OQ)))
-    mag = min(params.k_psi * r_psi, params.psi_step_max)
+    if closeness is None:
+        r_psi = rv(math.sqrt(dX * dX + float(OQ @ OQ)))
+        mag = min(params.k_psi * r_psi, params.psi_step_max)
+    else:
+        r_psi, r_perp = _threatened_point(closeness, arm_points, O, rv)
+        r_min = closeness.r_perp_min
+        mag = min(r_psi * r_perp / max(r_perp, r_min) ** 2, params.psi_step_max)
     sign = _psi_sign(S, E, W, O, OQ, r_psi, params, state, index)
     dpsi = sign * mag if "arm" in params.modes else 0.0
     if "tip" not in params.modes:
         RV_T = np.zeros(3)
     return Reaction(RV_T, R_theta, omega, axis_out, dpsi, names[k], X.copy(), dX, sign)
+
+
+def _threatened_point(closeness: Closeness, arm_points, O, rv):
+    """rv at the point N of S-E-W nearest to O (its effective distance) and N's distance
+    to the S-W axis (how far a unit swing of the arm plane moves it)."""
+    best = None
+    for a, b, radius in (("S", "E", closeness.radii[1]), ("E", "W", closeness.radii[2])):
+        N, v_N = closeness.on_segment(a, b, arm_points, O)
+        d = closeness.distance(O, N, v_N, radius)
+        if best is None or d < best[0]:
+            best = (d, N)
+    d, N = best
+    S, W = np.asarray(arm_points["S"], float), np.asarray(arm_points["W"], float)
+    u = unit(W - S)
+    SN = N - S
+    r_perp = float(np.linalg.norm(SN - (SN @ u) * u)) if u is not None else 0.0
+    return rv(d), r_perp
 
 
 def _psi_sign(S, E, W, O, OQ, r_psi, params, state, index) -> int:

@@ -7,10 +7,14 @@
 # moves the upper arm, a stated limit of the method), and leaves; meanwhile the tip moves
 # back and forth by +-8 cm at 8 cm/s (the arm is working), from a start pose within
 # +-0.3 rad of the task configuration. The Kinect's 320x240 depth mode with its axial noise.
+# An approach that would pass within 0.1 m of the fixed base column (base to shoulder) is
+# redrawn (sampler 2; this redrew run 78 alone).
 description: "RVG vs baselines, random approaches (0.2-0.5 m/s, Kinect noise)"
 runs: 216
 seed: 2026
-methods: [rvg, rvg-event, tip-only, stop-only, none, qp, qp-vel]
+# rvg+<fix>: the paper's RVG with one fix of rvg-plus alone (the ablation).
+methods: [rvg, rvg-event, tip-only, stop-only, none, qp, qp-vel, rvg-plus, rvg-plus-event,
+          rvg+memory, rvg+never-freeze, rvg+early, rvg+near-filter]
 start_pose_spread: 0.3
 task_amplitude: 0.08
 task_speed: 0.08

@@ -26,9 +26,10 @@ class DepthSensorStatus(NamedTuple):
 class DepthSensor(LeafSystem):
     """Samples the rendered depth image every period (30 Hz) and holds it, with the
     Kinect v1's valid range (0.8-4.0 m; outside it, or where the renderer saw nothing, a
-    pixel reads 0 = no return) and optional axial noise, pixel dropouts, dropped frames
-    and a latency of k frames (all seeded). It outputs the image and the time it was
-    captured, so downstream systems and the timing analysis know how old a frame is.
+    pixel reads 0 = no return) and optional axial noise, pixel dropouts, dropped frames,
+    blind windows (every pixel 0) and a latency of k frames (all seeded). It outputs the
+    image and the time it was captured, so downstream systems and the timing analysis
+    know how old a frame is.
     Rendering happens only when this system samples its input.
 
     .. pydrake_system::
@@ -103,6 +104,8 @@ class DepthSensor(LeafSystem):
                 invalid |= ~((z >= cfg.z_min) & (z <= cfg.z_max))
         if cfg.pixel_dropout > 0.0:
             invalid |= rng.random(z.shape) < cfg.pixel_dropout
+        if cfg.is_blind(context.get_time()):
+            invalid[:] = True
         z = np.where(invalid, np.float32(0.0), z).astype(np.float32)
         new = dict(old)
         new["captured"] = old["captured"] + 1

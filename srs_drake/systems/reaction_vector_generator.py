@@ -8,12 +8,15 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from srs_drake.core.callback_timing import timed
-from srs_drake.core.feasibility import feasible_target
+from srs_drake.core.feasibility import feasible_by_component, feasible_target
+from srs_drake.core.obstacle_memory import Track, recall
 from srs_drake.core.perception import EXTRACTION_OFFSET
 from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
 from srs_drake.core.reaction import (
+    Closeness,
     Reaction,
     RvgParams,
+    RvgPlusParams,
     RvgState,
     arm_threat_distance,
     combine_reactions,
@@ -38,6 +41,7 @@ class RvgStatus(NamedTuple):
     rejected_points: float  # found points with NaN, treated as no obstacle
     feasibility_adjustments: float  # targets the feasibility step changed
     event_updates: float  # updates triggered by a camera frame
+    remembered_updates: float  # rvg-plus: updates that reacted to a remembered point
 
 
 class ReactionVectorGenerator(LeafSystem):
@@ -85,15 +89,33 @@ class ReactionVectorGenerator(LeafSystem):
     arm] (1 where the last update moved that part); status has the fields of RvgStatus.
     The period, the number of points K and the trigger are fields of RvgParams;
     frame_period is the camera's.
+
+    With `plus` (RvgPlusParams, methods rvg-plus and rvg+<fix>) [ext], the switched-on
+    fixes: obstacle memory (core.obstacle_memory: a lost point is held and moved with its
+    estimated velocity, the psi-sign latch kept and the attraction suspended meanwhile),
+    never freeze (core.feasibility.feasible_by_component), and early (core.reaction.
+    Closeness, with the arm's capsule `radii` and the measured joint velocities).
     """
 
     def __init__(
-        self, arm, q_task, params: RvgParams | None = None, frame_period: float = 1.0 / 30.0
+        self,
+        arm,
+        q_task,
+        params: RvgParams | None = None,
+        frame_period: float = 1.0 / 30.0,
+        plus: RvgPlusParams | None = None,
+        radii=None,
     ):
         super().__init__()
         self._arm = arm
         self._params = params or RvgParams()
         self._params.validate()
+        self._plus = plus
+        if plus is not None:
+            plus.validate()
+            if plus.early and (radii is None or len(radii) != 4):
+                raise ValueError("the early fix needs the arm's 4 capsule radii")
+        self._radii = None if radii is None else tuple(float(r) for r in radii)
         self._period = float(self._params.period)
         self._K = int(self._params.num_points)
         self._weights = self._params.weights_for(self._K)
@@ -144,7 +166,15 @@ class ReactionVectorGenerator(LeafSystem):
             "task_last": self._task,  # the task pose at the last update
             "t_last": [-self._period],  # the first update applies a full period
             "threat": [np.inf],  # threat distance at the last update
-        }
+        } | (
+            {}
+            if self._plus is None
+            else {  # the obstacle memory's Track
+                "track_last": np.zeros(3 * K),
+                "track_v": np.zeros(3 * K),
+                "track_seen": np.full(K, -np.inf),
+            }
+        )
 
     @property
     def period(self) -> float:
@@ -209,18 +239,72 @@ class ReactionVectorGenerator(LeafSystem):
                 return np.array(x)
         return default
 
-    def _combined_reaction(self, context, pts, R_meas, st, status) -> Reaction:
-        """The reactions to the found obstacle points, combined with the weights K."""
+    def _combined_reaction(self, context, x, pts, R_meas, st, status) -> tuple[Reaction, bool]:
+        """The reactions to the found (and, with memory, remembered) obstacle points,
+        combined with the weights K; and whether a remembered point is among them."""
         finite, rejected = self._found_points(context)
         status[RvgStatus._fields.index("rejected_points")] += rejected
+        points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
+        closeness, remembered = None, False
+        if self._plus is not None:
+            points, finite, remembered, v_O = self._recall(context, x, points, finite)
+            status[RvgStatus._fields.index("remembered_updates")] += remembered
+            if self._plus.early:
+                closeness = self._closeness(context, v_O)
         if not finite:
             for k in range(self._K):  # no obstacle: release the psi sign latches
                 st.latched[k] = False
-            return Reaction.none()
+            return Reaction.none(), False
         status[RvgStatus._fields.index("updates_with_obstacle")] += 1
-        points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
-        reactions = [reaction(pts, R_meas, points[k], self._params, st, index=k) for k in finite]
-        return combine_reactions(reactions, [self._weights[k] for k in finite], self._params)
+        reactions = [
+            reaction(pts, R_meas, points[k], self._params, st, k, closeness and closeness(k))
+            for k in finite
+        ]
+        weights = [self._weights[k] for k in finite]
+        return combine_reactions(reactions, weights, self._params), remembered
+
+    def _recall(self, context, x, points, finite):
+        """The obstacle memory's update: (points, indices to react to, any remembered,
+        velocities (K, 3))."""
+        p = self._plus
+        found = np.zeros(self._K, bool)
+        found[finite] = True
+        track = Track(
+            x["track_last"].reshape(self._K, 3),
+            x["track_v"].reshape(self._K, 3),
+            x["track_seen"],
+        )
+        memory_time = p.memory_time if p.memory else -1.0
+        r = recall(
+            track,
+            context.get_time(),
+            np.where(found[:, None], points, 0.0),
+            found,
+            memory_time,
+            p.extrapolation_time,
+            p.velocity_filter,
+        )
+        x["track_last"], x["track_v"] = r.track.last.ravel(), r.track.velocity.ravel()
+        x["track_seen"] = r.track.t_seen
+        used = [k for k in range(self._K) if r.used[k]]
+        return r.points, used, bool(r.remembered.any()), r.track.velocity
+
+    def _closeness(self, context, v_O):
+        """Closeness(k) for obstacle point k: the arm points' velocities from the
+        measured joint velocities (a 1 ms finite difference)."""
+        x = np.asarray(self._arm_state.Eval(context))
+        q, v = x[:7], x[7:]
+        if not np.all(np.isfinite(v)):
+            v = np.zeros(7)
+        h = 1e-3
+        now, ahead = self._arm.points(q), self._arm.points(q + h * v)
+        v_points = {n: (ahead[n] - now[n]) / h for n in now}
+        p = self._plus
+
+        def make(k):
+            return Closeness(self._radii, p.contact_horizon, p.r_perp_min, v_O[k], v_points)
+
+        return make
 
     @timed
     def _update(self, context, discrete_state, event: bool = False):
@@ -247,12 +331,22 @@ class ReactionVectorGenerator(LeafSystem):
         x["threat"][0] = self._threat(context, pts)
         R_meas, _ = self._arm.tip_pose_matrix(q)
         st = self._rvg_state(x)
-        combined = self._combined_reaction(context, pts, R_meas, st, status)
-        lam = self._params.attraction
+        combined, remembered = self._combined_reaction(context, x, pts, R_meas, st, status)
+        lam = 0.0 if remembered else self._params.attraction
         if fraction < 1.0:
             lam = 1.0 - (1.0 - lam) ** fraction
-        candidate = update_target(previous, scale_reaction(combined, fraction), task_pose, lam)
-        x["target"] = pack_pose(*self._feasible(q, command, last, candidate, status))
+        step = scale_reaction(combined, fraction)
+        unmoved = not np.any(step.dp_WT) and step.omega == 0.0 and step.dpsi == 0.0
+        if self._plus is not None and self._plus.never_freeze and not (unmoved and lam == 0.0):
+            base = update_target(previous, Reaction.none(), task_pose, lam)
+            new, cut = feasible_by_component(
+                self._arm, self._branch, q, command, last, base, step, self._params, pts["S"]
+            )
+            status[RvgStatus._fields.index("feasibility_adjustments")] += cut > 0
+        else:
+            candidate = update_target(previous, step, task_pose, lam)
+            new = self._feasible(q, command, last, candidate, status)
+        x["target"] = pack_pose(*new)
         self._store_reaction(x, combined, st)
         self._write(discrete_state, x)
 

@@ -266,7 +266,9 @@ def _analyze_self_filter(args) -> int:
     from srs_drake.assembly.diagram import check_arm
 
     check_arm(scenario)
-    score = self_filter.self_filter_score(scenario, frames=10 if args.quick else 40)
+    score = self_filter.self_filter_score(
+        scenario, frames=10 if args.quick else 40, near=args.near_filter
+    )
     print(self_filter.format_score(score))
     _write_json(args, score, scenario)
     return 0
@@ -377,6 +379,10 @@ def build_parser() -> argparse.ArgumentParser:
         (("name",), {"nargs": "?", "help": "scenario (timing, frequency, self-filter)"}),
         json_out,
         (("--quick",), {"action": "store_true", "help": "a smaller parameter map"}),
+        (
+            ("--near-filter",),
+            {"action": "store_true", "help": "self-filter: score rvg-plus's near filter"},
+        ),
         scenarios,
         (("--out",), {"default": "results", "metavar": "DIR", "help": "where plots go"}),
         *overrides,

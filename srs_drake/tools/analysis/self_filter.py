@@ -9,17 +9,25 @@ from the arm's capsules: kept): four part capsules on an arm of primitives, one 
 per link on a mesh arm, as the diagram builds them. Reported: the share of the arm's
 pixels that the filter removes, and the share of the obstacle's pixels that it keeps
 over the frames whose true clearance (ArmGeometry: the arm's collision geometry) is at
-least 3 cm, and apart for 1-3 cm.
+least 3 cm, and apart for 1-3 cm. With near=True the self-filter of rvg-plus: per-link
+capsules on every arm and obstacle points beyond rvg_plus.near_margin kept when they
+join the obstacle (core.perception.self_filter). With the scenario's camera noise on, the
+depth gets the Kinect's axial noise as the DepthSensor adds it (seeded).
 """
+
+import dataclasses as dc
 
 import numpy as np
 
 FAR_CLEARANCE = 0.03  # m: an obstacle at least this far from the arm must be kept
 
 
-def self_filter_score(scenario, frames: int = 40, seed: int = 0, spread: float = 0.6) -> dict:
-    """Scores the self-filter of `scenario`'s arm, camera and extractor settings."""
-    rig = _LabelRig(scenario, frames)
+def self_filter_score(
+    scenario, frames: int = 40, seed: int = 0, spread: float = 0.6, near: bool = False
+) -> dict:
+    """Scores the self-filter of `scenario`'s arm, camera and extractor settings (near:
+    rvg-plus's)."""
+    rig = _LabelRig(scenario, frames, near, seed)
     rng = np.random.default_rng(seed)
     counts = {"arm": [0, 0], "far": [0, 0], "near": [0, 0]}  # [pixels, right ones]
     for k in range(frames):
@@ -41,6 +49,8 @@ def self_filter_score(scenario, frames: int = 40, seed: int = 0, spread: float =
     share = {k: (v[1] / v[0] if v[0] else float("nan")) for k, v in counts.items()}
     return {
         "frames": frames,
+        "filter": "near (rvg-plus)" if near else "margin",
+        "noise": bool(scenario.camera.noise),
         "capsules": "per link" if rig.links is not None else "per part",
         "capsule_radii_m": [
             float(r) for r in (rig.links.r if rig.links is not None else rig.radii)
@@ -56,7 +66,8 @@ def self_filter_score(scenario, frames: int = 40, seed: int = 0, spread: float =
 
 def format_score(score: dict) -> str:
     return (
-        f"self-filter over {score['frames']} frames (capsules {score['capsules']}, radii "
+        f"self-filter ({score['filter']}{', noise' if score['noise'] else ''}) over "
+        f"{score['frames']} frames (capsules {score['capsules']}, radii "
         f"{', '.join(f'{r:.3f}' for r in score['capsule_radii_m'])} m): arm pixels removed "
         f"{100 * score['arm_pixels_removed_share']:.2f} % of {score['arm_pixels']}; obstacle "
         f"pixels kept {100 * score['obstacle_pixels_kept_share_3cm_plus']:.2f} % at >= 3 cm "
@@ -81,7 +92,7 @@ def _place(rig, q, on_arm, direction, clearance: float) -> np.ndarray:
 class _LabelRig:
     """The arm, a floor, one sphere and the scenario's camera with depth and labels."""
 
-    def __init__(self, s, frames: int):
+    def __init__(self, s, frames: int, near: bool = False, seed: int = 0):
         from pydrake.geometry import (
             ClippingRange,
             ColorRenderCamera,
@@ -111,7 +122,15 @@ class _LabelRig:
         self.arm = read_srs_arm(self.plant, self.inst, tip, model.srs_tolerance)
         self.geometry = ArmGeometry(self.plant, sg, self.inst, self.arm, tip)
         self.radii = self.geometry.capsule_radii()
-        self.links = self.geometry.link_capsules() if self.geometry.has_hulls else None
+        self.links = self.geometry.link_capsules() if self.geometry.has_hulls or near else None
+        self.params = s.extractor
+        if near:
+            self.params = dc.replace(
+                s.extractor,
+                near_margin=s.rvg_plus.near_margin,
+                link_distance=s.rvg_plus.link_distance,
+            )
+        self.noise = np.random.default_rng([seed, 1]) if s.camera.noise else None
         # The sphere jumps to frame k's place at t = k (waypoints set per frame).
         spec = ObstacleSpec([[float(k), 0.0, 5.0, 0.0] for k in range(frames)], self.radius)
         self.obstacle = b.AddSystem(ScriptedObstacle(sg, [spec]))
@@ -143,7 +162,7 @@ class _LabelRig:
     def frame(self, k: int, q, center):
         """(removed-or-not of the arm's pixels as kept flags, kept flags of the obstacle's
         pixels, the true clearance) of one frame."""
-        from srs_drake.core.perception import ArmCapsules
+        from srs_drake.core.perception import ArmCapsules, kinect_axial_sigma, self_filter
         from srs_drake.systems.scripted_obstacle import OBSTACLE_LABEL_BASE
 
         self.obstacle.specs[0].waypoints[k] = [float(k), *map(float, center)]
@@ -153,12 +172,15 @@ class _LabelRig:
         sensor_ctx = self.sensor.GetMyContextFromRoot(self.ctx)
         depth = np.asarray(self.sensor.depth_image_32F_output_port().Eval(sensor_ctx).data)[..., 0]
         label = np.asarray(self.sensor.label_image_output_port().Eval(sensor_ctx).data)[..., 0]
+        if self.noise is not None:
+            with np.errstate(invalid="ignore", over="ignore"):
+                depth = depth + self.noise.standard_normal(depth.shape) * kinect_axial_sigma(depth)
         p, lab = self._points(depth, label)
         if self.links is not None:
             capsules = self.links(q)
         else:
             capsules = ArmCapsules.from_points(self.arm.points(q), self.arm.p_WB, self.radii)
-        kept = capsules.surface_distance(p) > self.s.extractor.self_margin
+        kept = self_filter(p, capsules.surface_distance(p), self.params)
         is_arm = np.isin(lab, self.arm_labels)
         is_obstacle = lab == OBSTACLE_LABEL_BASE
         clearance = float(self.geometry.clearance(q[None, :], center[None, :], self.radius)[0])

@@ -20,7 +20,14 @@ _LABELS = {
     "none": "no avoidance",
     "qp": "QP velocity dampers (NEO)",
     "qp-vel": "QP dampers + obstacle velocity",
+    "rvg-plus": "RVG-plus (120 ms)",
+    "rvg-plus-event": "RVG-plus, event-triggered",
+    "rvg+memory": "RVG + obstacle memory",
+    "rvg+never-freeze": "RVG + never freeze",
+    "rvg+early": "RVG + early, rate-aware",
+    "rvg+near-filter": "RVG + near self-filter",
 }
+ABLATION = ("rvg+memory", "rvg+never-freeze", "rvg+early", "rvg+near-filter")
 
 
 def _pct(x) -> str:
@@ -185,6 +192,64 @@ def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_paired(pairs: dict, reference: str) -> str:
+    """Paired counts against `reference` (Markdown)."""
+    name = _LABELS.get(reference, reference)
+    lines = [f"| vs | runs | only {name} | only the other |", "|---|---|---|---|"]
+    for m, p in pairs.items():
+        lines.append(
+            f"| {_LABELS.get(m, m)} | {p['runs']} | {p[f'only_{reference}']} | {p[f'only_{m}']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def format_ablation(summary: dict, pairs: dict) -> str:
+    """Each fix of rvg-plus alone on the paper's RVG, against the RVG on the same draws."""
+    lines = [
+        "| method | collisions | rate | Wilson 95 % | only RVG | only this one |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in ("rvg", *ABLATION, "rvg-plus"):
+        if m not in summary:
+            continue
+        s, p = summary[m], pairs.get(m)
+        lo, hi = s["collision_rate_ci95"]
+        paired = f"{p['only_rvg']} | {p[f'only_{m}']}" if p else "- | -"
+        lines.append(
+            f"| {_LABELS.get(m, m)} | {s['collisions']}/{s['runs'] - s['failed']} | "
+            f"{_pct(s['collision_rate'])} | {_pct(lo)} - {_pct(hi)} | {paired} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def visibility_breakdown(config: CampaignConfig, rows: list[dict], methods) -> tuple[str, dict]:
+    """Collisions on the draws whose approach the camera sees (visible share >=
+    OCCLUDED_BELOW) and on the occluded ones (campaign.visibility), per method; and the
+    share per run."""
+    from srs_drake.tools.campaign.sampling import sample_run
+    from srs_drake.tools.campaign.visibility import OCCLUDED_BELOW, visible_share
+
+    arm = campaign_arm(config.scenario.arm)
+    share = {}
+    for run in sorted({r["run"] for r in rows if not r["error"]}):
+        scenario, _ = sample_run(config, run)
+        share[run] = visible_share(arm, scenario)
+    occluded = {run for run, v in share.items() if v < OCCLUDED_BELOW}
+    lines = [
+        f"| method | visible draws | occluded draws (< {100 * OCCLUDED_BELOW:.0f} % seen) |",
+        "|---|---|---|",
+    ]
+    for m in methods:
+        ok = [r for r in rows if r["method"] == m and not r["error"]]
+        cells = []
+        for hidden in (False, True):
+            sel = [r for r in ok if (r["run"] in occluded) == hidden]
+            k = sum(bool(r["collided"]) for r in sel)
+            cells.append(f"{k}/{len(sel)}" + (f" ({100 * k / len(sel):.0f} %)" if sel else ""))
+        lines.append(f"| {_LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n", share
+
+
 def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     """report.md, summary.json and the plots from out_dir/results.csv."""
 
@@ -199,6 +264,11 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     methods = [m for m in config.methods if any(r["method"] == m for r in rows)]
     summary = summarize(rows, methods)
     pairs = {m: paired_counts(rows, "rvg", m) for m in methods if m != "rvg" and "rvg" in methods}
+    plus_pairs = {
+        m: paired_counts(rows, "rvg-plus", m)
+        for m in methods
+        if m != "rvg-plus" and m not in ABLATION and "rvg-plus" in methods
+    }
     errors = [r for r in rows if r["error"]]
     table = format_summary(summary)
     text = [
@@ -206,18 +276,20 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
         f"{config.runs} runs per method, seed {config.seed}; every method on the same draws.\n",
         table,
     ]
-    if pairs:
-        text.append("\nPaired (same draws): runs where only one of the two collided\n")
-        text.append("| vs | runs | only RVG | only the other |\n|---|---|---|---|")
-        for m, p in pairs.items():
-            text.append(
-                f"| {_LABELS.get(m, m)} | {p['runs']} | {p['only_rvg']} | {p[f'only_{m}']} |"
-            )
-        text.append("")
+    for ref, paired in (("rvg", pairs), ("rvg-plus", plus_pairs)):
+        if paired:
+            text.append("\nPaired (same draws): runs where only one of the two collided\n")
+            text.append(format_paired(paired, ref))
+    if any(m in methods for m in ABLATION):
+        text.append("\nAblation: each fix of RVG-plus alone on the paper's RVG, same draws\n")
+        text.append(format_ablation(summary, pairs))
     text.append("\nCollision depth, and what avoiding costs the task\n")
     text.append(format_depth_and_cost(summary))
     text.append("\nCollisions by the target's part of the arm and by the obstacle's speed\n")
     text.append(breakdown(config, rows, methods))
+    seen, share = visibility_breakdown(config, rows, methods)
+    text.append("\nCollisions by what the camera saw of the approach (0.45-0.15 m out)\n")
+    text.append(seen)
     if errors:
         text.append(f"\n{len(errors)} run(s) failed:\n")
         text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]
@@ -225,5 +297,14 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     text.append("\n" + " ".join(f"![{p.stem}]({p.name})" for p in paths) + "\n")
     report = "\n".join(text)
     (out_dir / "report.md").write_text(report)
-    write_json(out_dir / "summary.json", {"methods": summary, "paired_vs_rvg": pairs}, config)
+    write_json(
+        out_dir / "summary.json",
+        {
+            "methods": summary,
+            "paired_vs_rvg": pairs,
+            "paired_vs_rvg_plus": plus_pairs,
+            "visible_share": {str(k): v for k, v in share.items()},
+        },
+        config,
+    )
     return table, summary

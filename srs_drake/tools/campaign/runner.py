@@ -13,7 +13,7 @@ from srs_drake.assembly.scenario import (
     one_line,
 )
 from srs_drake.tools.campaign.config import CampaignConfig, CampaignError
-from srs_drake.tools.campaign.sampling import sample_run
+from srs_drake.tools.campaign.sampling import SAMPLER_VERSION, sample_run
 from srs_drake.tools.campaign.table import COLUMNS, RESULT_KEYS, ResultsTable
 from srs_drake.tools.outputs import dumps, write_json
 
@@ -44,11 +44,13 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
 
 
 def fingerprint(config: CampaignConfig) -> dict:
-    """What the rows depend on: the whole config but the number of runs."""
+    """What the rows depend on: the whole config but the number of runs, and the
+    sampler's version (a folder of rows drawn by another sampler is refused)."""
     d = dc.asdict(config)
     d.pop("runs")
     d["scenario"].pop("source", None)
     d["scenario"].pop("name", None)
+    d["sampler_version"] = SAMPLER_VERSION
     return d
 
 

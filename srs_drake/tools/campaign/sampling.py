@@ -48,14 +48,28 @@ def _skeleton_point(pts, fraction):
     return chain[-1]
 
 
-def _path_clear_of_arm(pts, start, target, clearance):
+# Which sampler the rows of a results folder come from (part of its fingerprint): 2 also
+# redraws approaches that would hit the fixed base column or the shoulder.
+SAMPLER_VERSION = 2
+# The fixed base column's radius with a margin (the shipped models' is 0.085 m).
+BASE_MARGIN = 0.1
+
+
+def _path_clear_of_arm(pts, p_W_base, start, target, clearance, obstacle_radius):
     """Whether the approach from start to target stays `clearance` from the skeleton
-    until its last 0.15 m."""
+    S-E-W-T until its last 0.15 m, and clear of the base column (base to S, the shoulder
+    included) all the way."""
+    from srs_drake.core.geometry import closest_point_on_segment
     from srs_drake.core.reaction import arm_threat_distance
 
     L = float(np.linalg.norm(target - start))
     for f in np.linspace(0.0, max(0.0, 1.0 - 0.15 / L), 24):
         if arm_threat_distance(pts, start + f * (target - start)) < clearance:
+            return False
+    base, S = np.asarray(p_W_base, float), np.asarray(pts["S"], float)
+    for f in np.linspace(0.0, 1.0, 25):
+        o = start + f * (target - start)
+        if np.linalg.norm(o - closest_point_on_segment(base, S, o)) < obstacle_radius + BASE_MARGIN:
             return False
     return True
 
@@ -126,7 +140,8 @@ def sample_run(config: CampaignConfig, index: int):
         start = target + config.approach_distance * u
         if start[2] < config.min_start_height:
             continue
-        if not _path_clear_of_arm(pts, start, target, config.obstacle_radius + 0.07):
+        r = config.obstacle_radius
+        if not _path_clear_of_arm(pts, arm.p_WB, start, target, r + 0.07, r):
             continue
         break
     else:

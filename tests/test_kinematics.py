@@ -514,3 +514,33 @@ def test_non_srs_arms_are_refused_naming_the_joint():
     plant, inst = _load(no_tip)
     with pytest.raises(ValueError, match="no frame named 'tip'"):
         SrsArm.from_plant(plant, inst)
+
+
+def test_every_ik_geo_solution_is_one_of_ours_at_its_arm_angle():
+    """Cross-check with an independent peer: IK-Geo (subproblem decomposition) solves the
+    arm with q3 = 0 as a 6R spherical_two_parallel robot and returns all its solutions;
+    each, at its own arm angle, is among the analytic IK's solutions (1e-9 rad), on 400
+    random poses."""
+    pytest.importorskip("ik_geo")
+    from srs_drake.tools.bench.ik import ik_geo_robot
+
+    arm = SrsArm()
+    robot = ik_geo_robot(arm)
+    rng = np.random.default_rng(12)
+    checked = 0
+    while checked < 400:
+        q = rng.uniform(arm.q_lower * 0.95, arm.q_upper * 0.95)
+        q[2] = 0.0
+        R, p = arm.tip_pose_matrix(q)
+        for g, least_squares in robot.get_ik(R.T.tolist(), p.tolist()):
+            if least_squares:
+                continue
+            q_g = np.array([g[0], g[1], 0.0, *g[2:]])
+            if abs(q_g[1]) < 1e-3 or abs(q_g[5]) < 1e-3 or abs(q_g[3]) < 1e-3:
+                continue  # singular: the arm angle or the ZYZ split is not unique there
+            ours = [s.q for s in arm.ik((R, p), arm.arm_angle(q_g))]
+            err = min(
+                float(np.abs(np.remainder(o - q_g + np.pi, 2 * np.pi) - np.pi).max()) for o in ours
+            )
+            assert err < 1e-9, (q_g, err)
+            checked += 1

@@ -164,7 +164,8 @@ def _with_reaction(pose, reaction):
 def feasible_by_component(arm, branch, q_hint, command, previous, base, reaction, params, p_WS):
     """[ext, rvg-plus "never freeze"] The new target built feasible part by part.
 
-    The whole candidate (base plus the reaction) when it is feasible. Otherwise, base: the previous target moved by the task and the attraction (eq. (9) without the
+    The whole candidate (base plus the reaction) when it is feasible. Otherwise, base:
+    the previous target moved by the task and the attraction (eq. (9) without the
     reaction), taken whole when feasible (else the largest feasible share of the step from
     `previous`); then the reaction's parts are added in turn, delta psi (clamped into the
     nearest feasible arm-angle interval if it leaves it), the tool rotation R_theta and

@@ -57,6 +57,7 @@ def bench_ik(quick: bool = False) -> dict[str, float]:
 
     n_drake = n if not quick else 100
     out.update(_drake_ik(plant, instance, arm, poses[:n_drake], qs[:n_drake], rng))
+    out.update(_ik_geo(arm, n, repeats))
     out["ik_nearest_speedup_vs_drake"] = out["drake_ik_us"] / out["ik_nearest_us"]
     out["ik_all_speedup_vs_drake"] = out["drake_ik_us"] / out["ik_all_us"]
     return out
@@ -105,3 +106,80 @@ def _drake_ik(plant, instance, arm, poses, qs, rng) -> dict[str, float]:
         "drake_ik_success_rate": ok / len(poses),
         "drake_ik_median_error_rad": statistics.median(errors) if errors else math.nan,
     }
+
+
+def ik_geo_robot(arm):
+    """The arm with q3 held at 0 as IK-Geo's spherical_two_parallel 6R robot (joints 1,
+    2, 4, 5, 6, 7: axes 2 and 4 parallel, a spherical wrist), or None where that model
+    does not apply (elbow offsets, a rotated tool frame). IK-Geo takes the axes and the
+    offsets between joint origins in the base frame at q = 0."""
+    import ik_geo
+
+    if arm.a_se or arm.a_ew or not arm.tool_identity_rotation:
+        return None
+    s = arm.sigma
+    z, y = (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)
+    axes = [[s[i] * c for c in a] for i, a in ((0, z), (1, y), (3, y), (4, z), (5, y), (6, z))]
+    offsets = [
+        [0.0, 0.0, arm.d_bs],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, arm.d_se],
+        [0.0, 0.0, arm.d_ew],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [float(x) for x in arm.p_7T],
+    ]
+    return ik_geo.Robot.spherical_two_parallel(axes, offsets)
+
+
+def _ik_geo(arm, n: int, repeats: int) -> dict[str, float]:
+    """IK-Geo (Elias and Wen's subproblem decomposition, Rust; all solutions of the 6R arm
+    with q3 = 0) and the analytic IK (all solutions at the arm angle of the same
+    configuration) on the same poses: n random configurations with q3 = 0. Both are
+    checked to contain the configuration the pose came from."""
+    try:
+        robot = ik_geo_robot(arm)
+    except ImportError:
+        return {}
+    if robot is None:
+        return {}
+    rng = np.random.default_rng(11)
+    qs = []
+    while len(qs) < n:
+        q = rng.uniform(arm.q_lower * 0.95, arm.q_upper * 0.95)
+        q[2] = 0.0
+        if abs(q[1]) > 0.1 and abs(q[5]) > 0.1 and abs(q[3]) > 0.1:
+            qs.append(q)
+    poses = [arm.tip_pose_matrix(q) for q in qs]
+    psis = [arm.arm_angle(q) for q in qs]
+    # IK-Geo takes and returns rotation matrices as lists of columns.
+    geo_args = [(R.T.tolist(), p.tolist()) for R, p in poses]
+    geo_worst = ours_worst = 0.0
+    for (R, p), psi, q, args in zip(poses, psis, qs, geo_args):
+        six = np.r_[q[:2], q[3:]]
+        geo = [np.asarray(x) for x, _ in robot.get_ik(*args)]
+        geo_worst = max(geo_worst, min(float(np.abs(_wrap(g - six)).max()) for g in geo))
+        ours = [s.q for s in arm.ik((R, p), psi)]
+        ours_worst = max(ours_worst, min(float(np.abs(_wrap(o - q)).max()) for o in ours))
+
+    def run_geo():
+        for args in geo_args:
+            robot.get_ik(*args)
+
+    def run_ours():
+        for pose, psi in zip(poses, psis):
+            arm.ik(pose, psi)
+
+    geo_us = 1e6 * median_time_per_call(run_geo, 1, repeats) / n
+    ours_us = 1e6 * median_time_per_call(run_ours, 1, repeats) / n
+    return {
+        "ik_geo_all_us": geo_us,
+        "ik_all_same_poses_us": ours_us,
+        "ik_all_vs_ik_geo": ours_us / geo_us,
+        "ik_geo_max_error_rad": geo_worst,
+        "ik_all_same_poses_max_error_rad": ours_worst,
+    }
+
+
+def _wrap(x):
+    return np.remainder(np.asarray(x) + math.pi, 2.0 * math.pi) - math.pi

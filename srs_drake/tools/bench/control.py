@@ -13,34 +13,43 @@ from srs_drake.tools.bench.timing import median_time_per_call
 
 def bench_rvg(quick: bool = False) -> dict[str, float]:
     """One RVG update (points, reaction, eq. (9), feasibility step) through the system's
-    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle; and
+    discrete update, with an obstacle 12 cm from the elbow; and without an obstacle; the
+    same update of rvg-plus (all four fixes; memory and velocities included); and
     one QP solve of the qp peer with the same obstacle point (it runs every 10 ms, the
     RVG every 120 ms)."""
     from srs_drake.core.kinematics import SrsArm
-    from srs_drake.core.reaction import RvgParams
+    from srs_drake.core.perception import SHIPPED_CAPSULE_RADII
+    from srs_drake.core.reaction import RvgParams, RvgPlusParams
     from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 
     arm = SrsArm()
     q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
-    rvg = ReactionVectorGenerator(arm, q, RvgParams())
-    ctx = rvg.CreateDefaultContext()
-    rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q, np.zeros(7)]))
-    rvg.GetInputPort("obstacle_points").FixValue(ctx, arm.points(q)["E"] + [0.0, 0.12, 0.0])
-    found = rvg.GetInputPort("obstacle_found")
     repeats, calls = (5, 20) if quick else (9, 50)
 
-    # EvalUniquePeriodicDiscreteUpdate is cached: fixing the input again invalidates it
-    # (a few microseconds, against hundreds for the update).
-    def update(value):
-        found.FixValue(ctx, value)
-        rvg.EvalUniquePeriodicDiscreteUpdate(ctx)
+    def timer(plus=None):
+        rvg = ReactionVectorGenerator(arm, q, RvgParams(), plus=plus, radii=SHIPPED_CAPSULE_RADII)
+        ctx = rvg.CreateDefaultContext()
+        rvg.GetInputPort("arm_state").FixValue(ctx, np.concatenate([q, np.zeros(7)]))
+        rvg.GetInputPort("obstacle_points").FixValue(ctx, arm.points(q)["E"] + [0.0, 0.12, 0.0])
+        found = rvg.GetInputPort("obstacle_found")
 
-    t_obstacle = median_time_per_call(lambda: update([1.0]), calls, repeats)
-    t_free = median_time_per_call(lambda: update([0.0]), calls, repeats)
+        # EvalUniquePeriodicDiscreteUpdate is cached: fixing the input again invalidates
+        # it (a few microseconds, against hundreds for the update).
+        def update(value):
+            found.FixValue(ctx, value)
+            rvg.EvalUniquePeriodicDiscreteUpdate(ctx)
+
+        return lambda value: median_time_per_call(lambda: update(value), calls, repeats)
+
+    paper, plus = timer(), timer(RvgPlusParams())
+    t_obstacle, t_free = paper([1.0]), paper([0.0])
+    t_plus = plus([1.0])
     t_qp = _qp_solve_time(q, arm.points(q)["E"] + [0.0, 0.12, 0.0], calls, repeats)
     return {
         "rvg_update_us": 1e6 * t_obstacle,
         "rvg_update_no_obstacle_us": 1e6 * t_free,
+        "rvg_plus_update_us": 1e6 * t_plus,
+        "rvg_plus_update_vs_rvg_update": t_plus / t_obstacle,
         "qp_solve_us": 1e6 * t_qp,
         "qp_solve_vs_rvg_update": t_qp / t_obstacle,
     }

@@ -293,6 +293,24 @@ def test_self_filter_score_against_the_label_image():
     assert score["obstacle_pixels_kept_share_3cm_plus"] > 0.95
 
 
+def test_near_self_filter_keeps_an_obstacle_within_3_cm_and_still_removes_the_noisy_arm():
+    """rvg-plus's near filter against the label image with the Kinect's noise on the
+    depth: the arm's pixels are still removed, and the obstacle's pixels 1-3 cm from the
+    arm are kept where the 3 cm margin drops some (the README's figures: 40 frames)."""
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.tools.analysis.self_filter import self_filter_score
+
+    s = load_scenario("elbow")
+    s.camera.noise = True
+    near = self_filter_score(s, frames=12, seed=2, near=True)
+    plain = self_filter_score(s, frames=12, seed=2)
+    assert near["obstacle_pixels_1_3cm"] > 100
+    assert near["arm_pixels_removed_share"] > 0.9999
+    assert near["obstacle_pixels_kept_share_1_3cm"] > 0.99
+    assert near["obstacle_pixels_kept_share_1_3cm"] > plain["obstacle_pixels_kept_share_1_3cm"]
+    assert near["obstacle_pixels_kept_share_3cm_plus"] > 0.99
+
+
 def test_base_pose_places_the_arm(tmp_path):
     urdf = write_arm_package(tmp_path)
     arm = _arm(urdf, base_pose=[0.1, -0.2, 0.05, 0.0, 0.0, 90.0])

@@ -311,13 +311,17 @@ def test_near_filter_keeps_an_obstacle_close_to_the_arm_and_drops_isolated_noise
         noise = np.column_stack([rr * np.cos(phi), rr * np.sin(phi), rng.uniform(0, 0.5, 30)])
         p = np.vstack([sphere, noise])
         d = caps.surface_distance(p)
-        kept_plain, kept_near = self_filter(p, d, plain), self_filter(p, d, near)
+        # The capsule is this arm's exact geometry here.
+        kept_plain = self_filter(p, d, plain)
+        kept_near = self_filter(p, d, near, caps.surface_distance)
         s = slice(0, sphere.shape[0])
         assert not kept_plain[s][d[s] < 0.03].any()
         np.testing.assert_array_equal(kept_near[s], d[s] > 0.01)
         assert not kept_near[sphere.shape[0] :].any()
         # Off: exactly the margin rule.
-        np.testing.assert_array_equal(self_filter(p, d, plain), d > plain.self_margin)
+        np.testing.assert_array_equal(
+            self_filter(p, d, plain, caps.surface_distance), d > plain.self_margin
+        )
 
 
 # ---------------------------------------------------------------- in the closed loop

@@ -265,6 +265,7 @@ class _Assembly:
                 s.reaction.num_points,
                 g.capsule_radii(),
                 links,
+                g.surface_distance if near else None,
             ),
         )
         b.Connect(sensor.GetOutputPort("depth_image"), self.extractor.GetInputPort("depth_image"))

@@ -186,10 +186,11 @@ class ExtractorParams(Parameters):
     stride: int = 1  # use every stride-th pixel in both directions
     cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
     min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
-    # [ext, rvg-plus "near filter"] 0: off. Else a point between near_margin and
-    # self_margin from the capsules is kept when it joins, through points link_distance
-    # apart, points beyond self_margin (an obstacle close to the arm is not hidden; the
-    # arm's own noisy pixels, which join nothing, still are).
+    # [ext, rvg-plus "near filter"] 0: off. Else a point within self_margin of the
+    # capsules is measured against the arm's collision geometry itself and kept if it is
+    # beyond self_margin from it, or beyond near_margin and joined, through points
+    # link_distance apart, to the obstacle's other points (an obstacle close to the arm is
+    # not hidden; the arm's own noisy pixels, which join nothing, still are).
     near_margin: float = 0.0
     link_distance: float = 0.015
 
@@ -241,14 +242,24 @@ class _RayCache:
 _RAYS = _RayCache()
 
 
-def self_filter(p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams) -> np.ndarray:
-    """Which points (N, 3) at surface distances `dist` (N,) are not the arm's: those beyond
-    self_margin, and with near_margin > 0 those beyond near_margin that join them through
-    a chain of points link_distance apart."""
+def self_filter(
+    p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams, exact_distance=None
+) -> np.ndarray:
+    """Which points (N, 3) at capsule surface distances `dist` (N,) are not the arm's:
+    those beyond self_margin; and with near_margin > 0 and exact_distance (a function of
+    points (M, 3) giving their distances to the arm's collision geometry), the points
+    within self_margin of the capsules whose exact distance exceeds self_margin, and those
+    whose exact distance exceeds near_margin and that join the others through a chain of
+    points link_distance apart."""
     keep = dist > params.self_margin
-    if params.near_margin <= 0.0 or not keep.any():
+    if params.near_margin <= 0.0 or exact_distance is None:
         return keep
-    candidate = np.flatnonzero((dist > params.near_margin) & ~keep)
+    shell = np.flatnonzero(~keep)
+    exact = np.asarray(exact_distance(p_W[shell]), float)
+    keep[shell[exact > params.self_margin]] = True
+    if not keep.any():
+        return keep
+    candidate = shell[(exact > params.near_margin) & (exact <= params.self_margin)]
     frontier = p_W[keep]
     r2 = params.link_distance**2
     while candidate.size and frontier.shape[0]:
@@ -272,6 +283,7 @@ def extract_obstacles(
     params: ExtractorParams | None = None,
     camera: CameraConfig | None = None,
     num_clusters: int = 1,
+    exact_distance=None,
 ):
     """Obstacle points closest to the arm from one depth image (h, w) in metres.
 
@@ -304,7 +316,7 @@ def extract_obstacles(
     if p_W.shape[0] < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)
     dist = arm.surface_distance(p_W)
-    keep = self_filter(p_W, dist, params)
+    keep = self_filter(p_W, dist, params, exact_distance)
     p_W, dist = p_W[keep], dist[keep]
     if p_W.shape[0] < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)

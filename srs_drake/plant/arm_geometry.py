@@ -186,8 +186,17 @@ class ArmGeometry:
         formula is only fitted to a nearly S-R-S arm."""
         return self.joint_transforms(q)[:, 7] @ self.X_WT0
 
+    def surface_distance(self, q, points: np.ndarray) -> np.ndarray:
+        """Signed distance of points (M, 3) to the arm's collision geometry at one
+        configuration q (the near self-filter's exact test)."""
+        points = np.atleast_2d(points)
+        if points.shape[0] == 0:
+            return np.zeros(0)
+        return self.clearance(np.asarray(q, float)[None, :], points, 0.0)
+
     def clearance(self, q: np.ndarray, centers: np.ndarray, radius: float) -> np.ndarray:
-        """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,)."""
+        """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,); one
+        configuration q (1, 7) serves every centre."""
         T = self.joint_transforms(q)
         centers = np.atleast_2d(centers)
         d = np.full(centers.shape[0], np.inf)
@@ -197,7 +206,10 @@ class ArmGeometry:
             if shape.kind == "sphere":
                 d = np.minimum(d, np.linalg.norm(centers - X[:, :3, 3], axis=1) - shape.dims[0])
                 continue
-            p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
+            if X.shape[0] == centers.shape[0]:
+                p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
+            else:  # one configuration for every centre
+                p = (centers - X[0, :3, 3]) @ X[0, :3, :3]
             if shape.kind != "polytope":
                 d = np.minimum(d, shape.local_signed_distance(p))
                 continue

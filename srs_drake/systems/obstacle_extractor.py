@@ -57,7 +57,9 @@ class ObstacleExtractor(LeafSystem):
     period and valid depth range are the camera's (CameraConfig); capsule_radii (base,
     upper arm, forearm, hand) are the arm's, from its collision geometry; link_capsules
     (a function of q giving perception.ArmCapsules, e.g. ArmGeometry.link_capsules() of a
-    mesh arm) replaces those four capsules.
+    mesh arm) replaces those four capsules; surface_distance (a function of q and points
+    giving their distances to the arm's collision geometry, ArmGeometry.surface_distance)
+    is the exact test of the near self-filter (ExtractorParams.near_margin > 0).
     """
 
     def __init__(
@@ -71,6 +73,7 @@ class ObstacleExtractor(LeafSystem):
         num_points: int = 1,
         capsule_radii=None,
         link_capsules=None,
+        surface_distance=None,
     ):
         super().__init__()
         self._arm = arm
@@ -84,6 +87,7 @@ class ObstacleExtractor(LeafSystem):
             raise ValueError(f"num_points must be >= 1, got {num_points}")
         self._radii = capsule_radii
         self._link_capsules = link_capsules
+        self._surface = surface_distance
         self._p_W_base = arm.p_WB.copy()
         self._warned = set()
         k = self._k
@@ -141,6 +145,12 @@ class ObstacleExtractor(LeafSystem):
             capsules = self._link_capsules(q)
         else:
             capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base, self._radii)
+        exact = None
+        if self._surface is not None:
+
+            def exact(points):
+                return self._surface(q, points)
+
         return extract_obstacles(
             depth,
             self._intr,
@@ -150,6 +160,7 @@ class ObstacleExtractor(LeafSystem):
             self._params,
             self._camera,
             self._k,
+            exact,
         )
 
     @timed

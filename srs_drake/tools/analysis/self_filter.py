@@ -180,7 +180,13 @@ class _LabelRig:
             capsules = self.links(q)
         else:
             capsules = ArmCapsules.from_points(self.arm.points(q), self.arm.p_WB, self.radii)
-        kept = self_filter(p, capsules.surface_distance(p), self.params)
+        exact = None
+        if self.params.near_margin > 0.0:
+
+            def exact(points):
+                return self.geometry.surface_distance(q, points)
+
+        kept = self_filter(p, capsules.surface_distance(p), self.params, exact)
         is_arm = np.isin(lab, self.arm_labels)
         is_obstacle = lab == OBSTACLE_LABEL_BASE
         clearance = float(self.geometry.clearance(q[None, :], center[None, :], self.radius)[0])

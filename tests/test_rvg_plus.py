@@ -27,21 +27,10 @@ from srs_drake.core.reaction import (
 )
 from srs_drake.core.so3 import axis_angle_matrix
 from srs_drake.kinematics import SrsArm
+from tests.test_reaction import pose_of, random_config
 
 ARM = SrsArm()
 RADII = (0.085, 0.075, 0.07, 0.065)
-
-
-def random_config(rng, margin=0.25):
-    while True:
-        q = rng.uniform(ARM.q_lower + margin, ARM.q_upper - margin)
-        if abs(q[1]) > 0.2 and abs(q[5]) > 0.2 and abs(q[3]) > 0.4:
-            return q
-
-
-def pose_of(q):
-    R, p = ARM.tip_pose_matrix(q)
-    return p, R, ARM.arm_angle(q)
 
 
 def still(pts, v_O=(0.0, 0.0, 0.0), horizon=0.3, r_min=0.1):

@@ -27,7 +27,8 @@ from srs_drake.core.reaction import (
 )
 from srs_drake.core.so3 import axis_angle_matrix
 from srs_drake.kinematics import SrsArm
-from tests.test_reaction import pose_of, random_config
+
+from .test_reaction import pose_of, random_config
 
 ARM = SrsArm()
 RADII = (0.085, 0.075, 0.07, 0.065)

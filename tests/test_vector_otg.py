@@ -134,3 +134,34 @@ def test_from_configuration_starts_at_the_arms_tip_pose():
     R, p = arm.tip_pose_matrix(q0)
     np.testing.assert_array_equal(x, pack_pose(p, R, arm.arm_angle(q0)))
     assert math.isfinite(x[12])
+
+
+def _tick(otg, ctx, scale):
+    """One VectorOtg tick at this speed scale; the pose command after it."""
+    otg.GetInputPort("speed_scale").FixValue(ctx, [scale])
+    ctx.SetDiscreteState(otg.EvalUniquePeriodicDiscreteUpdate(ctx))
+    return np.array(otg.GetOutputPort("pose_command").Eval(ctx))
+
+
+def test_a_hold_restarts_the_command_at_rest_from_the_last_one_the_ik_followed():
+    """speed_scale 0 (the IK could not solve the command): the command goes back to the
+    last one emitted with a scale > 0, at rest, and moves on to the target once the scale
+    is back, arriving there; without this it would stop for good where the IK failed."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        otg = VectorOtg(P0, R0, PSI0)
+        ctx = otg.CreateDefaultContext()
+        target = random_target(rng)
+        otg.GetInputPort("pose_target").FixValue(ctx, target)
+        followed = None
+        for _ in range(rng.integers(20, 60)):
+            followed = np.array(otg.GetOutputPort("pose_command").Eval(ctx))
+            _tick(otg, ctx, 1.0)  # the IK follows `followed` and the command moves on
+        failed = np.array(otg.GetOutputPort("pose_command").Eval(ctx))
+        assert not np.array_equal(failed, followed)
+        np.testing.assert_array_equal(_tick(otg, ctx, 0.0), followed)
+        np.testing.assert_array_equal(otg.GetOutputPort("pose_rates").Eval(ctx), np.zeros(7))
+        np.testing.assert_array_equal(_tick(otg, ctx, 0.0), followed)  # still, at rest
+        for _ in range(3000):
+            last = _tick(otg, ctx, 1.0)
+        np.testing.assert_allclose(last, target, atol=1e-9)

@@ -31,6 +31,8 @@ class VectorOtg(LeafSystem):
     orientation, arm angle; independent by default, or synchronised) by one corrected
     vOTG tick. A new target may arrive on any tick; the same target resent is a no-op. A
     target with NaN or a non-rotation is ignored (the previous one is kept) and counted.
+    A speed scale of 0 (the IK holding: it could not solve the command) stops the command
+    at rest on the last command the IK followed, from where it moves on to the target.
     All state lives in the context, in named discrete groups (command, step, target,
     moving, counters), so contexts clone safely.
 
@@ -65,6 +67,8 @@ class VectorOtg(LeafSystem):
             "moving": self.DeclareDiscreteState(BasicVector(np.array(s.moving))),
             # scaled_ticks, rejected_targets
             "counters": self.DeclareDiscreteState(BasicVector(np.zeros(2))),
+            # The last command followed with a speed scale > 0 (the IK solved it).
+            "last_good": self.DeclareDiscreteState(BasicVector(np.array(s.command))),
         }
         self._target = self.DeclareVectorInputPort("pose_target", POSE_SIZE)
         self._scale = self.DeclareVectorInputPort("speed_scale", 1)
@@ -115,10 +119,22 @@ class VectorOtg(LeafSystem):
                 else:
                     rejected += 1.0
         scale = self._scale.Eval(context)[0] if self._scale.HasValue(context) else 1.0
+        good = self._group(context, "last_good")
+        if scale > 0.0:
+            good = state.command
+        elif good != state.command:
+            # The IK holds: it cannot follow this command. Restart at rest from the last
+            # command it followed, so that the command cannot stop for good on a pose the
+            # IK cannot solve (the hold would never end); the target is kept.
+            s = otg.get_state()
+            otg.set_state(
+                PoseOtgState(good, [0.0] * len(s.step), s.target, [1.0] * 3, s.scaled_ticks)
+            )
         otg.step(scale)
         new = otg.get_state()
         for name in ("command", "step", "target", "moving"):
             discrete_state.set_value(self._groups[name], getattr(new, name))
+        discrete_state.set_value(self._groups["last_good"], good)
         discrete_state.set_value(self._groups["counters"], [float(new.scaled_ticks), rejected])
 
     def _calc_rates(self, context, output):

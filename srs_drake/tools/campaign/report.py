@@ -250,6 +250,15 @@ def visibility_breakdown(config: CampaignConfig, rows: list[dict], methods) -> t
     return "\n".join(lines) + "\n", share
 
 
+def _common_runs(rows: list[dict], methods) -> set:
+    """The runs that every method has a row for."""
+    runs = None
+    for m in methods:
+        mine = {r["run"] for r in rows if r["method"] == m}
+        runs = mine if runs is None else runs & mine
+    return runs or set()
+
+
 def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     """report.md, summary.json and the plots from out_dir/results.csv."""
 
@@ -276,6 +285,13 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
         f"{config.runs} runs per method, seed {config.seed}; every method on the same draws.\n",
         table,
     ]
+    common = _common_runs(rows, methods)
+    if any(len({r["run"] for r in rows if r["method"] == m}) > len(common) for m in methods):
+        # Rows still being computed for some methods: the fair comparison is on the draws
+        # every method has run.
+        same = [r for r in rows if r["run"] in common]
+        text.append(f"\nOn the {len(common)} draws every method has run so far\n")
+        text.append(format_summary(summarize(same, methods)))
     for ref, paired in (("rvg", pairs), ("rvg-plus", plus_pairs)):
         if paired:
             text.append("\nPaired (same draws): runs where only one of the two collided\n")

@@ -210,7 +210,13 @@ class _Assembly:
     def add_joint_control(self, qp: bool = False):
         s, arm, q = self.s, self.arm, self.q_task
         if not qp:
-            self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, s.votg))
+            votg = s.votg
+            plus = plus_params(s, self.method)
+            if plus is not None and plus.never_freeze:
+                # The path the feasibility step checks is the straight one: the groups
+                # must arrive together to take it.
+                votg = dc.replace(votg, synchronized=True)
+            self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, votg))
             self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
             self.command = self.otg.GetOutputPort("pose_command")
         controller_plant = make_controller_plant(self.model)

@@ -175,7 +175,9 @@ class RvgPlusParams(Parameters):
     velocity_filter: float = 0.5  # weight of a new velocity estimate (differences of points)
     # Never freeze: feasibility per component (the task and attraction part first, then
     # delta psi, the tool rotation, RV_T), each reaction component cut to the largest
-    # feasible share instead of the whole step being dropped.
+    # feasible share instead of the whole step being dropped; and the vOTG synchronised,
+    # so that it takes the straight path the feasibility step checks (independent groups
+    # leave it when a large psi step arrives, and the IK then holds).
     never_freeze: bool = True
     # Earlier and rate-aware: distances from the link surfaces, shortened by the closing
     # speed times contact_horizon, and delta psi as a displacement of the threatened point

@@ -363,3 +363,17 @@ def test_campaign_run_165_no_longer_freezes():
     s, _ = sample_run(load_campaign(resolve_campaign_path("campaign")), 165)
     assert _longest_frozen_target(s, "rvg") >= 10
     assert _longest_frozen_target(s, "rvg-plus") == 0
+
+
+@pytest.mark.slow
+def test_rvg_plus_steps_do_not_hold_the_ik():
+    """Large arm-angle steps with two obstacles: with the vOTG's groups independent the
+    command left the straight path the feasibility step checked and the IK held for
+    2,068 ticks; rvg-plus synchronises them, and the IK holds at most a few ticks."""
+    from srs_drake.assembly.scenario import load_scenario, resolve_scenarios_path
+    from srs_drake.assembly.simulate import run_method
+
+    s = load_scenario("two-obstacles", resolve_scenarios_path("beyond"))
+    built, _, metrics = run_method(s, "rvg-plus", progress=False)
+    assert built.systems["vector_otg"].config.synchronized
+    assert metrics["ik_failures"] <= 5 and metrics["min_clearance_m"] > 0.0

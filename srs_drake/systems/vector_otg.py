@@ -96,6 +96,10 @@ class VectorOtg(LeafSystem):
     def period(self) -> float:
         return self._period
 
+    @property
+    def config(self) -> VotgConfig:
+        return self._config
+
     def _group(self, context, name) -> list[float]:
         return context.get_discrete_state(self._groups[name]).value().tolist()
 

@@ -95,7 +95,7 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     labels = [_LABELS.get(m, m) for m in methods]
     paths = []
 
-    fig = Figure(figsize=(7, 3.6))
+    fig = Figure(figsize=(max(7.0, 0.8 * len(methods)), 4.4))
 
     ax = fig.subplots()
     rate = np.array([summary[m]["collision_rate"] for m in methods]) * 100
@@ -109,6 +109,9 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     ax.set_ylim(0, max(10.0, float(np.nanmax(ci[:, 1]))) * 1.18)
     ax.set_title("Collisions per method, Wilson 95 % intervals")
     ax.tick_params(axis="x", labelsize=8)
+    for label in ax.get_xticklabels():  # long names: slanted, ending under their bar
+        label.set_rotation(30)
+        label.set_horizontalalignment("right")
     fig.tight_layout()
     paths.append(out_dir / "collision_rate.png")
     fig.savefig(paths[-1], dpi=120)
@@ -116,12 +119,17 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     fig = Figure(figsize=(7, 3.6))
 
     ax = fig.subplots()
-    for m, label in zip(methods, labels):
+    from matplotlib import colormaps
+
+    colors = colormaps["tab20" if len(methods) > 10 else "tab10"].colors
+    for i, (m, label) in enumerate(zip(methods, labels)):
         c = np.sort(
             [r["min_clearance_m"] * 100 for r in rows if r["method"] == m and not r["error"]]
         )
         if c.size:
-            ax.step(c, np.arange(1, c.size + 1) / c.size, where="post", label=label)
+            style = "--" if m in ABLATION else "-"
+            y = np.arange(1, c.size + 1) / c.size
+            ax.step(c, y, where="post", label=label, color=colors[i % len(colors)], ls=style)
     ax.axvline(0.0, c="r", lw=0.8, ls="--")
     ax.set_xlabel("minimum clearance of a run (cm; < 0 is a collision)")
     ax.set_ylabel("fraction of runs")

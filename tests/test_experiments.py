@@ -212,9 +212,10 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
     html = tmp_path / "replay.html"
     html.write_text(meshcat.StaticHtml())
     shot = tmp_path / "replay.png"
-    # Headless Chromium now and then hangs on a loaded machine before it renders: one more
-    # try with a fresh profile (the page itself is checked below either way).
-    for attempt in range(2):
+    # Headless Chromium now and then hangs on a loaded machine before it renders (twice in
+    # a row once, with a campaign on both cores): up to two more tries, each with a fresh
+    # profile (the page itself is checked below either way).
+    for attempt in range(3):
         try:
             subprocess.run(
                 [
@@ -229,11 +230,11 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
                 ],
                 check=True,
                 capture_output=True,
-                timeout=150,
+                timeout=100,
             )
             break
         except subprocess.TimeoutExpired:
-            if attempt:
+            if attempt == 2:
                 raise
     import matplotlib.image
 

@@ -1,5 +1,10 @@
 """Shared fixtures: the two shipped arms, as SrsArm and as Drake plants."""
 
+import os
+import signal
+import subprocess
+import time
+
 import numpy as np
 import pytest
 from pydrake.multibody.parsing import Parser
@@ -68,3 +73,38 @@ def headless_chromium(chromium: str, profile) -> list[str]:
         "--disable-sync",
         f"--user-data-dir={profile}",
     ]
+
+
+def chromium_screenshot(chromium: str, flags: list[str], work_dir, timeout=100.0, tries=3):
+    """Runs `headless_chromium` with `flags` (a --screenshot among them) until it has
+    written the screenshot.
+
+    Chromium now and then writes the screenshot and then never exits, or hangs before it
+    renders: the process is stopped as soon as its log says the file is written, and a try
+    that writes nothing within `timeout` s is repeated with a fresh profile."""
+    for attempt in range(tries):
+        log_path = work_dir / f"chromium{attempt}.log"
+        with open(log_path, "w") as log:
+            proc = subprocess.Popen(
+                [*headless_chromium(chromium, work_dir / f"profile{attempt}"), *flags],
+                stdout=subprocess.DEVNULL,
+                stderr=log,
+                start_new_session=True,
+            )
+            t0 = time.monotonic()
+            written = False
+            while proc.poll() is None and time.monotonic() - t0 < timeout:
+                written = "bytes written to file" in log_path.read_text(errors="replace")
+                if written:
+                    time.sleep(0.5)  # the file is closed right after the log line
+                    break
+                time.sleep(0.2)
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        text = log_path.read_text(errors="replace")
+        if written or "bytes written to file" in text:
+            return
+        if proc.returncode not in (0, -signal.SIGKILL):
+            raise RuntimeError(f"chromium exited with {proc.returncode}: {text[-2000:]}")
+    raise TimeoutError(f"chromium wrote no screenshot in {tries} tries of {timeout} s")

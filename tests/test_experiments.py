@@ -16,7 +16,7 @@ from srs_drake.assembly.simulate import METRIC_KEYS, run_scenario, simulate
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.tools.report import normalized_dot
 
-from .conftest import headless_chromium
+from .conftest import chromium_screenshot
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -212,30 +212,19 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
     html = tmp_path / "replay.html"
     html.write_text(meshcat.StaticHtml())
     shot = tmp_path / "replay.png"
-    # Headless Chromium now and then hangs on a loaded machine before it renders (twice in
-    # a row once, with a campaign on both cores): up to two more tries, each with a fresh
-    # profile (the page itself is checked below either way).
-    for attempt in range(3):
-        try:
-            subprocess.run(
-                [
-                    *headless_chromium(chromium, tmp_path / f"profile{attempt}"),
-                    "--use-gl=swiftshader",
-                    "--enable-unsafe-swiftshader",
-                    "--host-resolver-rules=MAP * ~NOTFOUND",
-                    "--window-size=800,600",
-                    "--virtual-time-budget=3000",
-                    f"--screenshot={shot}",
-                    html.as_uri(),
-                ],
-                check=True,
-                capture_output=True,
-                timeout=100,
-            )
-            break
-        except subprocess.TimeoutExpired:
-            if attempt == 2:
-                raise
+    chromium_screenshot(
+        chromium,
+        [
+            "--use-gl=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--host-resolver-rules=MAP * ~NOTFOUND",
+            "--window-size=800,600",
+            "--virtual-time-budget=3000",
+            f"--screenshot={shot}",
+            html.as_uri(),
+        ],
+        tmp_path,
+    )
     import matplotlib.image
 
     img = matplotlib.image.imread(str(shot))[:, :, :3]

@@ -135,6 +135,42 @@ def test_ik_round_trip_10000(model):
     assert err_psi < 1e-10, err_psi
 
 
+def test_compiled_ik_kernel_equals_its_source_run_by_the_interpreter():
+    """The IK kernel is one source: numba's machine code and the same function run by
+    Python (py_func) agree to 1e-12 on 3,000 poses of three arms (a shifted base, a
+    tool frame, ranges beyond pi), singular shoulders, wrists and stretched elbows
+    included, on every branch mode; error codes alike."""
+    from srs_drake.core import srs_ik
+
+    arms = [
+        SrsArm.from_model_file(model_path("srs_arm.sdf")),
+        SrsArm.from_model_file(model_path("srs_arm_elbow_offset.sdf")),
+        SrsArm(
+            X_WB=RigidTransform(RotationMatrix.MakeZRotation(0.4), [0.1, -0.2, 0.3]),
+            X_7T=RigidTransform(RotationMatrix.MakeXRotation(0.3), [0.01, 0.02, 0.1]),
+            q_lower=[-3.5, -2.0, -3.0, -2.5, -3.0, -2.0, -4.0],
+            q_upper=[3.5, 2.0, 3.0, 2.5, 3.0, 2.0, 4.0],
+        ),
+    ]
+    rng = np.random.default_rng(77)
+    compiled, interpreted = np.zeros((8, 8)), np.zeros((8, 8))
+    for i in range(3000):
+        arm = arms[i % 3]
+        q = rng.uniform(arm.q_lower, arm.q_upper)
+        q[(1, 5, 3)[i % 3]] = 0.0 if i % 4 == 0 else q[(1, 5, 3)[i % 3]]
+        R, p = arm.tip_pose_matrix(q)
+        if i % 50 == 0:
+            p = p + 3.0  # out of reach
+        hint = q + rng.normal(0.0, 0.1, 7)
+        branch = (srs_ik.ALL_BRANCHES, srs_ik.HINT_BRANCH, i % 8)[i % 3]
+        flags = srs_ik.CHECK | srs_ik.HAS_HINT | (srs_ik.NEAREST if i % 2 else 0)
+        args = (arm.ik_kernel_constants, R, p, rng.uniform(-3.0, 3.0), branch, hint, flags)
+        n = srs_ik.solve_pose(*args, compiled)
+        assert n == srs_ik.solve_pose.py_func(*args, interpreted)
+        if n > 0:
+            np.testing.assert_allclose(compiled[:n], interpreted[:n], rtol=0.0, atol=1e-12)
+
+
 def test_ik_nearest_returns_the_hint_branch(parsed):
     arm = parsed.arm
     rng = np.random.default_rng(5)

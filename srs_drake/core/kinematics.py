@@ -5,7 +5,7 @@ y, z, y, z (user angle q_i = sigma_i theta_i) and an optional in-plane elbow off
 arm angle psi is defined through the elbow axis, so it stays defined for a stretched
 elbow. SrsArm holds the arm's parameters and validates inputs; the math lives in module
 functions: srs_fk (FK, psi, branch flags), srs_ik (closed-form IK of one pose),
-srs_ik_batch (the same, vectorised), arm_angles (joint angles along psi and the feasible
+srs_ik_batch (the same kernel over many poses), arm_angles (joint angles along psi and the feasible
 psi intervals). Plain floats and numpy, no pydrake: reading an arm from a MultibodyPlant
 is a plant adapter (srs_drake.plant.arm_reader), offered to users as SrsArm.from_plant
 and SrsArm.from_model_file on the public srs_drake.kinematics.SrsArm.
@@ -14,14 +14,14 @@ and SrsArm.from_model_file on the public srs_drake.kinematics.SrsArm.
 from __future__ import annotations
 
 import math
+from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from srs_drake.core import arm_angles, srs_fk, srs_ik_batch
+from srs_drake.core import arm_angles, srs_fk, srs_ik, srs_ik_batch
 from srs_drake.core.ik_common import (
     BRANCHES,
-    TWO_PI,
     IkBatch,
     IkError,
     IkSolution,
@@ -35,7 +35,6 @@ from srs_drake.core.ik_common import (
     vec7,
 )
 from srs_drake.core.so3 import require_rotation, rotation_angle_between
-from srs_drake.core.srs_ik import solve
 
 if TYPE_CHECKING:  # pragma: no cover
     from pydrake.math import RigidTransform
@@ -145,27 +144,12 @@ class SrsArm:
         self.tool_identity_rotation = bool(np.array_equal(self.R_7T, np.eye(3)))
         # W = p_tip - R_tip w_T with w_T = R_7T^T p_7T (the wrist in tip coordinates).
         self.w_T = tuple(float(x) for x in self.R_7T.T @ self.p_7T)
-        self.R_7T_flat = tuple(float(x) for x in self.R_7T.ravel())
         self.lo = tuple(float(x) for x in self.q_lower)
         self.hi = tuple(float(x) for x in self.q_upper)
         # Joints whose range reaches beyond (-pi, pi] may need a 2 pi shift.
         self.needs_shift = tuple(lo < -math.pi or hi > math.pi for lo, hi in zip(self.lo, self.hi))
         self.any_shift = any(self.needs_shift)
-        self.ik_constants = (
-            *self.w_T,
-            self.d_bs,
-            self.L_se,
-            self.L_ew,
-            self.L_se**2 + self.L_ew**2,
-            2.0 * self.L_se * self.L_ew,
-            self.a_se,
-            self.a_ew,
-            self.d_se,
-            self.d_ew,
-            self.cos_delta,
-            self.sin_delta,
-            self.sigma,
-        )
+        self.ik_kernel_constants = srs_ik.kernel_constants(self)
 
     def __repr__(self) -> str:
         return (
@@ -241,13 +225,25 @@ class SrsArm:
         (wrist) singularity; without it theta1 (theta5) = 0 there.
         Raises UnreachableError or SingularReferenceError.
         """
-        Rb, pb = target_in_base(self, X_WT)
-        psi = check_psi(psi)
-        hint = check_q(q_hint, "q_hint") if q_hint is not None else None
-        sols = solve(self, Rb, pb, psi, None, hint)
-        qs = np.array([q for q, _ in sols])
-        within = self.within_limits
-        return [IkSolution(qs[k], f, within(q)) for k, (q, f) in enumerate(sols)]
+        if q_hint is None:
+            out, n = self._solve(X_WT, psi, srs_ik.ALL_BRANCHES, _NO_HINT, _CHECK)
+        else:
+            hint = _hint_array(q_hint)
+            out, n = self._solve(X_WT, psi, srs_ik.ALL_BRANCHES, hint, _CHECK_HINT)
+        # The solutions as IkSolution tuples, built by C-level iteration (map, zip): at
+        # about a microsecond per pose, a Python loop here would cost more than the kernel.
+        codes = out[:n, 7].tolist()
+        return list(
+            map(
+                _new_tuple,
+                repeat(IkSolution, n),
+                zip(
+                    out[:n, :7],
+                    map(_CODE_BRANCH.__getitem__, codes),
+                    map(_CODE_WITHIN.__getitem__, codes),
+                ),
+            )
+        )
 
     def ik_nearest(self, X_WT, psi: float, q_hint, branch=None) -> np.ndarray:
         """The solution on q_hint's branch (or `branch`) nearest to q_hint.
@@ -256,30 +252,66 @@ class SrsArm:
         (for a range beyond (-pi, pi], the one nearest to the hint). The result may be
         outside the joint limits: check with within_limits().
         """
-        Rb, pb = target_in_base(self, X_WT)
-        psi = check_psi(psi)
-        hint = check_q(q_hint, "q_hint")
-        flags = srs_fk.branch_flags(self, hint) if branch is None else check_branch(branch)
-        q = solve(self, Rb, pb, psi, flags, hint)[0][0]
-        if self.any_shift:  # a range beyond (-pi, pi]: take the representative near the hint
-            pi, lo, hi = math.pi, self.lo, self.hi
-            for i, (h, x) in enumerate(zip(hint, q)):
-                if h - x > pi or x - h > pi:
-                    c = x + TWO_PI * round((h - x) / TWO_PI)
-                    if lo[i] <= c <= hi[i] or not lo[i] <= x <= hi[i]:
-                        q[i] = c
-        return np.array(q)
+        index = srs_ik.HINT_BRANCH if branch is None else BRANCHES.index(check_branch(branch))
+        out, _ = self._solve(X_WT, psi, index, _hint_array(q_hint), _CHECK_NEAREST)
+        return out[0, :7]  # a view of the call's own buffer
 
     def ik_on_branch(self, R_WT, p_WT, psi: float, branch, q_hint) -> list[float]:
         """ik_nearest for hot loops: R_WT (3x3 array), p_WT (3,), finite psi, a valid
         branch and hint, all trusted (no validation). Returns a list of 7 angles in
         (-pi, pi] (shifted into the limits where needed); raises IkError."""
-        if self.base_identity:
-            Rb, pb = R_WT.ravel().tolist(), p_WT.tolist()
+        out = np.empty((8, 8))
+        n = srs_ik.solve_pose(
+            self.ik_kernel_constants,
+            R_WT,
+            p_WT,
+            psi,
+            _BRANCH_INDEX[tuple(branch)],
+            np.asarray(q_hint, float),
+            srs_ik.HAS_HINT,
+            out,
+        )
+        if n < 0:
+            self._raise_ik_error(n, (R_WT, p_WT), psi, q_hint)
+        return out[0, :7].tolist()
+
+    def _solve(self, X_WT, psi, branch: int, hint: np.ndarray, flags: int):
+        """srs_ik's kernel on a pose as the public methods take it: (its output array, the
+        number of solutions in it); raises on the kernel's error codes."""
+        out = np.empty((8, 8))
+        if hasattr(X_WT, "GetAsMatrix4"):  # a RigidTransform
+            M = X_WT.GetAsMatrix4()
+            n = srs_ik.solve_matrix(
+                self.ik_kernel_constants, M, float(psi), branch, hint, flags, out
+            )
         else:
-            Rb = (self.R_WB.T @ R_WT).ravel().tolist()
-            pb = (self.R_WB.T @ (p_WT - self.p_WB)).tolist()
-        return solve(self, Rb, pb, psi, branch, q_hint)[0][0]
+            R, p = _pose_arrays(X_WT)
+            n = srs_ik.solve_pose(
+                self.ik_kernel_constants, R, p, float(psi), branch, hint, flags, out
+            )
+        if n < 0:
+            self._raise_ik_error(n, X_WT, psi, hint if flags & srs_ik.HAS_HINT else None)
+        return out, n
+
+    def _raise_ik_error(self, code: int, X_WT, psi, q_hint) -> None:
+        """The exception of one of srs_ik's error codes, with its message."""
+        if code == srs_ik.UNREACHABLE:
+            Rb, pb = target_in_base(self, X_WT)
+            w = np.array(pb) - np.array(Rb).reshape(3, 3) @ np.array(self.w_T)
+            L = float(np.linalg.norm(w - (0.0, 0.0, self.d_bs)))
+            raise UnreachableError(
+                f"the wrist point is {L:.9f} m from the shoulder; the arm "
+                f"reaches {abs(self.L_se - self.L_ew):.9f} to {self.L_se + self.L_ew:.9f} m"
+            )
+        if code == srs_ik.SINGULAR_REFERENCE:
+            raise SingularReferenceError(
+                "the wrist is on the joint-1 axis: the arm angle is undefined there"
+            )
+        if code == srs_ik.HINT_NOT_FINITE:
+            check_q(q_hint, "q_hint")
+        check_psi(psi)
+        target_in_base(self, X_WT)  # raises with the message about the pose
+        raise ValueError(f"X_WT refused by the IK (code {code})")
 
     def ik_batch(self, p_WT, R_WT, psi, branch=None) -> IkBatch:
         """Vectorised IK of N poses; see srs_ik_batch.ik_batch."""
@@ -302,3 +334,34 @@ class SrsArm:
         branch at many arm angles psi (M,), shape (M, 7); vectorised, no singular fix-up."""
         coeffs = arm_angles.psi_coefficients(self, X_WT, branch)
         return arm_angles.angles_from_coefficients(self, coeffs, check_branch(branch), psi)
+
+
+_NO_HINT = np.zeros(7)
+_BRANCH_INDEX = {b: i for i, b in enumerate(BRANCHES)}
+# A solution's code 2 k + w (srs_ik) to its branch flags and its within-limits flag.
+_CODE_BRANCH = {2.0 * k + w: b for k, b in enumerate(BRANCHES) for w in (0, 1)}
+_CODE_WITHIN = {2.0 * k + w: w == 1 for k in range(len(BRANCHES)) for w in (0, 1)}
+_new_tuple = tuple.__new__
+_CHECK = srs_ik.CHECK
+_CHECK_HINT = srs_ik.CHECK | srs_ik.HAS_HINT
+_CHECK_NEAREST = srs_ik.CHECK | srs_ik.HAS_HINT | srs_ik.NEAREST
+
+
+def _pose_arrays(X) -> tuple[np.ndarray, np.ndarray]:
+    """(R, p) float arrays of an (R, p) pair or a 4x4 matrix, with the shapes the IK
+    kernel reads (it checks the values itself)."""
+    if isinstance(X, tuple) and len(X) == 2:
+        R, p = X
+        if not (isinstance(R, np.ndarray) and R.dtype == np.float64 and R.shape == (3, 3)):
+            R = np.asarray(R, float)
+        if not (isinstance(p, np.ndarray) and p.dtype == np.float64 and p.shape == (3,)):
+            p = np.asarray(p, float)
+        if R.shape == (3, 3) and p.shape == (3,):
+            return R, p
+    return as_rotation_and_position(X)  # the shape checks and their messages
+
+
+def _hint_array(q) -> np.ndarray:
+    if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (7,):
+        return q
+    return np.array(check_q(q, "q_hint"))

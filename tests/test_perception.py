@@ -476,3 +476,46 @@ def test_extractor_params_are_validated():
         ObstacleSpec(((1.0, 0, 0, 0), (0.5, 0, 0, 0)))
     with pytest.raises(ValueError, match="latency"):
         CameraConfig(latency_frames=-1)
+
+
+def test_compiled_pixel_pass_equals_numpy_on_random_frames():
+    """The extractor's compiled per-pixel pass against a numpy rendering of its definition
+    (range in the image's precision, workspace box, world point, nearest capsule surface)
+    on 40 random 120x160 frames with NaN, inf and out-of-range pixels, float32 and float64,
+    strides 1 and 2: the same points in the same order, distances to 1e-12."""
+    from srs_drake.core.geometry import segment_distances
+    from srs_drake.core.perception import _RAYS, CameraIntrinsics, _workspace_points, look_at
+
+    rng = np.random.default_rng(31)
+    intr = CameraIntrinsics.from_fov_y(160, 120, math.radians(43.0))
+    camera = CameraConfig()
+    p_WC = np.array(camera.position)
+    R_WC = look_at(camera.position, camera.target)
+    box = np.array([-1.0, -1.2, 0.03, 1.5, 1.2, 1.6])
+    for k in range(40):
+        dtype = np.float32 if k % 2 else np.float64
+        depth = rng.uniform(0.5, 4.5, (120, 160)).astype(dtype)
+        depth[rng.random(depth.shape) < 0.05] = np.nan
+        depth[rng.random(depth.shape) < 0.02] = np.inf
+        depth[rng.random(depth.shape) < 0.05] = 0.0
+        a, b = rng.uniform(-0.5, 0.8, (5, 3)), rng.uniform(-0.5, 0.8, (5, 3))
+        b[0] = a[0]  # a degenerate capsule (a sphere)
+        r = rng.uniform(0.03, 0.1, 5)
+        s = 1 + k % 2
+        rx, ry, rz = _RAYS.rays(intr, s, R_WC)
+        d = depth[::s, ::s]
+        z_lo, z_hi = d.dtype.type(camera.z_min), d.dtype.type(camera.z_max)
+        p_W, dist = np.empty((d.size, 3)), np.empty(d.size)
+        valid, n = _workspace_points(d, rx, ry, rz, p_WC, z_lo, z_hi, box, a, b, r, p_W, dist)
+        with np.errstate(invalid="ignore"):
+            zw = d * rz + p_WC[2]
+            ok = (d >= camera.z_min) & (d <= camera.z_max) & (zw >= box[2]) & (zw <= box[5])
+        z = d[ok].astype(float)
+        ref = np.stack([z * rx[ok] + p_WC[0], z * ry[ok] + p_WC[1], zw[ok]], axis=1)
+        inside = (ref[:, 0] >= box[0]) & (ref[:, 0] <= box[3])
+        inside &= (ref[:, 1] >= box[1]) & (ref[:, 1] <= box[4])
+        ref = ref[inside]
+        ref_dist = np.min([segment_distances(a[i], b[i], ref) - r[i] for i in range(5)], axis=0)
+        assert valid == np.count_nonzero(ok) and n == ref.shape[0] > 100
+        np.testing.assert_array_equal(p_W[:n], ref)
+        np.testing.assert_allclose(dist[:n], ref_dist, rtol=0.0, atol=1e-12)

@@ -1,6 +1,12 @@
-"""Depth image to obstacle points, pure numpy: back-projection, static-scene and
-self-filtering, the point nearest to the arm, k nearest clusters, the Kinect v1 noise
-model, and exact primitive distances for the ground-truth clearance.
+"""Depth image to obstacle points: back-projection, static-scene and self-filtering, the
+point nearest to the arm, k nearest clusters, the Kinect v1 noise model, and exact
+primitive distances for the ground-truth clearance.
+
+The per-pixel pass (range, workspace box, world point, distance to the arm's capsules) is
+one loop compiled by numba (`_workspace_points`): as numpy it made about ten passes over
+the 300,000 pixels of a 640x480 frame and cost most of the extraction; compiled it makes
+one. What follows it (the self-filter, the clusters) works on the few thousand points
+that survive, in numpy.
 
 The self-filter is geometric: points within each arm segment's radius plus a margin of
 the segment (a capsule around S-E, E-W, W-T and the base column), computed from the
@@ -11,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from srs_drake.core.checks import Parameters
 from srs_drake.core.geometry import segment_distances
@@ -300,22 +307,18 @@ def extract_obstacles(
     p_WC = np.asarray(p_WC, float)
     rx, ry, rz = _RAYS.rays(intr, s, R_WC)
     d = depth[::s, ::s]
-    lo, hi = params.box_min, params.box_max
-    with np.errstate(invalid="ignore"):
-        # The world height first: it removes the floor (most valid pixels) cheaply.
-        z_W = d * rz + p_WC[2]
-        keep = (d >= camera.z_min) & (d <= camera.z_max) & (z_W >= lo[2]) & (z_W <= hi[2])
-    z = d[keep].astype(np.float64)
-    if z.size < params.min_points:
-        return np.zeros((0, 3)), np.zeros(0)
-    p_W = np.stack([z * rx[keep] + p_WC[0], z * ry[keep] + p_WC[1], z_W[keep]], axis=1)
-    inside = (
-        (p_W[:, 0] >= lo[0]) & (p_W[:, 0] <= hi[0]) & (p_W[:, 1] >= lo[1]) & (p_W[:, 1] <= hi[1])
+    # The range test in the image's own precision (a float32 image compares against the
+    # float32 nearest to z_min, as numpy does).
+    z_lo, z_hi = d.dtype.type(camera.z_min), d.dtype.type(camera.z_max)
+    box = np.array([*params.box_min, *params.box_max], float)
+    p_W = np.empty((d.size, 3))
+    dist = np.empty(d.size)
+    valid, n = _workspace_points(
+        d, rx, ry, rz, p_WC, z_lo, z_hi, box, arm.a, arm.b, arm.r, p_W, dist
     )
-    p_W = p_W[inside]
-    if p_W.shape[0] < params.min_points:
+    if valid < params.min_points or n < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)
-    dist = arm.surface_distance(p_W)
+    p_W, dist = p_W[:n], dist[:n]
     keep = self_filter(p_W, dist, params, exact_distance)
     p_W, dist = p_W[keep], dist[keep]
     if p_W.shape[0] < params.min_points:
@@ -333,3 +336,43 @@ def extract_obstacles(
             distances.append(float(dist[i]))
         p_W, dist = p_W[~member], dist[~member]
     return np.array(points).reshape(-1, 3), np.array(distances)
+
+
+@njit(cache=True)
+def _workspace_points(d, rx, ry, rz, p_WC, z_lo, z_hi, box, a, b, r, p_W, dist):
+    """One pass over the (strided) depth image d: the pixels within [z_lo, z_hi] whose
+    world point lies in the workspace box (box_min, box_max), in image order, into p_W
+    with their distances to the nearest capsule surface (a_i, b_i, r_i) in dist.
+    Returns (pixels within range and the box's height, points written)."""
+    valid = 0
+    n = 0
+    for i in range(d.shape[0]):
+        for j in range(d.shape[1]):
+            dz = d[i, j]
+            if not (dz >= z_lo and dz <= z_hi):  # also drops NaN
+                continue
+            z = np.float64(dz)
+            # The world height first: it removes the floor (most valid pixels) cheaply.
+            zw = z * rz[i, j] + p_WC[2]
+            if not (zw >= box[2] and zw <= box[5]):
+                continue
+            valid += 1
+            x = z * rx[i, j] + p_WC[0]
+            y = z * ry[i, j] + p_WC[1]
+            if not (x >= box[0] and x <= box[3] and y >= box[1] and y <= box[4]):
+                continue
+            p_W[n, 0], p_W[n, 1], p_W[n, 2] = x, y, zw
+            best = np.inf
+            for k in range(a.shape[0]):
+                abx, aby, abz = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1], b[k, 2] - a[k, 2]
+                apx, apy, apz = x - a[k, 0], y - a[k, 1], zw - a[k, 2]
+                L2 = abx * abx + aby * aby + abz * abz
+                t = (apx * abx + apy * aby + apz * abz) / L2 if L2 > 0.0 else 0.0
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                ex, ey, ez = apx - t * abx, apy - t * aby, apz - t * abz
+                dk = np.sqrt(ex * ex + ey * ey + ez * ez) - r[k]
+                if dk < best:
+                    best = dk
+            dist[n] = best
+            n += 1
+    return valid, n

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core.ik_common import BRANCHES, IkBatch, check_branch
-from srs_drake.core.srs_ik import solve_pose
+from srs_drake.core.srs_ik import ALL_BRANCHES, solve_pose
 
 
 def ik_batch(arm, p_WT, R_WT, psi, branch=None) -> IkBatch:
@@ -46,8 +46,19 @@ def ik_batch(arm, p_WT, R_WT, psi, branch=None) -> IkBatch:
 def _solve_all(c, p, R, psi, indices, q, within, ok):
     out = np.empty((8, 8))
     no_hint = np.zeros(7)
+    every = indices.shape[0] == 8
     for n in range(p.shape[0]):
         ok[n] = True
+        if every:  # one call for the eight: each row goes to its branch's column
+            count = solve_pose(c, R[n], p[n], psi[n], ALL_BRANCHES, no_hint, 0, out)
+            if count == 8:
+                for j in range(8):
+                    k = int(out[j, 7]) // 2
+                    q[n, k, :] = out[j, :7]
+                    within[n, k] = out[j, 7] % 2.0 == 1.0
+                continue
+        # One branch, or merged branches (stretched elbow, singular shoulder or wrist):
+        # each branch on its own.
         for k in range(indices.shape[0]):
             count = solve_pose(c, R[n], p[n], psi[n], indices[k], no_hint, 0, out)
             if count < 0:  # out of reach or a singular reference: every branch alike

@@ -339,3 +339,48 @@ def test_nan_obstacle_point_is_refused():
     q = np.array([0.2, 0.6, 0.1, -1.4, 0.2, 0.9, 0.1])
     with pytest.raises(ValueError, match="p_WO"):
         reaction(ARM.points(q), ARM.tip_pose_matrix(q)[0], [np.nan, 0, 0], RvgParams())
+
+
+def test_compiled_path_check_equals_the_check_point_by_point():
+    """path_is_feasible (compiled) against its definition written out here with the public
+    IK, point by point on the straight path (position line, orientation geodesic, psi
+    line): the same verdict on 1,500 random paths of two arms, about half of them
+    feasible, long and short, across limits and singular arm angles."""
+    from srs_drake.core.so3 import exp_matrix, log_matrix
+    from srs_drake.kinematics import IkError
+
+    params = RvgParams()
+    rng = np.random.default_rng(12)
+    arms = [SrsArm(), SrsArm(a_se=0.02, a_ew=-0.015)]
+    verdicts = []
+    for k in range(1500):
+        arm = arms[k % 2]
+        q = rng.uniform(arm.q_lower * 0.9, arm.q_upper * 0.9)
+        branch = arm.branch(q)
+        R0, p0 = arm.tip_pose_matrix(q)
+        s0 = arm.arm_angle(q)
+        p1 = p0 + rng.normal(0.0, 0.05 * (1 + k % 4), 3)
+        R1 = exp_matrix(rng.normal(0.0, 0.2, 3)) @ R0
+        s1 = s0 + rng.normal(0.0, 0.3 * (1 + k % 3))
+        lo, hi = branch_limits(arm, branch, params)
+        n = params.path_points
+        expected, q_prev = True, q
+        w = log_matrix(R1 @ R0.T)
+        for i in range(1, n + 2):
+            f = i / (n + 1)
+            R = exp_matrix(f * w) @ R0
+            try:
+                qi = np.array(
+                    arm.ik_on_branch(R, p0 + f * (p1 - p0), s0 + f * (s1 - s0), branch, q_prev)
+                )
+            except IkError:
+                expected = False
+                break
+            if not (np.all(qi >= lo) and np.all(qi <= hi)) or np.abs(qi - q_prev).max() > 1.0:
+                expected = False
+                break
+            q_prev = qi
+        got = path_is_feasible(arm, (p0, R0, s0), (p1, R1, s1), branch, q, lo, hi, n)
+        assert got == expected, k
+        verdicts.append(got)
+    assert 0.3 < np.mean(verdicts) < 0.7

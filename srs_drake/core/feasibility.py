@@ -7,6 +7,13 @@ path the vOTG will take to it (position line, orientation geodesic, psi line), w
 joint jump between neighbouring points. Otherwise the arm angle is clamped into the
 nearest feasible interval, and then the step from the previous target is shortened by
 bisection; if nothing is feasible the previous target is kept.
+
+The path check (`path_is_feasible`) runs whole in compiled code (`_path_feasible`: the
+path's poses, srs_ik's kernel at each, the limit and jump tests), about 30 us of Python per
+point before. Its rotations come from so3.rotation_exp compiled from the same source; the
+product with the start rotation is summed in plain order where numpy's BLAS product
+differed in the last bit, so a point exactly on a limit could, in principle, be judged
+differently than before (never seen: campaign rows re-run identical).
 """
 
 from __future__ import annotations
@@ -14,10 +21,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-from srs_drake.core.kinematics import IkError
+from srs_drake.core import srs_ik
+from srs_drake.core.ik_common import BRANCHES
 from srs_drake.core.reaction import RvgParams
-from srs_drake.core.so3 import exp_matrix, log_matrix, orthonormalize
+from srs_drake.core.so3 import exp_matrix, log_matrix, orthonormalize, rotation_exp
+
+_rotation_exp = njit(cache=True)(rotation_exp)  # the same source, compiled
 
 __all__ = ["branch_limits", "feasible_by_component", "feasible_target", "path_is_feasible"]
 
@@ -49,18 +60,6 @@ def _interpolate(a, b, f):
     return pa + f * (pb - pa), exp_matrix(f * log_matrix(Rb @ Ra.T)) @ Ra, sa + f * (sb - sa)
 
 
-def _solve_within(arm, pose, branch, hint, lo, hi):
-    """IK on `branch` near `hint`, or None if unreachable, singular or beyond lo/hi."""
-    p, R, psi = pose
-    try:
-        q = np.array(arm.ik_on_branch(R, p, psi, branch, hint))
-    except IkError:
-        return None
-    if np.all(q >= lo) and np.all(q <= hi):
-        return q
-    return None
-
-
 def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -> bool:
     """IK-feasible (tight limits) at `goal` and at path_points points on the straight
     path (position line, orientation geodesic, psi line) from `start`, without a joint
@@ -68,16 +67,46 @@ def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -
     p0, R0, s0 = start
     p1, R1, s1 = goal
     w = log_matrix(R1 @ R0.T)
-    q_prev = [float(x) for x in hint]
+    return _path_feasible(
+        arm.ik_kernel_constants,
+        np.asarray(p0, float),
+        np.ascontiguousarray(R0, float),
+        float(s0),
+        np.asarray(p1, float),
+        float(s1),
+        w,
+        BRANCHES.index(tuple(branch)),
+        np.array(hint, float),
+        np.asarray(lo, float),
+        np.asarray(hi, float),
+        int(path_points),
+    )
+
+
+@njit(cache=True)
+def _path_feasible(c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points):
+    out = np.empty((8, 8))
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    q_prev = hint.copy()
     for i in range(1, path_points + 2):
         f = i / (path_points + 1)
-        pose = (p0 + f * (p1 - p0), exp_matrix(f * w) @ R0, s0 + f * (s1 - s0))
-        q = _solve_within(arm, pose, branch, q_prev, lo, hi)
-        if q is None:
+        for k in range(3):
+            p[k] = p0[k] + f * (p1[k] - p0[k])
+        E = _rotation_exp((f * w[0], f * w[1], f * w[2]))
+        for r in range(3):
+            for k in range(3):
+                R[r, k] = E[3 * r] * R0[0, k] + E[3 * r + 1] * R0[1, k] + E[3 * r + 2] * R0[2, k]
+        n = srs_ik.solve_pose(c, R, p, s0 + f * (s1 - s0), branch, q_prev, srs_ik.HAS_HINT, out)
+        if n < 0:  # out of reach or a singular reference
             return False
-        if np.abs(q - q_prev).max() > 1.0:  # crossed a singular arm angle
-            return False
-        q_prev = q.tolist()
+        for j in range(7):
+            if not lo[j] <= out[0, j] <= hi[j]:
+                return False
+        for j in range(7):
+            if abs(out[0, j] - q_prev[j]) > 1.0:  # crossed a singular arm angle
+                return False
+        q_prev[:] = out[0, :7]
     return True
 
 

@@ -141,38 +141,3 @@ def check_branch(branch) -> tuple[int, int, int]:
     if len(b) != 3 or any(x not in (1, -1) for x in b):
         raise ValueError(f"branch must be three flags +1/-1, got {branch}")
     return b
-
-
-def target_in_base(arm, X, name: str = "X_WT"):
-    """A tip pose (RigidTransform, 4x4 matrix or (R, p) pair) as plain floats in the
-    base frame: (9 floats row-major, 3 floats). Refuses NaN/inf, wrong shapes and a
-    matrix that is not a rotation (to 1e-6)."""
-    if hasattr(X, "GetAsMatrix4"):
-        m = X.GetAsMatrix4().tolist()
-        Rb = m[0][:3] + m[1][:3] + m[2][:3]
-        pb = [m[0][3], m[1][3], m[2][3]]
-    else:
-        R, p = as_rotation_and_position(X, name)
-        Rb, pb = R.ravel().tolist(), p.tolist()
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = Rb
-    # Columns 1 and 3 unit and orthogonal, and column 3 = column 1 x column 2.
-    err = (
-        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
-        + abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0)
-        + abs(r00 * r02 + r10 * r12 + r20 * r22)
-        + abs(r10 * r21 - r20 * r11 - r02)
-        + abs(r20 * r01 - r00 * r21 - r12)
-        + abs(r00 * r11 - r10 * r01 - r22)
-    )
-    ptotal = pb[0] + pb[1] + pb[2]
-    if not (err <= 1e-6 and ptotal - ptotal == 0.0):  # also catches NaN and inf
-        if not all(map(math.isfinite, Rb + pb)):
-            raise ValueError(f"{name} contains NaN or inf")
-        raise ValueError(
-            f"{name}: the rotation is not orthonormal (error {err:.2e}); re-orthonormalize it first"
-        )
-    if arm.base_identity:
-        return Rb, pb
-    R = arm.R_WB.T @ np.array(Rb).reshape(3, 3)
-    p = arm.R_WB.T @ (np.array(pb) - arm.p_WB)
-    return R.ravel().tolist(), p.tolist()

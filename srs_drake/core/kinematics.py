@@ -31,7 +31,6 @@ from srs_drake.core.ik_common import (
     check_branch,
     check_psi,
     check_q,
-    target_in_base,
     vec7,
 )
 from srs_drake.core.so3 import require_rotation, rotation_angle_between
@@ -295,9 +294,17 @@ class SrsArm:
 
     def _raise_ik_error(self, code: int, X_WT, psi, q_hint) -> None:
         """The exception of one of srs_ik's error codes, with its message."""
+        if code == srs_ik.HINT_NOT_FINITE:
+            check_q(q_hint, "q_hint")
+        R, p = as_rotation_and_position(X_WT)  # refuses NaN and inf in the pose
+        check_psi(psi)
+        if code == srs_ik.NOT_A_ROTATION:
+            raise ValueError(
+                f"X_WT: the rotation is not orthonormal (error "
+                f"{srs_ik.rotation_check_error(R):.2e}); re-orthonormalize it first"
+            )
         if code == srs_ik.UNREACHABLE:
-            Rb, pb = target_in_base(self, X_WT)
-            w = np.array(pb) - np.array(Rb).reshape(3, 3) @ np.array(self.w_T)
+            w = self.R_WB.T @ (p - self.p_WB) - self.R_WB.T @ R @ np.array(self.w_T)
             L = float(np.linalg.norm(w - (0.0, 0.0, self.d_bs)))
             raise UnreachableError(
                 f"the wrist point is {L:.9f} m from the shoulder; the arm "
@@ -307,10 +314,6 @@ class SrsArm:
             raise SingularReferenceError(
                 "the wrist is on the joint-1 axis: the arm angle is undefined there"
             )
-        if code == srs_ik.HINT_NOT_FINITE:
-            check_q(q_hint, "q_hint")
-        check_psi(psi)
-        target_in_base(self, X_WT)  # raises with the message about the pose
         raise ValueError(f"X_WT refused by the IK (code {code})")
 
     def ik_batch(self, p_WT, R_WT, psi, branch=None) -> IkBatch:

@@ -142,9 +142,26 @@ def _zyz_singular(c, x22, first, hint, has_hint, m00, m10):
 
 
 @njit(cache=True)
+def rotation_check_error(R):
+    """How far the 3x3 R is from a rotation, as the IK measures it: columns 1 and 3 unit
+    and orthogonal, and column 3 = column 1 x column 2 (the sum of the six defects)."""
+    r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
+    r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
+    r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
+    return (
+        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
+        + abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0)
+        + abs(r00 * r02 + r10 * r12 + r20 * r22)
+        + abs(r10 * r21 - r20 * r11 - r02)
+        + abs(r20 * r01 - r00 * r21 - r12)
+        + abs(r00 * r11 - r10 * r01 - r22)
+    )
+
+
+@njit(cache=True)
 def _check_inputs(R, p, psi, hint, has_hint):
-    """NOT_FINITE, HINT_NOT_FINITE, NOT_A_ROTATION (columns 1 and 3 unit and orthogonal,
-    column 3 = column 1 x column 2, to ROTATION_TOLERANCE), or 0."""
+    """NOT_FINITE, HINT_NOT_FINITE, NOT_A_ROTATION (rotation_check_error beyond
+    ROTATION_TOLERANCE), or 0."""
     r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
     r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
     r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
@@ -155,14 +172,7 @@ def _check_inputs(R, p, psi, hint, has_hint):
         h = hint[0] + hint[1] + hint[2] + hint[3] + hint[4] + hint[5] + hint[6]
         if h - h != 0.0:
             return HINT_NOT_FINITE
-    err = (
-        abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
-        + abs(r02 * r02 + r12 * r12 + r22 * r22 - 1.0)
-        + abs(r00 * r02 + r10 * r12 + r20 * r22)
-        + abs(r10 * r21 - r20 * r11 - r02)
-        + abs(r20 * r01 - r00 * r21 - r12)
-        + abs(r00 * r11 - r10 * r01 - r22)
-    )
+    err = rotation_check_error(R)
     if not err <= ROTATION_TOLERANCE:
         return NOT_A_ROTATION
     return 0

@@ -44,7 +44,9 @@ class _ImpedanceLaw:
     @timed
     def _calc_tau(self, context, output):
         tau = self._unclamped(context)
-        if self._clamp:
+        if self._clamp and self._T is float:  # the same clamp, vectorised
+            tau = np.clip(tau, -self._limits, self._limits)
+        elif self._clamp:
             tau = np.array(
                 [
                     t if abs(_value(t)) <= lim else type(t)(np.sign(_value(t)) * lim)

@@ -125,8 +125,8 @@ class AnalyticIk(LeafSystem):
             return None, HOLD_BAD_INPUT
         try:
             q = self._arm.ik_on_branch(
-                np.asarray(c[3:12]).reshape(3, 3),
-                np.asarray(c[0:3]),
+                command[3:12].reshape(3, 3),
+                command[0:3],
                 c[12],
                 self._branch,
                 q_prev,

@@ -63,8 +63,9 @@ class IkBatch:
 
 
 def wrap(a: float) -> float:
-    """Angle wrapped into (-pi, pi]."""
-    a = math.fmod(a + math.pi, TWO_PI)
+    """Angle wrapped into (-pi, pi]. Written with % (not math.fmod, which numba lacks; the
+    results are the same bit for bit) so that srs_ik compiles this very function."""
+    a = (a + math.pi) % TWO_PI
     if a <= 0.0:
         a += TWO_PI
     return a - math.pi

@@ -20,7 +20,6 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core.checks import Parameters
-from srs_drake.core.geometry import segment_distances
 
 # The extractor processes each frame this long after the camera captured it (s), so that
 # it works on the newest one; the event-triggered RVG runs after it.
@@ -172,9 +171,9 @@ class ArmCapsules:
 
     def surface_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance of each point (N, 3) to the nearest capsule surface (< 0 inside)."""
-        d = np.full(points.shape[0], np.inf)
-        for a, b, r in zip(self.a, self.b, self.r):
-            d = np.minimum(d, segment_distances(a, b, points) - r)
+        points = np.ascontiguousarray(points, float)
+        d = np.empty(points.shape[0])
+        _capsule_distances(points, self.a, self.b, self.r, d)
         return d
 
 
@@ -362,17 +361,29 @@ def _workspace_points(d, rx, ry, rz, p_WC, z_lo, z_hi, box, a, b, r, p_W, dist):
             if not (x >= box[0] and x <= box[3] and y >= box[1] and y <= box[4]):
                 continue
             p_W[n, 0], p_W[n, 1], p_W[n, 2] = x, y, zw
-            best = np.inf
-            for k in range(a.shape[0]):
-                abx, aby, abz = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1], b[k, 2] - a[k, 2]
-                apx, apy, apz = x - a[k, 0], y - a[k, 1], zw - a[k, 2]
-                L2 = abx * abx + aby * aby + abz * abz
-                t = (apx * abx + apy * aby + apz * abz) / L2 if L2 > 0.0 else 0.0
-                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-                ex, ey, ez = apx - t * abx, apy - t * aby, apz - t * abz
-                dk = np.sqrt(ex * ex + ey * ey + ez * ez) - r[k]
-                if dk < best:
-                    best = dk
-            dist[n] = best
+            dist[n] = _capsule_distance(x, y, zw, a, b, r)
             n += 1
     return valid, n
+
+
+@njit(cache=True)
+def _capsule_distance(x, y, z, a, b, r):
+    """Distance of the point (x, y, z) to the nearest capsule surface (a_i, b_i, r_i)."""
+    best = np.inf
+    for k in range(a.shape[0]):
+        abx, aby, abz = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1], b[k, 2] - a[k, 2]
+        apx, apy, apz = x - a[k, 0], y - a[k, 1], z - a[k, 2]
+        L2 = abx * abx + aby * aby + abz * abz
+        t = (apx * abx + apy * aby + apz * abz) / L2 if L2 > 0.0 else 0.0
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        ex, ey, ez = apx - t * abx, apy - t * aby, apz - t * abz
+        dk = np.sqrt(ex * ex + ey * ey + ez * ez) - r[k]
+        if dk < best:
+            best = dk
+    return best
+
+
+@njit(cache=True)
+def _capsule_distances(points, a, b, r, out):
+    for i in range(points.shape[0]):
+        out[i] = _capsule_distance(points[i, 0], points[i, 1], points[i, 2], a, b, r)

@@ -33,6 +33,7 @@ from srs_drake.core.ik_common import (
     REACH_TOLERANCE,
     SINGULAR_JOINT_TOLERANCE,
     SINGULAR_REFERENCE_TOLERANCE,
+    wrap,
 )
 
 # Layout of the constants array.
@@ -44,7 +45,9 @@ N_CONSTANTS = 67
 
 # branch argument of solve_pose: an index into BRANCHES, or one of these.
 ALL_BRANCHES = -1  # every solution, merged branches once
-HINT_BRANCH = -2  # the branch of the hint (GC2, GC4, GC6 of q_hint)
+# The branch of the hint: srs_fk.branch_flags(arm, hint) in compiled form (called from
+# Python, branch_flags on a numpy hint costs 1.3 us, a quarter of ik_nearest).
+HINT_BRANCH = -2
 
 # flags of solve_pose, or-ed.
 HAS_HINT = 1  # hint holds 7 angles (else it is not read)
@@ -60,6 +63,7 @@ HINT_NOT_FINITE = -5
 
 ROTATION_TOLERANCE = 1e-6  # the orthonormality error accepted in a target rotation
 TWO_PI = 2.0 * math.pi
+_wrap = njit(cache=True)(wrap)  # ik_common.wrap, compiled from its source
 
 
 def kernel_constants(arm) -> np.ndarray:
@@ -81,14 +85,6 @@ def kernel_constants(arm) -> np.ndarray:
     c[NEEDS_SHIFT : NEEDS_SHIFT + 7] = arm.needs_shift
     c[ANY_SHIFT] = float(arm.any_shift)
     return c
-
-
-@njit(cache=True)
-def _wrap(a):
-    a = np.fmod(a + math.pi, TWO_PI)
-    if a <= 0.0:
-        a += TWO_PI
-    return a - math.pi
 
 
 @njit(cache=True)

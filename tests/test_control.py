@@ -40,7 +40,13 @@ def closed_loop(desired_source, accel_source=None, q0=Q_TASK):
     builder = DiagramBuilder()
     plant, _, inst = add_arm_plant(builder, q0=q0)
     ctrl = builder.AddNamedSystem(
-        "controller", ImpedanceController(make_controller_plant(), STIFFNESS, ZETA)
+        "controller",
+        ImpedanceController(
+            make_controller_plant(),
+            STIFFNESS,
+            ZETA,
+            has_reference_acceleration=accel_source is not None,
+        ),
     )
     src = builder.AddSystem(desired_source)
     builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
@@ -141,11 +147,34 @@ def test_same_torques_as_drakes_inverse_dynamics_controller():
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
 
 
+def test_without_reference_acceleration_there_is_no_port_and_a_d_is_zero():
+    robot = make_controller_plant()
+    K, D = impedance_gains(np.full(7, STIFFNESS), ZETA)
+    idc = InverseDynamicsController(robot, K, np.zeros(7), D, False)
+    ours = ImpedanceController(
+        robot, STIFFNESS, ZETA, clamp=False, has_reference_acceleration=False
+    )
+    assert not ours.HasInputPort("desired_acceleration")
+    assert ours.CreateDefaultContext().num_total_states() == 0  # no PID integral state
+    ci, co = idc.CreateDefaultContext(), ours.CreateDefaultContext()
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        x = np.r_[rng.uniform(-2, 2, 7), rng.normal(0, 1, 7)]
+        xd = np.r_[rng.uniform(-2, 2, 7), rng.normal(0, 1, 7)]
+        idc.get_input_port_estimated_state().FixValue(ci, x)
+        idc.get_input_port_desired_state().FixValue(ci, xd)
+        ours.GetInputPort("estimated_state").FixValue(co, x)
+        ours.GetInputPort("desired_state").FixValue(co, xd)
+        a = idc.get_output_port_control().Eval(ci)
+        np.testing.assert_allclose(ours.GetOutputPort("actuation").Eval(co), a, rtol=0, atol=1e-9)
+
+
 def test_torque_is_clamped_and_saturation_flagged():
     ctrl = ImpedanceController(make_controller_plant(), STIFFNESS, ZETA)
     ctx = ctrl.CreateDefaultContext()
     ctrl.GetInputPort("estimated_state").FixValue(ctx, np.r_[Q_TASK, np.zeros(7)])
     ctrl.GetInputPort("desired_state").FixValue(ctx, np.r_[Q_TASK + 2.0, np.zeros(7)])
+    ctrl.GetInputPort("desired_acceleration").FixValue(ctx, np.zeros(7))
     tau = ctrl.GetOutputPort("actuation").Eval(ctx)
     limits = np.array([320, 320, 176, 176, 110, 40, 40])
     assert np.all(np.abs(tau) <= limits + 1e-12)

@@ -26,9 +26,7 @@ from numba import njit
 from srs_drake.core import srs_ik
 from srs_drake.core.ik_common import BRANCHES
 from srs_drake.core.reaction import RvgParams
-from srs_drake.core.so3 import exp_matrix, log_matrix, orthonormalize, rotation_exp
-
-_rotation_exp = njit(cache=True)(rotation_exp)  # the same source, compiled
+from srs_drake.core.so3 import compiled_rotation_exp, exp_matrix, log_matrix, orthonormalize
 
 __all__ = ["branch_limits", "feasible_by_component", "feasible_target", "path_is_feasible"]
 
@@ -93,7 +91,7 @@ def _path_feasible(c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points):
         f = i / (path_points + 1)
         for k in range(3):
             p[k] = p0[k] + f * (p1[k] - p0[k])
-        E = _rotation_exp((f * w[0], f * w[1], f * w[2]))
+        E = compiled_rotation_exp((f * w[0], f * w[1], f * w[2]))
         for r in range(3):
             for k in range(3):
                 R[r, k] = E[3 * r] * R0[0, k] + E[3 * r + 1] * R0[1, k] + E[3 * r + 2] * R0[2, k]

@@ -3,6 +3,8 @@
 Two representations, each where it pays: plain floats (a 3x3 matrix as 9 floats,
 row-major) for the 1 kHz loops, where numpy on a 3x3 array is mostly call overhead, and
 numpy arrays for the 8 Hz reaction math and batches. Pure Python and numpy; no pydrake.
+The float functions also exist compiled (numba, from the same source) for the kernels that
+call them: `compiled_rotation_exp` and its kin at the end of this module.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "axis_angle_matrix",
@@ -190,3 +193,10 @@ def rotation_angle_between(R_a, R_b) -> float:
     """
     d = np.linalg.norm(np.asarray(R_a, float) - np.asarray(R_b, float))
     return 2.0 * math.asin(min(1.0, d / (2.0 * math.sqrt(2.0))))
+
+
+# Compiled from the functions above (one source), for the compiled kernels that use them.
+compiled_rotation_exp = njit(cache=True)(rotation_exp)
+compiled_rotation_log = njit(cache=True)(rotation_log)
+compiled_matmul9 = njit(cache=True)(matmul9)
+compiled_rotation_error = njit(cache=True)(rotation_error)

@@ -1,24 +1,39 @@
-"""AnalyticIk: the pose command (p_WT, R_WT, psi) to joint commands, at 1 kHz."""
+"""AnalyticIk: the pose command (p_WT, R_WT, psi) to joint commands, at 1 kHz.
+
+A diagram of three systems, so that a tick costs one Python call:
+
+    [pose_command, last step] -> IkStream (core.ik_stream.ik_tick, compiled) -> step
+    step -> ZeroOrderHold (every period) -> last step
+    step -> Demultiplexer -> desired_state, desired_acceleration, speed_scale, status
+
+The step (core.ik_stream's layout) is the whole state of the stream; the hold stores it on
+each periodic update, as the emitted command the next solve starts from.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
 
+from srs_drake.core import ik_stream
 from srs_drake.core.callback_timing import timed
-from srs_drake.core.kinematics import IkError
+from srs_drake.core.ik_common import BRANCHES
 from srs_drake.core.pose import POSE_SIZE
-from srs_drake.core.so3 import rotation_error
 
 # Status codes of the last tick.
-OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = 0, 1, 2, 3, 4
+OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = (
+    ik_stream.OK,
+    ik_stream.HOLD_BAD_INPUT,
+    ik_stream.HOLD_NO_SOLUTION,
+    ik_stream.HOLD_LIMITS,
+    ik_stream.HOLD_JUMP,
+)
 
 
-class AnalyticIk(LeafSystem):
+class AnalyticIk(Diagram):
     """Joint commands from the vOTG's pose command by the analytic S-R-S IK (1 kHz).
 
     Its outputs are the IK of the current pose command on the branch of the initial
@@ -71,153 +86,71 @@ class AnalyticIk(LeafSystem):
         self._period = float(period)
         if not self._period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
-        self._arm = arm
-        self._branch = arm.branch(q0)
-        self._max_step = float(max_joint_step)
-        self._margin = float(governor_margin)
-        self._lo, self._hi = arm.q_lower.copy(), arm.q_upper.copy()
-        self._v_lim_dt = (arm.velocity_limits * self._period).tolist()
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
-        # State: the last emitted step, in named groups.
-        zeros = np.zeros(7)
-        self._groups = {
-            "q_d": self.DeclareDiscreteState(BasicVector(q0)),
-            "v_d": self.DeclareDiscreteState(BasicVector(zeros)),
-            "a_d": self.DeclareDiscreteState(BasicVector(zeros)),
-            # speed_scale, joint-speed ratio, and the ratio growth of the last unscaled step
-            "governor": self.DeclareDiscreteState(BasicVector(np.array([1.0, 0.0, 0.0]))),
-            # failures, code, governed ticks
-            "counters": self.DeclareDiscreteState(BasicVector(np.zeros(3))),
-        }
-        self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
-        self._step = self.DeclareCacheEntry(
-            description="ik_step",
-            value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(IkStep.initial(q0)), calc=self._calc_step
-            ),
-            prerequisites_of_calc={self._command.ticket(), self.xd_ticket()},
+        builder = DiagramBuilder()
+        branch = BRANCHES.index(tuple(arm.branch(q0)))
+        settings = ik_stream.settings(
+            arm, q0, self._period, float(max_joint_step), float(governor_margin), branch
         )
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        deps = {self._step.ticket()}
-        for name, size, calc in (
-            ("desired_state", 14, lambda s: s.q + s.v),
-            ("desired_acceleration", 7, lambda s: s.a),
-            ("speed_scale", 1, lambda s: [s.speed_scale]),
-            ("status", len(AnalyticIkStatus._fields), lambda s: list(s.status())),
+        stream = builder.AddNamedSystem("ik_stream", IkStream(arm.ik_kernel_constants, settings))
+        hold = builder.AddNamedSystem("last_step", ZeroOrderHold(self._period, ik_stream.STEP_SIZE))
+        # One input [pose command, last step]: one port evaluation per tick, not two.
+        stack = builder.AddNamedSystem("stack", Multiplexer([POSE_SIZE, ik_stream.STEP_SIZE]))
+        builder.Connect(stack.get_output_port(), stream.get_input_port())
+        builder.Connect(stream.get_output_port(), hold.get_input_port())
+        builder.Connect(hold.get_output_port(), stack.get_input_port(1))
+        builder.ExportInput(stack.get_input_port(0), "pose_command")
+        # The layout of core.ik_stream: q, v | a | scale | failures, code, ratio, governed |
+        # growth, started.
+        sizes = [14, 7, 1, len(AnalyticIkStatus._fields), 2]
+        split = builder.AddNamedSystem("split", Demultiplexer(sizes))
+        builder.Connect(stream.get_output_port(), split.get_input_port())
+        for i, name in enumerate(
+            ("desired_state", "desired_acceleration", "speed_scale", "status")
         ):
-            self.DeclareVectorOutputPort(name, size, self._output(calc), deps)
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.BuildInto(self)
 
     @property
     def period(self) -> float:
         return self._period
 
-    def _output(self, field_of_step):
-        def calc(context, output):
-            output.SetFromVector(field_of_step(self._step.Eval(context)))
 
-        return calc
+class IkStream(LeafSystem):
+    """The step of this tick (core.ik_stream.ik_tick) from [pose command (13), last step];
+    stateless (AnalyticIk holds the last step).
 
-    def _solve(self, command, q_prev):
-        """(q, code): the new joint command (a list), or None with the reason."""
-        c = command.tolist()
-        total = sum(c)
-        if total - total != 0.0 or not rotation_error(c[3:12]) <= 1e-6:
-            return None, HOLD_BAD_INPUT
-        try:
-            q = self._arm.ik_on_branch(
-                command[3:12].reshape(3, 3),
-                command[0:3],
-                c[12],
-                self._branch,
-                q_prev,
-            )
-        except IkError:
-            return None, HOLD_NO_SOLUTION
-        lo, hi, jump = self._lo_list, self._hi_list, self._max_step
-        for x, a, b, h in zip(q, lo, hi, q_prev):
-            if not a <= x <= b:
-                return None, HOLD_LIMITS
-            if not -jump <= x - h <= jump:
-                return None, HOLD_JUMP
-        return q, OK
+    .. pydrake_system::
 
-    def _last_step(self, context) -> IkStep:
-        def group(name):
-            return context.get_discrete_state(self._groups[name]).value().tolist()
+        name: IkStream
+        input_ports:
+        - command_and_last_step
+        output_ports:
+        - step
+    """
 
-        scale, ratio, growth = group("governor")
-        failures, code, governed = group("counters")
-        return IkStep(
-            group("q_d"), group("v_d"), group("a_d"), scale, failures, code, ratio, governed, growth
+    def __init__(self, constants, settings):
+        super().__init__()
+        self._constants = np.ascontiguousarray(constants, float)
+        self._settings = np.ascontiguousarray(settings, float)
+        self._work = np.empty((8, 8))
+        self._out = np.empty(ik_stream.STEP_SIZE)
+        self._input = self.DeclareVectorInputPort(
+            "command_and_last_step", POSE_SIZE + ik_stream.STEP_SIZE
         )
+        self.DeclareVectorOutputPort("step", ik_stream.STEP_SIZE, self._calc)
 
     @timed
-    def _calc_step(self, context, abstract_value):
-        last = self._last_step(context)
-        q_prev, v_prev = last.q, last.v
-        if self._command.HasValue(context):
-            q, code = self._solve(self._command.Eval(context), q_prev)
-        else:
-            q, code = None, HOLD_BAD_INPUT
-        if q is None:  # hold q_d with v_d = a_d = 0, and stop the vOTG
-            step = IkStep(
-                q_prev,
-                [0.0] * 7,
-                [0.0] * 7,
-                0.0,
-                last.failures + 1,
-                code,
-                0.0,
-                last.governed,
-                last.growth,
-            )
-        else:
-            inv = 1.0 / self._period
-            v = [(a - b) * inv for a, b in zip(q, q_prev)]
-            ratio = max(abs(a - b) / lim for a, b, lim in zip(q, q_prev, self._v_lim_dt))
-            # The vOTG adds up to one acceleration step on top of the scaled velocity: its
-            # size in joint-speed ratio is the growth measured on the last unscaled step
-            # (a scaled step hides it). Scale so that r + growth lands on the margin
-            # (0.98 / r when r is steady).
-            growth = max(0.0, ratio - last.ratio) if last.speed_scale == 1.0 else last.growth
-            scale, governed = 1.0, last.governed
-            if ratio + growth > 1.0:
-                scale = min(1.0, max(0.0, (self._margin - growth) / ratio))
-                governed += 1
-            a = [(x - y) * inv for x, y in zip(v, v_prev)]
-            step = IkStep(list(q), v, a, scale, last.failures, OK, ratio, governed, growth)
-        abstract_value.set_value(step)
-
-    def _update(self, context, discrete_state):
-        s = self._step.Eval(context)
-        g = self._groups
-        discrete_state.set_value(g["q_d"], s.q)
-        discrete_state.set_value(g["v_d"], s.v)
-        discrete_state.set_value(g["a_d"], s.a)
-        discrete_state.set_value(g["governor"], [s.speed_scale, s.ratio, s.growth])
-        discrete_state.set_value(g["counters"], [s.failures, s.code, s.governed])
-
-
-@dataclass
-class IkStep:
-    """The step AnalyticIk emits: joint commands, the governor's speed scale and counters."""
-
-    q: list  # q_d (7)
-    v: list  # v_d (7): the first difference of q_d
-    a: list  # a_d (7): the second difference
-    speed_scale: float
-    failures: float  # ticks held so far (this one included)
-    code: float  # OK or the HOLD_* reason of this tick
-    ratio: float  # joint-speed ratio r of this step
-    governed: float  # ticks the governor has slowed so far
-    growth: float  # the ratio growth of the last unscaled step
-
-    @staticmethod
-    def initial(q0) -> IkStep:
-        return IkStep(list(q0), [0.0] * 7, [0.0] * 7, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-    def status(self) -> AnalyticIkStatus:
-        return AnalyticIkStatus(self.failures, self.code, self.ratio, self.governed)
+    def _calc(self, context, output):
+        try:  # (HasValue first would cost a third of the tick)
+            x = self._input.Eval(context)
+        except RuntimeError:
+            if self._input.HasValue(context):  # an upstream failure: not ours to hide
+                raise
+            x = np.full(POSE_SIZE + ik_stream.STEP_SIZE, np.nan)  # not connected: hold
+            x[POSE_SIZE:] = 0.0
+        c = self._constants
+        ik_stream.ik_tick(c, self._settings, x[:POSE_SIZE], x[POSE_SIZE:], self._out, self._work)
+        output.SetFromVector(self._out)
 
 
 class AnalyticIkStatus(NamedTuple):

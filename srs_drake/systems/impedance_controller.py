@@ -1,14 +1,29 @@
-"""ImpedanceController: joint-space inverse-dynamics impedance control with gravity."""
+"""ImpedanceController: joint-space inverse-dynamics impedance control with gravity.
+
+The law is inverse dynamics with a linear desired acceleration, so the controller is a
+small stateless diagram of Drake's own C++ systems and costs the simulation no Python call
+per step:
+
+    [x, x_d, a_d] -> MatrixGain: vdot = a_d + K (q_d - q) + D (v_d - v)
+    (x, vdot) -> InverseDynamics (the plant's force elements, so gravity and joint
+                 damping, then CalcInverseDynamics) -> tau
+    tau (+ b h vdot) -> Saturation -> actuation;  tau -> SaturationFlags -> saturation
+
+Drake's InverseDynamicsController computes the same torque but carries a PID integral
+state (continuous, even with a zero integral gain), which would make plant + controller a
+hybrid system; this diagram keeps it a difference equation. The b h vdot branch exists
+only for a discrete plant with joint damping (see the class docstring); SaturationFlags is
+the one Python system and runs only when its port is read.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.multibody.tree import MultibodyForces_
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem_
+from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, Saturation
 from pydrake.systems.scalar_conversion import TemplateSystem
-
-from srs_drake.core.callback_timing import timed
 
 
 def impedance_gains(stiffness, damping_ratio):
@@ -21,129 +36,133 @@ def impedance_gains(stiffness, damping_ratio):
     return K, 2.0 * zeta * np.sqrt(K)
 
 
-class _ImpedanceLaw:
-    """The controller's computations, shared by every scalar type of ImpedanceController_."""
+class ImpedanceController(Diagram):
+    """tau = ID(q, v, a_d + K (q_d - q) + D (v_d - v)), gravity included, every step.
+
+    The plant's own inverse dynamics (Drake's InverseDynamics system), per-joint
+    stiffness K (1/s^2) and a damping ratio (D = 2 zeta sqrt(K)); the torque is clamped to
+    the effort limits (flagged per joint on `saturation`). With `plant_time_step` h > 0
+    (the simulated plant is discrete), joint damping b is compensated at the end-of-step
+    velocity, as Drake's discrete solver applies it implicitly: tau += b h vdot (nothing
+    changes for joints without damping; on light distal links with damping it matters).
+    Built from scalar-convertible systems (float, AutoDiffXd) so that Drake's Linearize
+    works on plant + controller.
+
+    .. pydrake_system::
+
+        name: ImpedanceController
+        input_ports:
+        - estimated_state
+        - desired_state
+        - desired_acceleration
+        output_ports:
+        - actuation
+        - saturation
+
+    estimated_state and desired_state are [q, v] (2 n); desired_acceleration is n and,
+    as for Drake's InverseDynamicsController, must be connected; with
+    has_reference_acceleration=False the port does not exist and a_d = 0. plant: a
+    finalized MultibodyPlant of the arm alone.
+    """
+
+    def __init__(
+        self,
+        plant,
+        stiffness,
+        damping_ratio,
+        effort_limits=None,
+        clamp: bool = True,
+        plant_time_step: float = 0.0,
+        has_reference_acceleration: bool = True,
+    ):
+        super().__init__()
+        if not plant.is_finalized():
+            raise ValueError("ImpedanceController needs a finalized plant")
+        n = plant.num_velocities()
+        K, D = impedance_gains(np.broadcast_to(stiffness, (n,)), damping_ratio)
+        self._K, self._D = K, D
+        self._plant = plant  # InverseDynamics refers to it: it must outlive this diagram
+        if effort_limits is None:
+            effort_limits = np.full(n, np.inf)
+            for i in plant.GetJointActuatorIndices():
+                act = plant.get_joint_actuator(i)
+                effort_limits[act.joint().velocity_start()] = act.effort_limit()
+        limits = np.asarray(effort_limits, float)
+        if limits.shape != (n,) or np.any(np.isnan(limits)) or np.any(limits < 0.0):
+            raise ValueError(f"effort_limits must be {n} numbers >= 0, got {effort_limits!r}")
+        self._limits = limits
+        b = _joint_damping(plant)
+        implicit = b * float(plant_time_step) if plant_time_step > 0 and b.any() else None
+
+        builder = DiagramBuilder()
+        # vdot = a_d + K (q_d - q) + D (v_d - v): one matrix on [x, x_d, a_d].
+        sizes = [2 * n, 2 * n] + ([n] if has_reference_acceleration else [])
+        names = ["estimated_state", "desired_state", "desired_acceleration"][: len(sizes)]
+        mux = builder.AddNamedSystem("stack", Multiplexer(sizes))
+        for i, name in enumerate(names):
+            builder.ExportInput(mux.get_input_port(i), name)
+        I = np.eye(n)
+        blocks = [-K * I, -D * I, K * I, D * I] + ([I] if has_reference_acceleration else [])
+        law = builder.AddNamedSystem("impedance_law", MatrixGain(np.hstack(blocks)))
+        builder.Connect(mux.get_output_port(), law.get_input_port())
+        vdot = law.get_output_port()
+        inverse = builder.AddNamedSystem("inverse_dynamics", InverseDynamics(plant))
+        builder.ConnectInput("estimated_state", inverse.get_input_port_estimated_state())
+        builder.Connect(vdot, inverse.get_input_port_desired_acceleration())
+        tau = inverse.get_output_port_generalized_force()
+        if implicit is not None:  # tau += b h vdot
+            gain = builder.AddNamedSystem("implicit_damping", MatrixGain(np.diag(implicit)))
+            total = builder.AddNamedSystem("add", Adder(2, n))
+            builder.Connect(vdot, gain.get_input_port())
+            builder.Connect(tau, total.get_input_port(0))
+            builder.Connect(gain.get_output_port(), total.get_input_port(1))
+            tau = total.get_output_port()
+        flags = builder.AddNamedSystem("saturation_flags", SaturationFlags(limits))
+        builder.Connect(tau, flags.get_input_port())
+        builder.ExportOutput(_clamped(builder, tau, limits) if clamp else tau, "actuation")
+        builder.ExportOutput(flags.get_output_port(), "saturation")
+        builder.BuildInto(self)
 
     @property
     def gains(self):
         return self._K.copy(), self._D.copy()
 
-    def _unclamped(self, context):
-        n = self._n
-        x = self._x.Eval(context)
-        xd = self._xd.Eval(context)
-        ad = self._ad.Eval(context) if self._ad.HasValue(context) else np.zeros(n)
-        self._plant.SetPositionsAndVelocities(self._ctx, x)
-        vdot = ad + self._K * (xd[:n] - x[:n]) + self._D * (xd[n:] - x[n:])
-        self._plant.CalcForceElementsContribution(self._ctx, self._forces)
-        tau = self._plant.CalcInverseDynamics(self._ctx, vdot, self._forces)
-        if self._implicit is not None:  # the discrete plant damps v_next = v + h vdot
-            tau = tau + self._implicit * vdot
-        return tau
-
-    @timed
-    def _calc_tau(self, context, output):
-        tau = self._unclamped(context)
-        if self._clamp and self._T is float:  # the same clamp, vectorised
-            tau = np.clip(tau, -self._limits, self._limits)
-        elif self._clamp:
-            tau = np.array(
-                [
-                    t if abs(_value(t)) <= lim else type(t)(np.sign(_value(t)) * lim)
-                    for t, lim in zip(tau, self._limits)
-                ]
-            )
-        output.SetFromVector(tau)
-
-    def _calc_saturation(self, context, output):
-        tau = self._unclamped(context)
-        sat = [1.0 if abs(_value(t)) > lim else 0.0 for t, lim in zip(tau, self._limits)]
-        output.SetFromVector(np.array([self._T(s) for s in sat]) if self._T is not float else sat)
+    @property
+    def effort_limits(self) -> np.ndarray:
+        return self._limits.copy()
 
 
-@TemplateSystem.define("ImpedanceController_", T_list=[float, AutoDiffXd])
-def ImpedanceController_(T):
-    class Impl(LeafSystem_[T], _ImpedanceLaw):
-        """tau = ID(q, v, a_d + K (q_d - q) + D (v_d - v)), gravity included, every step.
+def _clamped(builder, tau, limits):
+    sat = builder.AddNamedSystem("clamp", Saturation(-limits, limits))
+    builder.Connect(tau, sat.get_input_port())
+    return sat.get_output_port()
 
-        The plant's own inverse dynamics (CalcForceElementsContribution, so gravity and
-        joint damping, then CalcInverseDynamics), per-joint stiffness K (1/s^2) and a
-        damping ratio (D = 2 zeta sqrt(K)); the torque is clamped to the effort limits
-        (flagged per joint on `saturation`). With `plant_time_step` h > 0 (the simulated
-        plant is discrete), joint damping b is compensated at the end-of-step velocity,
-        as Drake's discrete solver applies it implicitly: tau += b h vdot (nothing changes
-        for joints without damping; on light distal links with damping it matters).
-        Scalar-convertible (float, AutoDiffXd) so that Drake's Linearize works on plant +
-        controller.
 
-        .. pydrake_system::
+@TemplateSystem.define("SaturationFlags_", T_list=[float, AutoDiffXd])
+def SaturationFlags_(T):
+    class Impl(LeafSystem_[T]):
+        """1 per joint whose torque magnitude exceeds its effort limit, else 0."""
 
-            name: ImpedanceController
-            input_ports:
-            - estimated_state
-            - desired_state
-            - desired_acceleration
-            output_ports:
-            - actuation
-            - saturation
-
-        estimated_state and desired_state are [q, v] (2 n); desired_acceleration is n
-        (zero when unconnected); plant: a finalized MultibodyPlant of the arm alone.
-        """
-
-        def _construct(
-            self,
-            plant,
-            stiffness,
-            damping_ratio,
-            effort_limits=None,
-            clamp=True,
-            plant_time_step=0.0,
-            converter=None,
-        ):
+        def _construct(self, limits, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if not plant.is_finalized():
-                raise ValueError("ImpedanceController needs a finalized plant")
-            self._plant_f = plant
-            self._T = T
-            self._plant = plant if T is float else plant.ToScalarType[T]()
-            self._ctx = self._plant.CreateDefaultContext()
-            self._forces = MultibodyForces_[T](self._plant)
-            n = plant.num_velocities()
-            self._n = n
-            self._stiffness = np.asarray(stiffness, float)
-            self._zeta = damping_ratio
-            self._K, self._D = impedance_gains(np.broadcast_to(stiffness, (n,)), damping_ratio)
-            if effort_limits is None:
-                effort_limits = np.full(n, np.inf)
-                for i in plant.GetJointActuatorIndices():
-                    act = plant.get_joint_actuator(i)
-                    effort_limits[act.joint().velocity_start()] = act.effort_limit()
-            self._limits = np.asarray(effort_limits, float)
-            self._clamp = bool(clamp)
-            self._time_step = float(plant_time_step)
-            b = _joint_damping(plant)
-            self._implicit = b * self._time_step if self._time_step > 0 and b.any() else None
-            self._x = self.DeclareVectorInputPort("estimated_state", 2 * n)
-            self._xd = self.DeclareVectorInputPort("desired_state", 2 * n)
-            self._ad = self.DeclareVectorInputPort("desired_acceleration", n)
-            tickets = {self._x.ticket(), self._xd.ticket(), self._ad.ticket()}
-            self.DeclareVectorOutputPort("actuation", n, self._calc_tau, tickets)
-            self.DeclareVectorOutputPort("saturation", n, self._calc_saturation, tickets)
+            self._limits = np.asarray(limits, float)
+            n = len(self._limits)
+            self._tau = self.DeclareVectorInputPort("tau", n)
+            self.DeclareVectorOutputPort("flags", n, self._calc)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(
-                self,
-                other._plant_f,
-                other._stiffness,
-                other._zeta,
-                other._limits,
-                other._clamp,
-                other._time_step,
-                converter=converter,
-            )
+            Impl._construct(self, other._limits, converter=converter)
+
+        def _calc(self, context, output):
+            tau = self._tau.Eval(context)
+            values = np.array([_value(t) for t in tau]) if T is not float else tau
+            flags = (np.abs(values) > self._limits).astype(float)
+            output.SetFromVector(flags if T is float else np.array([T(f) for f in flags]))
 
     return Impl
+
+
+SaturationFlags = SaturationFlags_[None]
 
 
 def _joint_damping(plant) -> np.ndarray:
@@ -160,6 +179,3 @@ def _joint_damping(plant) -> np.ndarray:
 
 def _value(t):
     return t.value() if hasattr(t, "value") else float(t)
-
-
-ImpedanceController = ImpedanceController_[None]

@@ -110,7 +110,12 @@ def tracking_bode(q_task, stiffness=400.0, damping_ratio=1.0, time_step=1e-3, jo
     builder = DiagramBuilder()
     plant, _, inst = add_arm_plant(builder, time_step=time_step, q0=q_task)
     ctrl = builder.AddSystem(
-        ImpedanceController(make_controller_plant(ARM), stiffness, damping_ratio)
+        ImpedanceController(
+            make_controller_plant(ARM),
+            stiffness,
+            damping_ratio,
+            has_reference_acceleration=False,
+        )
     )
     builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
     builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(inst))

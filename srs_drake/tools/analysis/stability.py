@@ -24,7 +24,8 @@ import numpy as np
 
 from srs_drake.core.kinematics import IkError, SrsArm
 from srs_drake.core.reaction import RvgParams, RvgState, reaction, update_target
-from srs_drake.core.votg import LinearGroup, rotation_exp, rotation_log
+from srs_drake.core.so3 import rotation_exp, rotation_log
+from srs_drake.core.votg import LinearGroup
 
 # ---------------------------------------------------------------- (a) the closed loop
 
@@ -78,7 +79,12 @@ def linearize_closed_loop(
     builder = DiagramBuilder()
     plant, _, inst = add_arm_plant(builder, time_step=time_step, model=model, q0=q_task)
     ctrl = builder.AddSystem(
-        ImpedanceController(make_controller_plant(model), stiffness, damping_ratio)
+        ImpedanceController(
+            make_controller_plant(model),
+            stiffness,
+            damping_ratio,
+            has_reference_acceleration=False,
+        )
     )
     src = builder.AddSystem(ConstantVectorSource(np.r_[q_task, np.zeros(7)]))
     builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))

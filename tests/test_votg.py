@@ -12,6 +12,7 @@ from srs_drake.core.votg import (
     LinearGroup,
     OrientationGroup,
     paper_algorithm1,
+    vector_norm,
     votg_step,
 )
 
@@ -394,6 +395,34 @@ def test_speed_scale_slows_every_group_and_is_reported():
     assert np.linalg.norm(np.array(slow.position.V) - 0.8 * V_before) <= slow.position.a * (
         1 + 1e-9
     )
+
+
+# ---------------------------------------------------------------- the compiled norm
+
+
+def test_vector_norm_is_math_hypot_bit_for_bit():
+    """The synchronised step's norm (compiled) must equal CPython's correctly rounded
+    math.hypot, which the Python step used: 30,000 vectors of 2, 3 and 7 components over
+    400 decades, with components of mixed size, plus the special values."""
+    rng = np.random.default_rng(17)
+    for n in (2, 3, 7):
+        size = 10.0 ** rng.uniform(-200.0, 200.0, (10000, 1))
+        spread = rng.uniform(0.0, 1.0, (10000, n)) ** rng.integers(1, 12, (10000, 1))
+        for row in rng.normal(0.0, 1.0, (10000, n)) * size * spread:
+            assert vector_norm(row) == math.hypot(*row.tolist()), row
+    specials = [
+        [3.0, 4.0],
+        [0.0, 0.0, 0.0],
+        [-0.0, 2.5],
+        [1e-310, 3e-310, 2e-320],
+        [1e308, 1e308],
+        [math.inf, math.nan],
+        [math.nan, 1.0],
+        [7.0],
+    ]
+    for row in specials:
+        a, b = vector_norm(np.array(row)), math.hypot(*row)
+        assert a == b or (math.isnan(a) and math.isnan(b)), row
 
 
 # ---------------------------------------------------------------- the printed Algorithm 1

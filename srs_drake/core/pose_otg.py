@@ -13,14 +13,25 @@ where it is.
 
 from dataclasses import dataclass
 
+import numpy as np
+from numba import njit
+
 from srs_drake.core.checks import Parameters
+from srs_drake.core.pose import POSE_OK, pose_check
+from srs_drake.core.so3 import require_rotation
 from srs_drake.core.votg import (
+    ARRIVED,
     DEFAULT_TOLERANCE,
-    LinearGroup,
-    OrientationGroup,
+    STOPPED,
+    apply_rotation_step,
     check_positive,
     check_speed,
-    tick,
+    check_tolerance,
+    check_vector,
+    linear_step,
+    remaining_rotation,
+    rotation_step,
+    tick_n,
 )
 
 __all__ = ["PoseOtg", "PoseOtgLimits", "PoseOtgState", "VotgConfig"]
@@ -63,10 +74,155 @@ class PoseOtgState:
     scaled_ticks: int  # ticks on which the speed governor slowed the command
 
 
+# ---------------------------------------------------------------- the compiled step
+#
+# The state of the pose vOTG is two float arrays (so that VectorOtg keeps them as two
+# discrete groups and a tick is one compiled call on them in place): the command pose
+# vector (13: p_WT, R_WT row-major, psi) and the rest, laid out as below.
+STEP_P, STEP_W, STEP_PSI = 0, 3, 6  # the last step: position, rotation vector, psi
+TARGET = 7  # the target pose vector (13)
+MOVING = 20  # position, orientation, arm angle: 1.0 while moving
+SCALED_TICKS = 23  # ticks on which the speed governor slowed the command
+REJECTED = 24  # targets refused (NaN, not a rotation): VectorOtg's count
+LAST_GOOD = 25  # the last command followed with a speed scale > 0 (13): VectorOtg's
+REST_SIZE = 38
+# The settings array: a and v per tick for each group, the tolerance, synchronised or not.
+A_P, V_P, A_O, V_O, A_Q, V_Q, TOL, SYNC = range(8)
+
+
+@njit(cache=True)
+def _set_group_target(rest, start, t, first, n) -> bool:
+    for i in range(n):
+        if t[first + i] != rest[TARGET + first + i]:
+            break
+    else:
+        return False  # the same target resent
+    for i in range(n):
+        rest[TARGET + first + i] = t[first + i]
+    rest[MOVING + start] = 1.0
+    return True
+
+
+@njit(cache=True)
+def set_targets(rest, t) -> bool:
+    """Stores the target pose vector t (13, already checked) group by group; a group whose
+    target changed starts moving. Returns whether any changed."""
+    changed = _set_group_target(rest, 0, t, 0, 3)
+    changed |= _set_group_target(rest, 1, t, 3, 9)
+    changed |= _set_group_target(rest, 2, t, 12, 1)
+    return changed
+
+
+@njit(cache=True)
+def pose_step(command, rest, k, s) -> None:
+    """One tick of the pose vOTG in place (k: the settings array; s: the speed scale)."""
+    if not 0.0 <= s <= 1.0:  # NaN or out of range: no scaling beyond [0, 1]
+        s = 0.0 if s < 0.0 else 1.0
+    moving = rest[MOVING] != 0.0 or rest[MOVING + 1] != 0.0 or rest[MOVING + 2] != 0.0
+    if s < 1.0 and moving:
+        rest[SCALED_TICKS] += 1.0
+    if k[SYNC] != 0.0 and moving:
+        _step_synchronized(command, rest, k, s)
+        return
+    # Each group: (first command index, size, first step index, a, v); the orientation
+    # group (1) steps on SO(3).
+    for g in range(3):
+        c0, n, v0 = (0, 3, STEP_P) if g == 0 else (3, 9, STEP_W) if g == 1 else (12, 1, STEP_PSI)
+        V = rest[v0 : v0 + (1 if g == 2 else 3)]
+        if rest[MOVING + g] == 0.0:
+            V[:] = 0.0
+            continue
+        P, T = command[c0 : c0 + n], rest[TARGET + c0 : TARGET + c0 + n]
+        a, v, tol = k[2 * g], k[2 * g + 1], k[TOL]
+        still = (
+            rotation_step(P, V, T, a, v, tol, s) if g == 1 else linear_step(P, V, T, a, v, tol, s)
+        )
+        rest[MOVING + g] = 1.0 if still else 0.0
+
+
+@njit(cache=True)
+def _step_synchronized(command, rest, k, s) -> None:
+    """One vOTG on the stacked displacement, each group normalised by its own a."""
+    ap, ao, aq = k[A_P], k[A_O], k[A_Q]
+    target = rest[TARGET : TARGET + 13]
+    w0, w1, w2 = remaining_rotation(target[3:12], command[3:12])
+    e = np.empty(7)
+    V = np.empty(7)
+    for i in range(3):
+        e[i] = (target[i] - command[i]) / ap
+        V[i] = rest[STEP_P + i] / ap
+        V[3 + i] = rest[STEP_W + i] / ao
+    e[3], e[4], e[5] = w0 / ao, w1 / ao, w2 / ao
+    e[6] = (target[12] - command[12]) / aq
+    V[6] = rest[STEP_PSI] / aq
+    v = min(k[V_P] / ap, k[V_O] / ao, k[V_Q] / aq)
+    if s < 1.0:
+        for i in range(7):
+            V[i] = s * V[i]
+        v *= s
+    # The normalised problem has a = 1; its tolerance is the tightest group's.
+    out = np.empty(7)
+    status = tick_n(e, V, 1.0, v, k[TOL] / max(ap, ao, aq), out)
+    W = rest[STEP_W : STEP_W + 3]
+    if status == STOPPED:
+        for i in range(3):
+            command[i] = target[i]
+            rest[STEP_P + i] = 0.0
+        command[12] = target[12]
+        rest[STEP_PSI] = 0.0
+        apply_rotation_step(command[3:12], W, target[3:12], STOPPED, 0.0, 0.0, 0.0)
+        rest[MOVING : MOVING + 3] = 0.0
+        return
+    for i in range(3):
+        rest[STEP_P + i] = out[i] * ap
+    rest[STEP_PSI] = out[6] * aq
+    apply_rotation_step(
+        command[3:12], W, target[3:12], status, out[3] * ao, out[4] * ao, out[5] * ao
+    )
+    for i in (0, 1, 2, 12):
+        j = STEP_PSI if i == 12 else STEP_P + i
+        command[i] = target[i] if status == ARRIVED else command[i] + rest[j]
+    rest[MOVING : MOVING + 3] = 1.0
+
+
+@njit(cache=True)
+def vector_otg_tick(command, rest, k, target, has_target, scale, tol) -> None:
+    """VectorOtg's tick in place: a new target (checked with pose_check to tol; a bad one
+    is counted and ignored), the hold restart (scale 0: restart at rest from the last
+    command the IK followed), then pose_step."""
+    if has_target:
+        for i in range(13):
+            if target[i] != rest[TARGET + i]:  # a new target (the same one resent: no-op)
+                if pose_check(target, tol) == POSE_OK:
+                    set_targets(rest, target)
+                else:
+                    rest[REJECTED] += 1.0
+                break
+    good = rest[LAST_GOOD : LAST_GOOD + 13]
+    if scale > 0.0:
+        good[:] = command
+    else:
+        for i in range(13):
+            if good[i] != command[i]:
+                # The IK holds: it cannot follow this command. Restart at rest from the
+                # last command it followed, so that the command cannot stop for good on a
+                # pose the IK cannot solve (the hold would never end); the target is kept.
+                command[:] = good
+                rest[STEP_P : STEP_PSI + 1] = 0.0
+                rest[MOVING : MOVING + 3] = 1.0
+                break
+    pose_step(command, rest, k, scale)
+
+
+# ---------------------------------------------------------------- the Python face
+
+
 class PoseOtg:
     """The vOTG of the commanded pose: three groups (see the module docstring).
 
-    dt and synchronized default to the config's period and synchronized.
+    dt and synchronized default to the config's period and synchronized. Its state is the
+    two arrays of the compiled step (`command`, `rest`); `position`, `orientation` and
+    `arm_angle` are read-only views of the groups.
     """
 
     def __init__(
@@ -83,95 +239,105 @@ class PoseOtg:
         dt = lim.period if dt is None else dt
         self.limits = lim
         self.dt = check_positive("dt", dt)
-        self.position = LinearGroup(p_WT, lim.position_a_max, dt, lim.position_v_max, tol)
-        if self.position.n != 3:
-            raise ValueError(f"p_WT must have 3 components, got {self.position.n}")
-        self.orientation = OrientationGroup(
-            R_WT, lim.orientation_a_max, dt, lim.orientation_v_max, tol
-        )
-        self.arm_angle = LinearGroup([psi], lim.arm_angle_a_max, dt, lim.arm_angle_v_max, tol)
+        p = check_vector("position", p_WT)
+        if len(p) != 3:
+            raise ValueError(f"p_WT must have 3 components, got {len(p)}")
+        R = require_rotation("R", R_WT)
+        psi = check_vector("position", [psi], 1)
+        self.command = np.array([*p, *R, *psi])
+        self.rest = np.zeros(REST_SIZE)
+        self.rest[TARGET : TARGET + 13] = self.command
+        self.rest[LAST_GOOD : LAST_GOOD + 13] = self.command
+        k = []
+        for name in ("position", "orientation", "arm_angle"):
+            a = check_positive("a_max", getattr(lim, f"{name}_a_max")) * self.dt * self.dt
+            k += [a, check_speed("v_max", getattr(lim, f"{name}_v_max")) * self.dt]
+            check_tolerance(tol, a)
         self.synchronized = bool(lim.synchronized if synchronized is None else synchronized)
+        self.settings = np.array([*k, tol, float(self.synchronized)])
         self.tol = tol
-        self.scaled_ticks = 0  # ticks on which the speed governor slowed the command
+        self.position = _GroupView(self, 0, slice(0, 3), STEP_P, 3)
+        self.orientation = _GroupView(self, 1, slice(3, 12), STEP_W, 3)
+        self.arm_angle = _GroupView(self, 2, slice(12, 13), STEP_PSI, 1)
 
     @property
     def moving(self) -> bool:
-        return self.position.moving or self.orientation.moving or self.arm_angle.moving
+        return bool(self.rest[MOVING : MOVING + 3].any())
+
+    @property
+    def scaled_ticks(self) -> int:
+        """Ticks on which the speed governor slowed the command."""
+        return int(self.rest[SCALED_TICKS])
 
     def set_target(self, p_WT, R_WT, psi) -> bool:
         """New target; resending the same one is a no-op. Returns True if anything changed."""
-        changed = self.position.set_target(p_WT)
-        changed |= self.orientation.set_target(R_WT)
-        changed |= self.arm_angle.set_target([psi])
-        return changed
+        t = np.empty(13)
+        t[0:3] = check_vector("target", p_WT, 3)
+        t[3:12] = require_rotation("R_target", R_WT)
+        t[12] = check_vector("target", [psi], 1)[0]
+        return set_targets(self.rest, t)
 
     def step(self, speed_scale: float = 1.0):
         """One tick. Returns (p, R (9 floats), psi)."""
-        s = float(speed_scale)
-        if not 0.0 <= s <= 1.0:  # NaN or out of range: no scaling beyond [0, 1]
-            s = 0.0 if s < 0.0 else 1.0
-        if s < 1.0 and self.moving:
-            self.scaled_ticks += 1
-        if self.synchronized:
-            self._step_synchronized(s)
-        else:
-            self.position.step(s)
-            self.orientation.step(s)
-            self.arm_angle.step(s)
-        return self.position.P, self.orientation.R, self.arm_angle.P[0]
-
-    def _step_synchronized(self, s: float) -> None:
-        p, o, q = self.position, self.orientation, self.arm_angle
-        if not self.moving:
-            p.step(), o.step(), q.step()
-            return
-        scales = (p.a, o.a, q.a)
-        e = (
-            [(x - y) / p.a for x, y in zip(p.target, p.P)]
-            + [x / o.a for x in o.remaining()]
-            + [(q.target[0] - q.P[0]) / q.a]
-        )
-        V = [x / p.a for x in p.V] + [x / o.a for x in o.V] + [q.V[0] / q.a]
-        v = min(p.v / p.a, o.v / o.a, q.v / q.a)
-        if s < 1.0:
-            V = [s * x for x in V]
-            v *= s
-        # The normalised problem has a = 1; its tolerance is the tightest group's.
-        out = tick(e, V, 1.0, v, self.tol / max(scales))
-        if out is None:
-            for g in (p, q):
-                g.P, g.V, g.moving = list(g.target), [0.0] * g.n, False
-            o.apply_step(None)
-            return
-        Vn, arrived = out
-        p.V = [x * p.a for x in Vn[0:3]]
-        q.V = [Vn[6] * q.a]
-        o.apply_step(([x * o.a for x in Vn[3:6]], arrived))
-        for g in (p, q):
-            g.P = list(g.target) if arrived else [x + y for x, y in zip(g.P, g.V)]
-        p.moving = q.moving = o.moving = True
+        pose_step(self.command, self.rest, self.settings, float(speed_scale))
+        c = self.command.tolist()
+        return c[0:3], tuple(c[3:12]), c[12]
 
     def velocity(self):
         """(v_WT (3), w_WT (3), psi_dot) in SI units."""
         return self.position.velocity, self.orientation.angular_velocity, self.arm_angle.velocity[0]
 
     def get_state(self) -> PoseOtgState:
-        """The generator's state, so that a Drake system can keep it in its context."""
-        p, o, q = self.position, self.orientation, self.arm_angle
+        """The generator's state as named groups (lists)."""
+        r = self.rest.tolist()
         return PoseOtgState(
-            command=[*p.P, *o.R, q.P[0]],
-            step=[*p.V, *o.V, q.V[0]],
-            target=[*p.target, *o.target, q.target[0]],
-            moving=[float(p.moving), float(o.moving), float(q.moving)],
-            scaled_ticks=self.scaled_ticks,
+            command=self.command.tolist(),
+            step=r[STEP_P : STEP_PSI + 1],
+            target=r[TARGET : TARGET + 13],
+            moving=r[MOVING : MOVING + 3],
+            scaled_ticks=int(r[SCALED_TICKS]),
         )
 
     def set_state(self, s: PoseOtgState) -> None:
         """Inverse of get_state (no validation: the state came from get_state)."""
-        p, o, q = self.position, self.orientation, self.arm_angle
-        c, v, t = list(s.command), list(s.step), list(s.target)
-        p.P, o.R, q.P = c[0:3], tuple(c[3:12]), [c[12]]
-        p.V, o.V, q.V = v[0:3], v[3:6], [v[6]]
-        p.target, o.target, q.target = t[0:3], tuple(t[3:12]), [t[12]]
-        p.moving, o.moving, q.moving = (m != 0.0 for m in s.moving)
-        self.scaled_ticks = int(s.scaled_ticks)
+        self.command[:] = s.command
+        self.rest[STEP_P : STEP_PSI + 1] = s.step
+        self.rest[TARGET : TARGET + 13] = s.target
+        self.rest[MOVING : MOVING + 3] = [float(m != 0.0) for m in s.moving]
+        self.rest[SCALED_TICKS] = s.scaled_ticks
+
+
+class _GroupView:
+    """One group of a PoseOtg, read-only: P (or R), V (per tick), target, moving, a, v."""
+
+    def __init__(self, otg: PoseOtg, index: int, where: slice, step: int, n: int):
+        self._otg, self._i, self._where, self._step, self.n = otg, index, where, step, n
+        self.a, self.v = otg.settings[2 * index], otg.settings[2 * index + 1]
+        self.dt = otg.dt
+
+    @property
+    def P(self) -> list[float]:
+        return self._otg.command[self._where].tolist()
+
+    @property
+    def R(self) -> tuple[float, ...]:
+        return tuple(self.P)
+
+    @property
+    def V(self) -> list[float]:
+        return self._otg.rest[self._step : self._step + self.n].tolist()
+
+    @property
+    def target(self) -> list[float]:
+        w = self._where
+        return self._otg.rest[TARGET + w.start : TARGET + w.stop].tolist()
+
+    @property
+    def moving(self) -> bool:
+        return bool(self._otg.rest[MOVING + self._i])
+
+    @property
+    def velocity(self) -> list[float]:
+        return [x / self.dt for x in self.V]
+
+    angular_velocity = velocity

@@ -16,19 +16,22 @@ SO(3) through the rotation vector of R_target R^T, arm angle in R) has its own i
 limits (the paper's independent groups), or all three move in a synchronised mode
 (core.pose_otg), which also applies the joint-speed governor's speed scale.
 
-Everything is plain Python floats: a 3-vector in numpy is mostly call overhead.
+The tick, the group steps and the norm are compiled with numba (one source: the Python
+classes call the compiled functions), so that the 1 kHz pose step is one compiled call.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from srs_drake.core.so3 import (
-    matmul9,
-    matmul9_transpose,
+    compiled_matmul9,
+    compiled_rotation_exp,
+    compiled_rotation_log,
     require_rotation,
-    rotation_exp,
-    rotation_log,
 )
 
 __all__ = [
@@ -62,7 +65,7 @@ def check_speed(name: str, value) -> float:
     return x
 
 
-def _check_vector(name: str, values, n: int | None = None) -> list[float]:
+def check_vector(name: str, values, n: int | None = None) -> list[float]:
     if hasattr(values, "tolist"):  # numpy
         v = values.tolist()
         if not isinstance(v, list):
@@ -97,8 +100,14 @@ def check_tolerance(tol: float, a: float) -> float:
 
 
 # ---------------------------------------------------------------- the per-tick rule
+#
+# Compiled (numba): the 1 kHz systems call these in one compiled pose step (core.pose_otg);
+# the groups below and votg_step call the same functions from Python.
+
+STOPPED, MOVING, ARRIVED = 0, 1, 2  # what a tick did: stop, move, dead-beat arrival
 
 
+@njit(cache=True)
 def _braking_speed(d: float, a: float) -> float:
     """Largest next-tick speed from which the point still stops exactly within d."""
     m = math.floor((math.sqrt(1.0 + 8.0 * d / a) - 1.0) * 0.5)
@@ -112,6 +121,7 @@ def _braking_speed(d: float, a: float) -> float:
     return d / (m + 1) + a * m * 0.5
 
 
+@njit(cache=True)
 def _desired_speed(d: float, a: float, v: float) -> float:
     """min(d, v_b, v): the dead-beat step, the braking speed, the velocity limit."""
     v_des = _braking_speed(d, a)
@@ -122,41 +132,104 @@ def _desired_speed(d: float, a: float, v: float) -> float:
     return v_des
 
 
-def tick(e: list[float], V: list[float], a: float, v: float, tol: float):
-    """One corrected vOTG tick in per-tick units.
+@njit(cache=True)
+def _split(x: float):
+    """x = hi + lo exactly, each with at most 26 significant bits (Veltkamp)."""
+    c = 134217729.0 * x  # 2^27 + 1
+    hi = c - (c - x)
+    return hi, x - hi
 
-    Returns (V_next, arrived) with arrived = True when the step is the dead-beat one
-    (P + V_next lands on the target), or None when the group stops (d, s <= tol).
+
+@njit(cache=True)
+def _square(x: float):
+    """x^2 = p + q exactly (Dekker's product)."""
+    p = x * x
+    hi, lo = _split(x)
+    return p, ((hi * hi - p) + 2.0 * hi * lo) + lo * lo
+
+
+@njit(cache=True)
+def vector_norm(x) -> float:
+    """The Euclidean norm of a float array, correctly rounded in practice.
+
+    The squares are summed exactly enough (each square split into two floats, the sum
+    compensated), then one Newton correction of the square root. CPython's math.hypot is
+    correctly rounded too, so the two agree bit for bit: 0 differences on 10^6 random
+    vectors of 2, 3 and 7 components over 15 decades (and the tests check 30,000). The
+    synchronised vOTG uses it so that its compiled step equals the Python one it replaced.
     """
-    d = math.hypot(*e)
-    s = math.hypot(*V)
-    if d <= tol and s <= tol:
-        return None
+    n = len(x)
+    big = 0.0
+    nan = False
+    for i in range(n):
+        a = abs(x[i])
+        if a != a:
+            nan = True
+        elif a > big:
+            big = a
+    if big == math.inf:
+        return big
+    if nan:
+        return math.nan
+    if big == 0.0 or n == 1:
+        return big
+    _, e = math.frexp(big)
+    # Scale by 2^-e (exact) so that every component is below 1; in two factors, so that
+    # neither overflows for subnormal inputs.
+    s1 = math.ldexp(1.0, -(e // 2))
+    s2 = math.ldexp(1.0, -e + e // 2)
+    hi, lo = 0.0, 0.0
+    for i in range(n):
+        p, q = _square(x[i] * s1 * s2)
+        t = hi + p  # two-sum: hi + p = t + (the error) exactly
+        z = t - hi
+        lo += ((hi - (t - z)) + (p - z)) + q
+        hi = t
+    h = math.sqrt(hi + lo)
+    p, q = _square(h)
+    h += (((hi - p) - q) + lo) / (2.0 * h)
+    return math.ldexp(h, e)
+
+
+@njit(cache=True)
+def tick_n(e, V, a: float, v: float, tol: float, out) -> int:
+    """One corrected vOTG tick on R^n in per-tick units: writes V_next into out and returns
+    STOPPED (d, s <= tol: out is not written), MOVING, or ARRIVED (the dead-beat step: P +
+    V_next lands on the target)."""
+    n = len(e)
+    d = vector_norm(e)
+    if d <= tol and vector_norm(V) <= tol:
+        return STOPPED
+    v_des = 0.0
     if d > tol:
         v_des = _desired_speed(d, a, v)
         k = v_des / d
-        Vs = [k * x for x in e]
+        for i in range(n):
+            out[i] = k * e[i]
     else:
-        v_des = 0.0
-        Vs = [0.0] * len(e)
-    dV = [x - y for x, y in zip(Vs, V)]
-    n = math.hypot(*dV)
+        out[:] = 0.0
+    dV = np.empty(n)
+    for i in range(n):
+        dV[i] = out[i] - V[i]
+    m = vector_norm(dV)
     # Relative slack so that round-off cannot spoil the exact dead-beat arrival: with
     # positions near 1 m, one ulp is ~1e-10 of a = 2e-6 m per tick. It equals the 1e-9
     # to which the acceleration bound P1 is stated.
-    if n <= a * (1.0 + 1e-9):
-        return Vs, v_des == d
-    k = a / n
-    return [y + k * x for x, y in zip(dV, V)], False
+    if m <= a * (1.0 + 1e-9):
+        return ARRIVED if v_des == d else MOVING
+    k = a / m
+    for i in range(n):
+        out[i] = V[i] + k * dV[i]
+    return MOVING
 
 
-def _tick3(e, V, a, v, tol):
-    """_tick unrolled for 3-vectors (the position and orientation groups)."""
-    e0, e1, e2 = e
-    V0, V1, V2 = V
+@njit(cache=True)
+def tick3(e0, e1, e2, V0, V1, V2, a, v, tol):
+    """tick_n unrolled for 3-vectors (the position and orientation groups):
+    (status, V_next)."""
     d = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     if d <= tol and math.sqrt(V0 * V0 + V1 * V1 + V2 * V2) <= tol:
-        return None
+        return STOPPED, 0.0, 0.0, 0.0
     if d > tol:
         v_des = _desired_speed(d, a, v)
         k = v_des / d
@@ -166,18 +239,18 @@ def _tick3(e, V, a, v, tol):
         S0 = S1 = S2 = 0.0
     D0, D1, D2 = S0 - V0, S1 - V1, S2 - V2
     n = math.sqrt(D0 * D0 + D1 * D1 + D2 * D2)
-    if n <= a * (1.0 + 1e-9):  # see _tick
-        return [S0, S1, S2], v_des == d
+    if n <= a * (1.0 + 1e-9):  # see tick_n
+        return (ARRIVED if v_des == d else MOVING), S0, S1, S2
     k = a / n
-    return [V0 + k * D0, V1 + k * D1, V2 + k * D2], False
+    return MOVING, V0 + k * D0, V1 + k * D1, V2 + k * D2
 
 
-def _tick1(e, V, a, v, tol):
-    """_tick for one number (the arm angle)."""
-    e0, V0 = e[0], V[0]
+@njit(cache=True)
+def tick1(e0, V0, a, v, tol):
+    """tick_n for one number (the arm angle): (status, V_next)."""
     d = e0 if e0 >= 0.0 else -e0
     if d <= tol and (V0 if V0 >= 0.0 else -V0) <= tol:
-        return None
+        return STOPPED, 0.0
     if d > tol:
         v_des = _desired_speed(d, a, v)
         S0 = v_des if e0 > 0.0 else -v_des
@@ -185,18 +258,91 @@ def _tick1(e, V, a, v, tol):
         v_des = S0 = 0.0
     D0 = S0 - V0
     if (D0 if D0 >= 0.0 else -D0) <= a * (1.0 + 1e-9):
-        return [S0], v_des == d
-    return [V0 + (a if D0 > 0.0 else -a)], False
+        return (ARRIVED if v_des == d else MOVING), S0
+    return MOVING, V0 + (a if D0 > 0.0 else -a)
 
 
-_TICKS = {1: _tick1, 3: _tick3}
+def tick(e: list[float], V: list[float], a: float, v: float, tol: float):
+    """One corrected vOTG tick in per-tick units (tick_n from Python).
+
+    Returns (V_next, arrived) with arrived = True when the step is the dead-beat one
+    (P + V_next lands on the target), or None when the group stops (d, s <= tol).
+    """
+    out = np.empty(len(e))
+    status = tick_n(np.asarray(e, float), np.asarray(V, float), a, v, tol, out)
+    if status == STOPPED:
+        return None
+    return out.tolist(), status == ARRIVED
 
 
-def _floats(values) -> list[float]:
-    try:
-        return list(map(float, values))
-    except TypeError:  # one number (also a 0-d array)
-        return [float(values)]
+@njit(cache=True)
+def linear_step(P, V, target, a, v, tol, s) -> bool:
+    """One tick of a moving group on R^n, in place on its command P and last step V (per
+    tick); s in [0, 1] scales V and v first. Returns whether it still moves."""
+    n = len(P)
+    if s < 1.0:
+        for i in range(n):
+            V[i] = s * V[i]
+        v *= s
+    if n == 3:
+        status, V[0], V[1], V[2] = tick3(
+            target[0] - P[0], target[1] - P[1], target[2] - P[2], V[0], V[1], V[2], a, v, tol
+        )
+    elif n == 1:
+        status, V[0] = tick1(target[0] - P[0], V[0], a, v, tol)
+    else:
+        out = np.empty(n)
+        status = tick_n(target - P, V, a, v, tol, out)
+        if status != STOPPED:
+            V[:] = out
+    if status == STOPPED:
+        P[:] = target
+        V[:] = 0.0
+        return False
+    if status == ARRIVED:
+        P[:] = target
+    else:
+        for i in range(n):
+            P[i] = P[i] + V[i]
+    return True
+
+
+@njit(cache=True)
+def remaining_rotation(target, R):
+    """Rotation vector of R_target R^T (what is left to turn, world frame)."""
+    Rt = (R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8])
+    return compiled_rotation_log(compiled_matmul9(target, Rt))
+
+
+@njit(cache=True)
+def apply_rotation_step(R, V, target, status, W0, W1, W2) -> bool:
+    """R <- Exp(W) R after a tick that returned status and step W (in place on R and V);
+    the target itself on arrival or stop. Returns whether the group still moves."""
+    if status == STOPPED:
+        R[:] = target
+        V[:] = 0.0
+        return False
+    V[0], V[1], V[2] = W0, W1, W2
+    if status == ARRIVED:
+        R[:] = target
+    else:
+        M = compiled_matmul9(compiled_rotation_exp((W0, W1, W2)), R)
+        for i in range(9):
+            R[i] = M[i]
+    return True
+
+
+@njit(cache=True)
+def rotation_step(R, V, target, a, v, tol, s) -> bool:
+    """linear_step on SO(3): e = Log(R_target R^T), R <- Exp(V) R (R, target: 9 floats
+    row-major; V the rotation vector per tick, world frame)."""
+    if s < 1.0:
+        for i in range(3):
+            V[i] = s * V[i]
+        v *= s
+    e0, e1, e2 = remaining_rotation(target, R)
+    status, W0, W1, W2 = tick3(e0, e1, e2, V[0], V[1], V[2], a, v, tol)
+    return apply_rotation_step(R, V, target, status, W0, W1, W2)
 
 
 def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT_TOLERANCE):
@@ -228,55 +374,47 @@ def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT
         raise ValueError(f"{bad} must have {n} components like position")
     total = sum(P) + sum(P_t) + sum(Vsi)
     if total - total != 0.0:  # NaN or inf in one of them
-        _check_vector("position", P), _check_vector("target", P_t)
-        _check_vector("velocity", Vsi)
+        check_vector("position", P), check_vector("target", P_t)
+        check_vector("velocity", Vsi)
     a = a_max * dt * dt
     if tol != DEFAULT_TOLERANCE or a <= 1e3 * DEFAULT_TOLERANCE:
         tol = check_tolerance(tol, a)
-    if n == 3:
-        out = _tick3(
-            (P_t[0] - P[0], P_t[1] - P[1], P_t[2] - P[2]),
-            (Vsi[0] * dt, Vsi[1] * dt, Vsi[2] * dt),
-            a,
-            v_max * dt,
-            tol,
-        )
-    else:
-        out = _TICKS.get(n, tick)(
-            [x - y for x, y in zip(P_t, P)], [x * dt for x in Vsi], a, v_max * dt, tol
-        )
-    if out is None:
-        return P_t, [0.0] * n, False
-    V_next, arrived = out
-    if arrived:
-        P_next = P_t
-    elif n == 3:
-        P_next = [P[0] + V_next[0], P[1] + V_next[1], P[2] + V_next[2]]
-    else:
-        P_next = [x + y for x, y in zip(P, V_next)]
-    inv = 1.0 / dt
-    return P_next, [x * inv for x in V_next], True
+    P_a = np.array(P)
+    V_a = np.array(Vsi) * dt
+    moving = linear_step(P_a, V_a, np.array(P_t), a, v_max * dt, tol, 1.0)
+    return P_a.tolist(), (V_a * (1.0 / dt)).tolist(), moving
+
+
+def _floats(values) -> list[float]:
+    try:
+        return list(map(float, values))
+    except TypeError:  # one number (also a 0-d array)
+        return [float(values)]
 
 
 # ---------------------------------------------------------------- groups
 
 
 class LinearGroup:
-    """One vOTG instance on R^n (tip position, arm angle, or joints): plain floats.
+    """One vOTG instance on R^n (tip position, arm angle, or joints).
 
-    State: the command P, the last step V (per tick), the target and `moving`.
+    State: the command P, the last step V (per tick), the target and `moving`; P, V and
+    target read and write as lists (stored as arrays for the compiled step).
     """
 
     def __init__(self, position, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
         self.dt = check_positive("dt", dt)
-        self.P = _check_vector("position", position)
-        self.n = len(self.P)
-        self.target = list(self.P)
-        self.V = [0.0] * self.n
+        self._P = np.array(check_vector("position", position))
+        self.n = len(self._P)
+        self._target = self._P.copy()
+        self._V = np.zeros(self.n)
         self.moving = False
-        self._tick = _TICKS.get(self.n, tick)
         self.set_limits(a_max, v_max)
         self.tol = check_tolerance(tol, self.a)
+
+    P = property(lambda self: self._P.tolist(), lambda self, x: _store(self._P, x))
+    V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
+    target = property(lambda self: self._target.tolist())
 
     def set_limits(self, a_max, v_max=math.inf) -> None:
         """New limits from the next tick on; a faster motion brakes at a_max to v_max."""
@@ -287,33 +425,21 @@ class LinearGroup:
 
     def set_target(self, target) -> bool:
         """Stores a target; returns True (and sets moving) only if it changed."""
-        if type(target) is list and target == self.target:  # the same target resent
+        t = check_vector("target", target, self.n)
+        if t == self.target:  # the same target resent
             return False
-        t = _check_vector("target", target, self.n)
-        if t == self.target:
-            return False
-        self.target = t
+        self._target[:] = t
         self.moving = True
         return True
 
     def step(self, speed_scale: float = 1.0):
         """One tick: (P, V, moving), V per tick. speed_scale (0, 1] scales V and v_max."""
         if not self.moving:
-            self.V = [0.0] * self.n
-            return self.P, self.V, False
-        V = self.V
-        v = self.v
-        if speed_scale < 1.0:
-            V = [speed_scale * x for x in V]
-            v *= speed_scale
-        out = self._tick([x - y for x, y in zip(self.target, self.P)], V, self.a, v, self.tol)
-        if out is None:
-            self.P = list(self.target)
-            self.V = [0.0] * self.n
-            self.moving = False
+            self._V[:] = 0.0
         else:
-            self.V, arrived = out
-            self.P = list(self.target) if arrived else [x + y for x, y in zip(self.P, self.V)]
+            self.moving = linear_step(
+                self._P, self._V, self._target, self.a, self.v, self.tol, speed_scale
+            )
         return self.P, self.V, self.moving
 
     @property
@@ -331,54 +457,47 @@ class OrientationGroup:
 
     def __init__(self, R, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
         self.dt = check_positive("dt", dt)
-        self.R = require_rotation("R", R)
-        self.target = self.R
-        self.V = [0.0, 0.0, 0.0]
+        self._R = np.array(require_rotation("R", R))
+        self._target = self._R.copy()
+        self._V = np.zeros(3)
         self.moving = False
         self.set_limits(a_max, v_max)
         self.tol = check_tolerance(tol, self.a)
 
     set_limits = LinearGroup.set_limits
+    R = property(lambda self: tuple(self._R.tolist()), lambda self, x: _store(self._R, x))
+    V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
+    target = property(lambda self: tuple(self._target.tolist()))
 
     def set_target(self, R_target) -> bool:
-        if type(R_target) is tuple and R_target == self.target:  # the same one resent
-            return False
         t = require_rotation("R_target", R_target)
-        if t == self.target:
+        if t == self.target:  # the same one resent
             return False
-        self.target = t
+        self._target[:] = t
         self.moving = True
         return True
 
     def remaining(self) -> tuple[float, float, float]:
         """Rotation vector of R_target R^T (what is left to turn, world frame)."""
-        return rotation_log(matmul9_transpose(self.target, self.R))
+        return remaining_rotation(self._target, self._R)
 
     def step(self, speed_scale: float = 1.0):
         """One tick: (R, V, moving), V = omega dt (rad per tick, world frame)."""
         if not self.moving:
-            self.V = [0.0, 0.0, 0.0]
-            return self.R, self.V, False
-        V, v = self.V, self.v
-        if speed_scale < 1.0:
-            V = [speed_scale * x for x in V]
-            v *= speed_scale
-        out = _tick3(self.remaining(), V, self.a, v, self.tol)
-        self.apply_step(out)
+            self._V[:] = 0.0
+        else:
+            self.moving = rotation_step(
+                self._R, self._V, self._target, self.a, self.v, self.tol, speed_scale
+            )
         return self.R, self.V, self.moving
-
-    def apply_step(self, out) -> None:
-        if out is None:
-            self.R = self.target
-            self.V = [0.0, 0.0, 0.0]
-            self.moving = False
-            return
-        self.V, arrived = out
-        self.R = self.target if arrived else matmul9(rotation_exp(self.V), self.R)
 
     @property
     def angular_velocity(self) -> list[float]:
         return [x / self.dt for x in self.V]
+
+
+def _store(array, values) -> None:
+    array[:] = np.asarray(values, float).reshape(array.shape)
 
 
 # ---------------------------------------------------------------- the paper, as printed

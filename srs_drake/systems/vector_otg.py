@@ -8,8 +8,17 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from srs_drake.core.callback_timing import timed
-from srs_drake.core.pose import POSE_SIZE, RATES_SIZE, pose_problem
-from srs_drake.core.pose_otg import PoseOtg, PoseOtgState, VotgConfig
+from srs_drake.core.pose import POSE_SIZE, RATES_SIZE
+from srs_drake.core.pose_otg import (
+    MOVING,
+    REJECTED,
+    SCALED_TICKS,
+    STEP_P,
+    STEP_PSI,
+    PoseOtg,
+    VotgConfig,
+    vector_otg_tick,
+)
 
 
 class VectorOtgStatus(NamedTuple):
@@ -33,8 +42,9 @@ class VectorOtg(LeafSystem):
     target with NaN or a non-rotation is ignored (the previous one is kept) and counted.
     A speed scale of 0 (the IK holding: it could not solve the command) stops the command
     at rest on the last command the IK followed, from where it moves on to the target.
-    All state lives in the context, in named discrete groups (command, step, target,
-    moving, counters), so contexts clone safely.
+    All state lives in the context, in two discrete groups (the command, and the rest in
+    core.pose_otg's layout), so contexts clone safely; a tick is one compiled call
+    (core.pose_otg.vector_otg_tick) on them in place.
 
     .. pydrake_system::
 
@@ -57,33 +67,20 @@ class VectorOtg(LeafSystem):
         super().__init__()
         self._config = config or VotgConfig()
         self._period = float(self._config.period)
-        # A scratch generator: loaded from the context's state on every update.
-        self._otg = PoseOtg(p_WT0, R_WT0, psi0, self._config)
-        s = self._otg.get_state()
-        self._groups = {
-            "command": self.DeclareDiscreteState(BasicVector(np.array(s.command))),
-            "step": self.DeclareDiscreteState(BasicVector(np.array(s.step))),
-            "target": self.DeclareDiscreteState(BasicVector(np.array(s.target))),
-            "moving": self.DeclareDiscreteState(BasicVector(np.array(s.moving))),
-            # scaled_ticks, rejected_targets
-            "counters": self.DeclareDiscreteState(BasicVector(np.zeros(2))),
-            # The last command followed with a speed scale > 0 (the IK solved it).
-            "last_good": self.DeclareDiscreteState(BasicVector(np.array(s.command))),
-        }
+        # The generator's arrays are the initial state; its settings are this system's.
+        otg = PoseOtg(p_WT0, R_WT0, psi0, self._config)
+        self._settings = otg.settings
+        self._command_group = self.DeclareDiscreteState(BasicVector(otg.command))
+        # core.pose_otg's layout: step, target, moving, scaled ticks, rejected, last good.
+        self._rest_group = self.DeclareDiscreteState(BasicVector(otg.rest))
         self._target = self.DeclareVectorInputPort("pose_target", POSE_SIZE)
         self._scale = self.DeclareVectorInputPort("speed_scale", 1)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        g = self._groups
-        self.DeclareStateOutputPort("pose_command", g["command"])
+        self.DeclareStateOutputPort("pose_command", self._command_group)
+        rest = {self.discrete_state_ticket(self._rest_group)}
+        self.DeclareVectorOutputPort("pose_rates", RATES_SIZE, self._calc_rates, rest)
         self.DeclareVectorOutputPort(
-            "pose_rates", RATES_SIZE, self._calc_rates, {self.discrete_state_ticket(g["step"])}
-        )
-        status_deps = {
-            self.discrete_state_ticket(g["moving"]),
-            self.discrete_state_ticket(g["counters"]),
-        }
-        self.DeclareVectorOutputPort(
-            "status", len(VectorOtgStatus._fields), self._calc_status, status_deps
+            "status", len(VectorOtgStatus._fields), self._calc_status, rest
         )
 
     @classmethod
@@ -100,49 +97,31 @@ class VectorOtg(LeafSystem):
     def config(self) -> VotgConfig:
         return self._config
 
-    def _group(self, context, name) -> list[float]:
-        return context.get_discrete_state(self._groups[name]).value().tolist()
+    def _rest(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._rest_group).get_value()
 
     @timed
     def _update(self, context, discrete_state):
-        otg = self._otg
-        scaled_ticks, rejected = self._group(context, "counters")
-        state = PoseOtgState(
-            command=self._group(context, "command"),
-            step=self._group(context, "step"),
-            target=self._group(context, "target"),
-            moving=self._group(context, "moving"),
-            scaled_ticks=int(scaled_ticks),
-        )
-        otg.set_state(state)
-        if self._target.HasValue(context):
-            target = self._target.Eval(context).tolist()
-            if target != state.target:  # a new target (the same one resent is a no-op)
-                if pose_problem(target) is None:
-                    otg.set_target(target[0:3], tuple(target[3:12]), target[12])
-                else:
-                    rejected += 1.0
-        scale = self._scale.Eval(context)[0] if self._scale.HasValue(context) else 1.0
-        good = self._group(context, "last_good")
-        if scale > 0.0:
-            good = state.command
-        elif good != state.command:
-            # The IK holds: it cannot follow this command. Restart at rest from the last
-            # command it followed, so that the command cannot stop for good on a pose the
-            # IK cannot solve (the hold would never end); the target is kept.
-            s = otg.get_state()
-            otg.set_state(
-                PoseOtgState(good, [0.0] * len(s.step), s.target, [1.0] * 3, s.scaled_ticks)
-            )
-        otg.step(scale)
-        new = otg.get_state()
-        for name in ("command", "step", "target", "moving"):
-            discrete_state.set_value(self._groups[name], getattr(new, name))
-        discrete_state.set_value(self._groups["last_good"], good)
-        discrete_state.set_value(self._groups["counters"], [float(new.scaled_ticks), rejected])
+        # discrete_state starts as a copy of the context's: the tick runs on it in place.
+        command = discrete_state.get_mutable_value(self._command_group)
+        rest = discrete_state.get_mutable_value(self._rest_group)
+        try:  # (HasValue first would cost as much as the tick itself)
+            target, has_target = self._target.Eval(context), True
+        except RuntimeError:
+            if self._target.HasValue(context):  # an upstream failure: not ours to hide
+                raise
+            target, has_target = command, False  # not connected: the initial pose is kept
+        try:
+            scale = self._scale.Eval(context)[0]
+        except RuntimeError:
+            if self._scale.HasValue(context):
+                raise
+            scale = 1.0
+        vector_otg_tick(command, rest, self._settings, target, has_target, scale, 1e-6)
 
     def _calc_rates(self, context, output):
-        output.SetFromVector(np.asarray(self._group(context, "step")) / self._period)
+        output.SetFromVector(self._rest(context)[STEP_P : STEP_PSI + 1] / self._period)
 
     def _calc_status(self, context, output):
-        output.SetFromVector(self._group(context, "moving") + self._group(context, "counters"))
+        r = self._rest(context)
+        output.SetFromVector([*r[MOVING : MOVING + 3], r[SCALED_TICKS], r[REJECTED]])

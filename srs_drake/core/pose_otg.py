@@ -246,6 +246,7 @@ class PoseOtg:
         psi = check_vector("position", [psi], 1)
         self.command = np.array([*p, *R, *psi])
         self.rest = np.zeros(REST_SIZE)
+        self._new_target = np.empty(13)
         self.rest[TARGET : TARGET + 13] = self.command
         self.rest[LAST_GOOD : LAST_GOOD + 13] = self.command
         k = []
@@ -271,10 +272,18 @@ class PoseOtg:
 
     def set_target(self, p_WT, R_WT, psi) -> bool:
         """New target; resending the same one is a no-op. Returns True if anything changed."""
-        t = np.empty(13)
-        t[0:3] = check_vector("target", p_WT, 3)
-        t[3:12] = require_rotation("R_target", R_WT)
-        t[12] = check_vector("target", [psi], 1)[0]
+        t = self._new_target
+        try:  # the fast path: a usable pose as given
+            t[0], t[1], t[2] = p_WT
+            t[3:12] = R_WT.ravel() if type(R_WT) is np.ndarray else np.reshape(R_WT, 9)
+            t[12] = psi
+            usable = pose_check(t, 1e-6) == POSE_OK
+        except (TypeError, ValueError):
+            usable = False
+        if not usable:  # check each argument, naming the one that is wrong
+            t[0:3] = check_vector("target", p_WT, 3)
+            t[3:12] = require_rotation("R_target", R_WT)
+            t[12] = check_vector("target", [psi], 1)[0]
         return set_targets(self.rest, t)
 
     def step(self, speed_scale: float = 1.0):

@@ -379,10 +379,24 @@ def votg_step(target, position, velocity, a_max, dt, v_max=math.inf, tol=DEFAULT
     a = a_max * dt * dt
     if tol != DEFAULT_TOLERANCE or a <= 1e3 * DEFAULT_TOLERANCE:
         tol = check_tolerance(tol, a)
-    P_a = np.array(P)
-    V_a = np.array(Vsi) * dt
-    moving = linear_step(P_a, V_a, np.array(P_t), a, v_max * dt, tol, 1.0)
-    return P_a.tolist(), (V_a * (1.0 / dt)).tolist(), moving
+    x = np.array(P + Vsi + P_t)
+    moving = _step_si(x, a, v_max * dt, tol, dt)
+    x = x.tolist()
+    return x[:n], x[n : 2 * n], moving
+
+
+@njit(cache=True)
+def _step_si(x, a, v, tol, dt) -> bool:
+    """votg_step's tick on x = [P, V (unit/s), target], in place (V back in unit/s)."""
+    n = len(x) // 3
+    P, V, target = x[:n], x[n : 2 * n], x[2 * n :]
+    for i in range(n):
+        V[i] = V[i] * dt
+    moving = linear_step(P, V, target, a, v, tol, 1.0)
+    inv = 1.0 / dt
+    for i in range(n):
+        V[i] = V[i] * inv
+    return moving
 
 
 def _floats(values) -> list[float]:

@@ -102,6 +102,27 @@ def test_axis_convention_matches_an_independent_iiwa_description():
 # ---------------------------------------------------------------- IK round trips
 
 
+def test_ik_solutions_read_the_same_every_way():
+    """IkSolutions: indexing (negative and slices too), iteration and the whole-array views
+    q, branches and within_limits all give the same solutions, on 2000 random poses."""
+    arm = SrsArm.from_model_file(model_path("srs_arm.sdf"))
+    rng = np.random.default_rng(31)
+    for q in random_q(arm, rng, 2000):
+        R, p = arm.tip_pose_matrix(q)
+        sols = arm.ik((R, p), arm.arm_angle(q))
+        listed = list(sols)
+        assert len(sols) == len(listed) == sols.q.shape[0]
+        for i, s in enumerate(listed):
+            for t in (sols[i], sols[i - len(sols)]):
+                assert np.array_equal(t.q, s.q) and t[1:] == s[1:]
+            assert np.array_equal(sols.q[i], s.q)
+            assert sols.branches[i] == s.branch and sols.within_limits[i] == s.within_limits
+        assert [x.branch for x in sols[1:5:2]] == [x.branch for x in listed[1:5:2]]
+        assert sols == listed and sols == arm.ik((R, p), arm.arm_angle(q))
+    with pytest.raises(IndexError):
+        sols[len(sols)]
+
+
 @pytest.mark.parametrize("model", ["srs_arm.sdf", "srs_arm_elbow_offset.sdf"])
 def test_ik_round_trip_10000(model):
     """Same-branch solution = q to 1e-9; every solution reproduces p (1e-12 m),

@@ -4,7 +4,9 @@ elementary rotations (plain floats and numpy; no pydrake)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from typing import NamedTuple
 
 import numpy as np
@@ -45,6 +47,74 @@ class IkSolution(NamedTuple):
     q: np.ndarray
     branch: tuple[int, int, int]
     within_limits: bool
+
+
+# An IK solution's code 2 k + w (k: its branch's index in BRANCHES, w: within the limits)
+# and what it stands for.
+_CODE_BRANCH = {2.0 * k + w: b for k, b in enumerate(BRANCHES) for w in (0, 1)}
+_CODE_WITHIN = {2.0 * k + w: w == 1 for k in range(len(BRANCHES)) for w in (0, 1)}
+_new_tuple = tuple.__new__
+
+
+class IkSolutions(Sequence):
+    """The solutions of one IK call (SrsArm.ik): a sequence of IkSolution, each built when
+    it is read, over the call's own array; `q` (n, 7), `branches` and `within_limits`
+    give them all at once. Built lazily because making n tuples, each with its own numpy
+    row, costs twice the closed form itself.
+    """
+
+    __slots__ = ("_out", "_n")
+
+    def __init__(self, out: np.ndarray, n: int):
+        self._out, self._n = out, n  # rows: 7 angles, then the code 2 k + w
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._n))]
+        i = range(self._n)[i]  # negative indices; IndexError beyond
+        code = float(self._out[i, 7])
+        return IkSolution(self._out[i, :7], _CODE_BRANCH[code], _CODE_WITHIN[code])
+
+    def __iter__(self):
+        n = self._n
+        codes = self._out[:n, 7].tolist()
+        # Built by C-level iteration (map, zip): a Python loop would cost more than the IK.
+        return map(
+            _new_tuple,
+            repeat(IkSolution, n),
+            zip(
+                self._out[:n, :7],
+                map(_CODE_BRANCH.__getitem__, codes),
+                map(_CODE_WITHIN.__getitem__, codes),
+            ),
+        )
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, IkSolutions | list | tuple) and len(other) == self._n:
+            return all(np.array_equal(a.q, b.q) and a[1:] == b[1:] for a, b in zip(self, other))
+        return NotImplemented if not isinstance(other, list | tuple) else False
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"IkSolutions({list(self)!r})"
+
+    @property
+    def q(self) -> np.ndarray:
+        """The joint angles of every solution, (n, 7)."""
+        return self._out[: self._n, :7]
+
+    @property
+    def branches(self) -> list[tuple[int, int, int]]:
+        return [_CODE_BRANCH[c] for c in self._out[: self._n, 7].tolist()]
+
+    @property
+    def within_limits(self) -> np.ndarray:
+        """(n,) bool: which solutions are within the joint limits."""
+        return self._out[: self._n, 7] % 2.0 == 1.0
 
 
 @dataclass(frozen=True, slots=True)

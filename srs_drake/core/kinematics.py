@@ -14,7 +14,6 @@ and SrsArm.from_model_file on the public srs_drake.kinematics.SrsArm.
 from __future__ import annotations
 
 import math
-from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,6 +24,7 @@ from srs_drake.core.ik_common import (
     IkBatch,
     IkError,
     IkSolution,
+    IkSolutions,
     SingularReferenceError,
     UnreachableError,
     as_rotation_and_position,
@@ -43,6 +43,7 @@ __all__ = [
     "IkBatch",
     "IkError",
     "IkSolution",
+    "IkSolutions",
     "SingularReferenceError",
     "SrsArm",
     "UnreachableError",
@@ -216,8 +217,9 @@ class SrsArm:
 
     # ------------------------------------------------------------------ inverse kinematics
 
-    def ik(self, X_WT, psi: float, q_hint=None) -> list[IkSolution]:
-        """All IK solutions (up to 8) of tip pose X_WT at arm angle psi.
+    def ik(self, X_WT, psi: float, q_hint=None) -> IkSolutions:
+        """All IK solutions (up to 8) of tip pose X_WT at arm angle psi: a sequence of
+        IkSolution (built as read); `.q` gives all their joint angles as one (n, 7) array.
 
         Solutions on merged branches (stretched or folded elbow; theta2 = 0 or theta6 = 0)
         are reported once, with the flag +1. q_hint resolves theta1 (theta5) at a shoulder
@@ -229,20 +231,7 @@ class SrsArm:
         else:
             hint = _hint_array(q_hint)
             out, n = self._solve(X_WT, psi, srs_ik.ALL_BRANCHES, hint, _CHECK_HINT)
-        # The solutions as IkSolution tuples, built by C-level iteration (map, zip): at
-        # about a microsecond per pose, a Python loop here would cost more than the kernel.
-        codes = out[:n, 7].tolist()
-        return list(
-            map(
-                _new_tuple,
-                repeat(IkSolution, n),
-                zip(
-                    out[:n, :7],
-                    map(_CODE_BRANCH.__getitem__, codes),
-                    map(_CODE_WITHIN.__getitem__, codes),
-                ),
-            )
-        )
+        return IkSolutions(out, n)
 
     def ik_nearest(self, X_WT, psi: float, q_hint, branch=None) -> np.ndarray:
         """The solution on q_hint's branch (or `branch`) nearest to q_hint.
@@ -342,9 +331,6 @@ class SrsArm:
 _NO_HINT = np.zeros(7)
 _BRANCH_INDEX = {b: i for i, b in enumerate(BRANCHES)}
 # A solution's code 2 k + w (srs_ik) to its branch flags and its within-limits flag.
-_CODE_BRANCH = {2.0 * k + w: b for k, b in enumerate(BRANCHES) for w in (0, 1)}
-_CODE_WITHIN = {2.0 * k + w: w == 1 for k in range(len(BRANCHES)) for w in (0, 1)}
-_new_tuple = tuple.__new__
 _CHECK = srs_ik.CHECK
 _CHECK_HINT = srs_ik.CHECK | srs_ik.HAS_HINT
 _CHECK_NEAREST = srs_ik.CHECK | srs_ik.HAS_HINT | srs_ik.NEAREST

@@ -130,8 +130,7 @@ class IkStream(LeafSystem):
 
     def __init__(self, constants, settings):
         super().__init__()
-        self._constants = np.ascontiguousarray(constants, float)
-        self._settings = np.ascontiguousarray(settings, float)
+        self._arm_and_settings = np.concatenate([constants, settings]).astype(float)
         self._work = np.empty((8, 8))
         self._out = np.empty(ik_stream.STEP_SIZE)
         self._input = self.DeclareVectorInputPort(
@@ -148,8 +147,7 @@ class IkStream(LeafSystem):
                 raise
             x = np.full(POSE_SIZE + ik_stream.STEP_SIZE, np.nan)  # not connected: hold
             x[POSE_SIZE:] = 0.0
-        c = self._constants
-        ik_stream.ik_tick(c, self._settings, x[:POSE_SIZE], x[POSE_SIZE:], self._out, self._work)
+        ik_stream.stream_tick(self._arm_and_settings, x, self._out, self._work)
         output.SetFromVector(self._out)
 
 

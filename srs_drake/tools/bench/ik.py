@@ -166,16 +166,23 @@ def _ik_geo(arm, n: int, repeats: int) -> dict[str, float]:
         for args in geo_args:
             robot.get_ik(*args)
 
-    def run_ours():
+    def run_ours():  # every solution in hand: the (n, 7) array of all of them
         for pose, psi in zip(poses, psis):
-            arm.ik(pose, psi)
+            arm.ik(pose, psi).q
+
+    def run_ours_tuples():  # every solution as its own IkSolution tuple
+        for pose, psi in zip(poses, psis):
+            list(arm.ik(pose, psi))
 
     geo_us = 1e6 * median_time_per_call(run_geo, 1, repeats) / n
     ours_us = 1e6 * median_time_per_call(run_ours, 1, repeats) / n
+    tuples_us = 1e6 * median_time_per_call(run_ours_tuples, 1, repeats) / n
     return {
         "ik_geo_all_us": geo_us,
         "ik_all_same_poses_us": ours_us,
         "ik_all_vs_ik_geo": ours_us / geo_us,
+        "ik_all_tuples_same_poses_us": tuples_us,
+        "ik_all_tuples_vs_ik_geo": tuples_us / geo_us,
         "ik_geo_max_error_rad": geo_worst,
         "ik_all_same_poses_max_error_rad": ours_worst,
     }

@@ -302,3 +302,37 @@ def test_governor_keeps_joint_speeds_within_limits(case):
     assert ratio.max() <= 1 + 1e-9, ratio.max()
     assert status.failures.max() == 0  # no IK failure
     np.testing.assert_allclose(data[:7, -1], free[:7, -1], atol=1e-9)  # the same end
+
+
+def test_compiled_ik_tick_equals_its_source_run_by_the_interpreter():
+    """core.ik_stream.ik_tick compiled against the same function run by the interpreter
+    (py_func; it calls the compiled IK kernel), bit for bit, along 3000 ticks of a pose
+    command that wanders, jumps, leaves the reach and turns NaN."""
+    from srs_drake.core import ik_stream
+    from srs_drake.core.ik_common import BRANCHES
+
+    arm = IIWA
+    R0, p0 = arm.tip_pose_matrix(Q_TASK)
+    settings = ik_stream.settings(arm, Q_TASK, 1e-3, 0.25, 0.98, BRANCHES.index(arm.branch(Q_TASK)))
+    rng = np.random.default_rng(43)
+    last = [np.zeros(ik_stream.STEP_SIZE), np.zeros(ik_stream.STEP_SIZE)]
+    p, psi = p0.copy(), arm.arm_angle(Q_TASK)
+    codes = set()
+    for k in range(3000):
+        p = p + rng.normal(0.0, 5e-4, 3)
+        psi += rng.normal(0.0, 2e-3)
+        command = pack_pose(p, R0, psi)
+        if k % 500 == 250:
+            command = pack_pose(p + [2.0, 0.0, 0.0], R0, psi)  # out of reach
+        if k % 700 == 350:
+            command[4] = np.nan
+        if k % 900 == 450:
+            psi += 1.0  # a jump
+        outs = []
+        for fn, prev in zip((ik_stream.ik_tick, ik_stream.ik_tick.py_func), last):
+            out = np.empty(ik_stream.STEP_SIZE)
+            codes.add(fn(arm.ik_kernel_constants, settings, command, prev, out, np.empty((8, 8))))
+            outs.append(out)
+        assert np.array_equal(outs[0], outs[1]), k
+        last = outs
+    assert {ik_stream.OK, ik_stream.HOLD_BAD_INPUT, ik_stream.HOLD_NO_SOLUTION} <= codes

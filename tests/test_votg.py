@@ -502,3 +502,30 @@ def test_groups_refuse_bad_limits_at_construction():
         PoseOtgLimits(orientation_v_max=-1.0)
     with pytest.raises(ValueError, match="tol"):
         LinearGroup([0.0], 1e-9, dt=1e-3)  # a = 1e-15 per tick is below 1000 tol
+
+
+def test_compiled_pose_step_equals_its_source_run_by_the_interpreter():
+    """vector_otg_tick and pose_step compiled against the same functions run by the
+    interpreter (py_func; they call the compiled group steps), bit for bit, over random
+    targets, bad targets, speed scales and holds, in both modes: 2 x 3000 ticks."""
+    from srs_drake.core.pose_otg import VotgConfig, pose_step, vector_otg_tick
+
+    rng = np.random.default_rng(41)
+    for sync in (False, True):
+        otg = PoseOtg([0.1, 0.2, 0.3], np.eye(3), 0.2, VotgConfig(synchronized=sync))
+        states = [(otg.command.copy(), otg.rest.copy()) for _ in range(2)]
+        target = np.r_[otg.command]
+        for k in range(3000):
+            if k % 150 == 0:
+                R = np.array(rotation_exp(rng.normal(0.0, 1.0, 3))).ravel()
+                target = np.r_[rng.normal(0.0, 0.2, 3), R, rng.normal(0.0, 1.0)]
+                if k % 750 == 0:
+                    target[5] = np.nan
+            scale = float(rng.choice([1.0, 1.0, 0.7, 0.0, 1.3, np.nan]))
+            for fn, (command, rest) in zip((vector_otg_tick, vector_otg_tick.py_func), states):
+                fn(command, rest, otg.settings, target, True, scale, 1e-6)
+            (c1, r1), (c2, r2) = states
+            assert np.array_equal(c1, c2) and np.array_equal(r1, r2), k
+            pose_step.py_func(c2, r2, otg.settings, 0.5)  # the step alone, interpreted
+            pose_step(c1, r1, otg.settings, 0.5)
+            assert np.array_equal(c1, c2) and np.array_equal(r1, r2), k

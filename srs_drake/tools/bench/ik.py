@@ -168,7 +168,7 @@ def _ik_geo(arm, n: int, repeats: int) -> dict[str, float]:
 
     def run_ours():  # every solution in hand: the (n, 7) array of all of them
         for pose, psi in zip(poses, psis):
-            arm.ik(pose, psi).q
+            _ = arm.ik(pose, psi).q
 
     def run_ours_tuples():  # every solution as its own IkSolution tuple
         for pose, psi in zip(poses, psis):

@@ -23,6 +23,7 @@ from srs_drake.kinematics import SrsArm
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.systems.analytic_ik import (
+    HOLD_BAD_INPUT,
     HOLD_LIMITS,
     HOLD_NO_SOLUTION,
     AnalyticIk,
@@ -336,3 +337,15 @@ def test_compiled_ik_tick_equals_its_source_run_by_the_interpreter():
         assert np.array_equal(outs[0], outs[1]), k
         last = outs
     assert {ik_stream.OK, ik_stream.HOLD_BAD_INPUT, ik_stream.HOLD_NO_SOLUTION} <= codes
+
+
+def test_an_unconnected_pose_command_holds_the_initial_configuration():
+    ik = AnalyticIk(IIWA, Q_TASK)
+    ctx = ik.CreateDefaultContext()
+    for _ in range(3):
+        status = AnalyticIkStatus(*ik.GetOutputPort("status").Eval(ctx))
+        assert status.code == HOLD_BAD_INPUT
+        np.testing.assert_array_equal(ik.GetOutputPort("desired_state").Eval(ctx)[:7], Q_TASK)
+        assert ik.GetOutputPort("speed_scale").Eval(ctx)[0] == 0.0
+        step(ik, ctx)
+    assert status.failures == 3

@@ -165,3 +165,26 @@ def test_a_hold_restarts_the_command_at_rest_from_the_last_one_the_ik_followed()
         for _ in range(3000):
             last = _tick(otg, ctx, 1.0)
         np.testing.assert_allclose(last, target, atol=1e-9)
+
+
+def test_unconnected_inputs_keep_the_pose_and_mean_full_speed():
+    """No pose_target: the initial pose is kept; no speed_scale: 1 (the command moves at
+    full speed toward a fixed target, exactly as PoseOtg with scale 1)."""
+    otg = VectorOtg(P0, R0, PSI0)
+    ctx = otg.CreateDefaultContext()
+    for _ in range(3):
+        ctx.SetDiscreteState(otg.EvalUniquePeriodicDiscreteUpdate(ctx))
+    np.testing.assert_array_equal(
+        otg.GetOutputPort("pose_command").Eval(ctx), pack_pose(P0, R0, PSI0)
+    )
+    target = random_target(np.random.default_rng(3))
+    otg.GetInputPort("pose_target").FixValue(ctx, target)
+    ref = PoseOtg(P0, R0, PSI0)
+    ref.set_target(target[0:3], target[3:12], target[12])
+    for _ in range(50):
+        ctx.SetDiscreteState(otg.EvalUniquePeriodicDiscreteUpdate(ctx))
+        p, R, psi = ref.step(1.0)
+    np.testing.assert_array_equal(
+        otg.GetOutputPort("pose_command").Eval(ctx), pack_pose(p, np.array(R).reshape(3, 3), psi)
+    )
+    assert VectorOtgStatus(*otg.GetOutputPort("status").Eval(ctx)).scaled_ticks == 0

@@ -144,15 +144,8 @@ def ik_tick(c, s, command, last, out, work):
 
 
 @njit(cache=True)
-def stream_tick(arm_and_settings, command_and_last, out, work):
-    """ik_tick on [kernel constants, settings] and [pose command, last step]: what
-    AnalyticIk calls (numba's dispatch costs per argument and per slice made in Python)."""
+def stream_tick(arm_and_settings, command, last, out, work):
+    """ik_tick with [kernel constants, settings] in one array: what AnalyticIk calls
+    (numba's dispatch costs per argument)."""
     n = srs_ik.N_CONSTANTS
-    return ik_tick(
-        arm_and_settings[:n],
-        arm_and_settings[n:],
-        command_and_last[:13],
-        command_and_last[13:],
-        out,
-        work,
-    )
+    return ik_tick(arm_and_settings[:n], arm_and_settings[n:], command, last, out, work)

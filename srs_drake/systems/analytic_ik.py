@@ -2,7 +2,7 @@
 
 A diagram of three systems, so that a tick costs one Python call:
 
-    [pose_command, last step] -> IkStream (core.ik_stream.ik_tick, compiled) -> step
+    pose_command, last step -> IkStream (core.ik_stream.ik_tick, compiled) -> step
     step -> ZeroOrderHold (every period) -> last step
     step -> Demultiplexer -> desired_state, desired_acceleration, speed_scale, status
 
@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
+from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
 
 from srs_drake.core import ik_stream
 from srs_drake.core.callback_timing import timed
@@ -93,12 +93,9 @@ class AnalyticIk(Diagram):
         )
         stream = builder.AddNamedSystem("ik_stream", IkStream(arm.ik_kernel_constants, settings))
         hold = builder.AddNamedSystem("last_step", ZeroOrderHold(self._period, ik_stream.STEP_SIZE))
-        # One input [pose command, last step]: one port evaluation per tick, not two.
-        stack = builder.AddNamedSystem("stack", Multiplexer([POSE_SIZE, ik_stream.STEP_SIZE]))
-        builder.Connect(stack.get_output_port(), stream.get_input_port())
         builder.Connect(stream.get_output_port(), hold.get_input_port())
-        builder.Connect(hold.get_output_port(), stack.get_input_port(1))
-        builder.ExportInput(stack.get_input_port(0), "pose_command")
+        builder.Connect(hold.get_output_port(), stream.GetInputPort("last_step"))
+        builder.ExportInput(stream.GetInputPort("pose_command"), "pose_command")
         # The layout of core.ik_stream: q, v | a | scale | failures, code, ratio, governed |
         # growth, started.
         sizes = [14, 7, 1, len(AnalyticIkStatus._fields), 2]
@@ -116,14 +113,16 @@ class AnalyticIk(Diagram):
 
 
 class IkStream(LeafSystem):
-    """The step of this tick (core.ik_stream.ik_tick) from [pose command (13), last step];
-    stateless (AnalyticIk holds the last step).
+    """The step of this tick (core.ik_stream.ik_tick) from the pose command and the last
+    step; stateless (AnalyticIk holds the last step). An unconnected pose_command is bad
+    input: the IK holds.
 
     .. pydrake_system::
 
         name: IkStream
         input_ports:
-        - command_and_last_step
+        - pose_command
+        - last_step
         output_ports:
         - step
     """
@@ -133,21 +132,21 @@ class IkStream(LeafSystem):
         self._arm_and_settings = np.concatenate([constants, settings]).astype(float)
         self._work = np.empty((8, 8))
         self._out = np.empty(ik_stream.STEP_SIZE)
-        self._input = self.DeclareVectorInputPort(
-            "command_and_last_step", POSE_SIZE + ik_stream.STEP_SIZE
-        )
+        self._bad = np.full(POSE_SIZE, np.nan)
+        self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
+        self._last = self.DeclareVectorInputPort("last_step", ik_stream.STEP_SIZE)
         self.DeclareVectorOutputPort("step", ik_stream.STEP_SIZE, self._calc)
 
     @timed
     def _calc(self, context, output):
         try:  # (HasValue first would cost a third of the tick)
-            x = self._input.Eval(context)
+            command = self._command.Eval(context)
         except RuntimeError:
-            if self._input.HasValue(context):  # an upstream failure: not ours to hide
+            if self._command.HasValue(context):  # an upstream failure: not ours to hide
                 raise
-            x = np.full(POSE_SIZE + ik_stream.STEP_SIZE, np.nan)  # not connected: hold
-            x[POSE_SIZE:] = 0.0
-        ik_stream.stream_tick(self._arm_and_settings, x, self._out, self._work)
+            command = self._bad  # not connected: bad input, the IK holds
+        last = self._last.Eval(context)
+        ik_stream.stream_tick(self._arm_and_settings, command, last, self._out, self._work)
         output.SetFromVector(self._out)
 
 

@@ -219,7 +219,9 @@ def test_replay_opens_offline_in_headless_chromium_and_shows_the_arm(tmp_path):
             "--enable-unsafe-swiftshader",
             "--host-resolver-rules=MAP * ~NOTFOUND",
             "--window-size=800,600",
-            "--virtual-time-budget=3000",
+            # A real-time stop, not --virtual-time-budget: with the virtual clock this
+            # Chromium (156) hung before its screenshot in 5 of 6 runs of the same page.
+            "--timeout=8000",
             f"--screenshot={shot}",
             html.as_uri(),
         ],

@@ -349,3 +349,64 @@ def test_an_unconnected_pose_command_holds_the_initial_configuration():
         assert ik.GetOutputPort("speed_scale").Eval(ctx)[0] == 0.0
         step(ik, ctx)
     assert status.failures == 3
+
+
+def command_chain_logs(fused: bool, config, times, targets):
+    """Every output of VectorOtg -> AnalyticIk (or of CommandStream) logged each tick."""
+    from srs_drake.systems.command_stream import CommandStream
+
+    builder = DiagramBuilder()
+    src = builder.AddSystem(
+        TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, np.array(targets).T))
+    )
+    if fused:
+        chain = builder.AddSystem(CommandStream(IIWA, Q_TASK, config))
+        target_in = chain.GetInputPort("pose_target")
+        names = ["pose_command", "desired_state", "desired_acceleration", "speed_scale"]
+        ports = {n: chain.GetOutputPort(n) for n in names + ["ik_status", "votg_status"]}
+    else:
+        otg = builder.AddSystem(VectorOtg.from_configuration(IIWA, Q_TASK, config))
+        ik = builder.AddSystem(AnalyticIk(IIWA, Q_TASK, period=config.period))
+        builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
+        builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+        target_in = otg.GetInputPort("pose_target")
+        names = ["desired_state", "desired_acceleration", "speed_scale"]
+        ports = {n: ik.GetOutputPort(n) for n in names}
+        ports["ik_status"] = ik.GetOutputPort("status")
+        ports["pose_command"] = otg.GetOutputPort("pose_command")
+        ports["votg_status"] = otg.GetOutputPort("status")
+    builder.Connect(src.get_output_port(), target_in)
+    loggers = {n: LogVectorOutput(p, builder, publish_period=1e-3) for n, p in ports.items()}
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(times[-1] + 0.25)
+    return {n: lg.FindLog(sim.get_context()).data() for n, lg in loggers.items()}
+
+
+def test_command_stream_equals_the_vector_otg_and_analytic_ik_bit_for_bit():
+    """The fused system against VectorOtg -> AnalyticIk, fed the same stepped targets
+    (one NaN, one out of reach) for 3 s, in both vOTG modes (fast limits, so that the
+    command gets to each target): every output of every tick
+    identical."""
+    from srs_drake.core.pose_otg import VotgConfig
+
+    R0, p0 = IIWA.tip_pose_matrix(Q_TASK)
+    psi0 = IIWA.arm_angle(Q_TASK)
+    rng = np.random.default_rng(47)
+    times, targets = [0.0], [pack_pose(p0, R0, psi0)]
+    for k in range(1, 12):
+        x = pack_pose(p0 + rng.normal(0.0, 0.05, 3), R0, psi0 + rng.normal(0.0, 0.6))
+        if k == 4:
+            x[3] = np.nan  # refused and counted
+        if k >= 8:
+            x[0] += 2.0  # out of reach: the IK holds
+        times.append(0.25 * k)
+        targets.append(x)
+    for sync in (False, True):
+        config = VotgConfig(20.0, 4.0, 40.0, 6.0, 40.0, 6.0, synchronized=sync)
+        separate = command_chain_logs(False, config, times, targets)
+        fused = command_chain_logs(True, config, times, targets)
+        for name, data in separate.items():
+            np.testing.assert_array_equal(fused[name], data, err_msg=name)
+        status = AnalyticIkStatus(*fused["ik_status"][:, -1])
+        assert status.failures > 0 and status.governed_ticks > 0  # holds and governed ticks
+        assert fused["votg_status"][-1, -1] == 250  # the NaN target, refused on each tick

@@ -78,38 +78,48 @@ class AnalyticIk(Diagram):
         governor_margin: float = 0.98,
     ):
         super().__init__()
-        q0 = np.asarray(q0, float)
-        if q0.shape != (7,) or not np.all(np.isfinite(q0)):
-            raise ValueError(f"q0 must be 7 finite joint angles, got {q0!r}")
-        if not arm.within_limits(q0):
-            raise ValueError("q0 is outside the arm's joint limits")
         self._period = float(period)
-        if not self._period > 0.0:
-            raise ValueError(f"period must be > 0, got {period}")
+        constants_and_settings = ik_settings(arm, q0, period, max_joint_step, governor_margin)
         builder = DiagramBuilder()
-        branch = BRANCHES.index(tuple(arm.branch(q0)))
-        settings = ik_stream.settings(
-            arm, q0, self._period, float(max_joint_step), float(governor_margin), branch
-        )
-        stream = builder.AddNamedSystem("ik_stream", IkStream(arm.ik_kernel_constants, settings))
+        stream = builder.AddNamedSystem("ik_stream", IkStream(constants_and_settings))
         hold = builder.AddNamedSystem("last_step", ZeroOrderHold(self._period, ik_stream.STEP_SIZE))
         builder.Connect(stream.get_output_port(), hold.get_input_port())
         builder.Connect(hold.get_output_port(), stream.GetInputPort("last_step"))
         builder.ExportInput(stream.GetInputPort("pose_command"), "pose_command")
-        # The layout of core.ik_stream: q, v | a | scale | failures, code, ratio, governed |
-        # growth, started.
-        sizes = [14, 7, 1, len(AnalyticIkStatus._fields), 2]
-        split = builder.AddNamedSystem("split", Demultiplexer(sizes))
-        builder.Connect(stream.get_output_port(), split.get_input_port())
-        for i, name in enumerate(
-            ("desired_state", "desired_acceleration", "speed_scale", "status")
-        ):
-            builder.ExportOutput(split.get_output_port(i), name)
+        export_step_ports(builder, stream.get_output_port(), "status")
         builder.BuildInto(self)
 
     @property
     def period(self) -> float:
         return self._period
+
+
+def ik_settings(arm, q0, period, max_joint_step=0.25, governor_margin=0.98) -> np.ndarray:
+    """[the arm's IK kernel constants, core.ik_stream's settings] for the IK stream started
+    at q0 (checked: 7 finite angles within the limits; period > 0)."""
+    q0 = np.asarray(q0, float)
+    if q0.shape != (7,) or not np.all(np.isfinite(q0)):
+        raise ValueError(f"q0 must be 7 finite joint angles, got {q0!r}")
+    if not arm.within_limits(q0):
+        raise ValueError("q0 is outside the arm's joint limits")
+    if not float(period) > 0.0:
+        raise ValueError(f"period must be > 0, got {period}")
+    branch = BRANCHES.index(tuple(arm.branch(q0)))
+    settings = ik_stream.settings(
+        arm, q0, float(period), float(max_joint_step), float(governor_margin), branch
+    )
+    return np.concatenate([arm.ik_kernel_constants, settings])
+
+
+def export_step_ports(builder, step_port, status_name: str) -> None:
+    """Splits a step (core.ik_stream's layout: q, v | a | scale | failures, code, ratio,
+    governed | growth, started) into the ports desired_state, desired_acceleration,
+    speed_scale and the status port, exported from the diagram being built."""
+    sizes = [14, 7, 1, len(AnalyticIkStatus._fields), 2]
+    split = builder.AddNamedSystem("split", Demultiplexer(sizes))
+    builder.Connect(step_port, split.get_input_port())
+    for i, name in enumerate(("desired_state", "desired_acceleration", "speed_scale", status_name)):
+        builder.ExportOutput(split.get_output_port(i), name)
 
 
 class IkStream(LeafSystem):
@@ -127,9 +137,9 @@ class IkStream(LeafSystem):
         - step
     """
 
-    def __init__(self, constants, settings):
+    def __init__(self, constants_and_settings):
         super().__init__()
-        self._arm_and_settings = np.concatenate([constants, settings]).astype(float)
+        self._arm_and_settings = np.ascontiguousarray(constants_and_settings, float)
         self._work = np.empty((8, 8))
         self._out = np.empty(ik_stream.STEP_SIZE)
         self._bad = np.full(POSE_SIZE, np.nan)

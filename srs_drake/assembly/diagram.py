@@ -34,6 +34,7 @@ from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
+from srs_drake.systems.command_stream import CommandStream
 from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
@@ -126,15 +127,22 @@ def check_arm(scenario: Scenario) -> None:
 
 
 def build_diagram(
-    scenario: Scenario, meshcat=None, log_period: float = 1e-3, method: str | None = None
+    scenario: Scenario,
+    meshcat=None,
+    log_period: float = 1e-3,
+    method: str | None = None,
+    fused: bool = False,
 ) -> BuiltDiagram:
     """The diagram of one scenario. method: one of METHODS (default: the scenario's).
-    meshcat: a pydrake Meshcat to visualise in (or None)."""
+    meshcat: a pydrake Meshcat to visualise in (or None). fused: the vOTG and the IK as one
+    system, CommandStream (the same commands bit for bit, one Python call per tick instead
+    of two; not for stop-only, whose speed scale sits between the two)."""
     method = method or scenario.method
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
     plan = PLANS[method]
     a = _Assembly(scenario, method, log_period)
+    a.fused = fused and not plan.scales_speed
     a.add_plant()
     a.add_obstacles()
     a.add_joint_control(plan.qp)
@@ -159,6 +167,7 @@ class _Assembly:
 
     def __init__(self, s: Scenario, method: str, log_period: float):
         self.s, self.method, self.log_period = s, method, log_period
+        self.fused = False  # CommandStream in place of vector_otg and analytic_ik
         self.q_task = np.asarray(s.arm.q_task, float)
         self.builder = DiagramBuilder()
         self.systems, self.loggers = {}, {}
@@ -216,8 +225,14 @@ class _Assembly:
                 # The path the feasibility step checks is the straight one: the groups
                 # must arrive together to take it.
                 votg = dc.replace(votg, synchronized=True)
-            self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, votg))
-            self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
+            if self.fused:
+                # One system for both (the same commands); it has the ports of both.
+                self.otg = self.ik = self.add("command_stream", CommandStream(arm, q, votg))
+                self.ik_status = self.ik.GetOutputPort("ik_status")
+            else:
+                self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, votg))
+                self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
+                self.ik_status = self.ik.GetOutputPort("status")
             self.command = self.otg.GetOutputPort("pose_command")
         controller_plant = make_controller_plant(self.model)
         self.controller_plant = controller_plant
@@ -345,8 +360,9 @@ class _Assembly:
                 b.Connect(self.extractor.GetOutputPort(name), scale.GetInputPort(name))
             speed_scale = scale.GetOutputPort("speed_scale")
             self.log("speed_scale", speed_scale)
-        b.Connect(self.otg.GetOutputPort("pose_command"), self.ik.GetInputPort("pose_command"))
-        b.Connect(speed_scale, self.otg.GetInputPort("speed_scale"))
+        if self.otg is not self.ik:  # (CommandStream closes this loop inside)
+            b.Connect(self.otg.GetOutputPort("pose_command"), self.ik.GetInputPort("pose_command"))
+            b.Connect(speed_scale, self.otg.GetInputPort("speed_scale"))
         for name in ("desired_state", "desired_acceleration"):
             b.Connect(self.ik.GetOutputPort(name), self.controller.GetInputPort(name))
         b.Connect(self.state, self.controller.GetInputPort("estimated_state"))
@@ -358,8 +374,8 @@ class _Assembly:
     def add_loggers(self):
         self.log("arm_state", self.state)
         self.log("pose_command", self.command)
-        if "analytic_ik" in self.systems:
-            self.log("ik_status", self.ik.GetOutputPort("status"))
+        if "analytic_ik" in self.systems or "command_stream" in self.systems:
+            self.log("ik_status", self.ik_status)
         if "qp_velocity_damper" in self.systems:
             self.log("qp_status", self.systems["qp_velocity_damper"].GetOutputPort("status"))
         self.log("obstacle_center", self.obstacle.GetOutputPort("p_WO"))

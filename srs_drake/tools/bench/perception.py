@@ -58,10 +58,10 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
 
 def bench_loop(quick: bool = False) -> dict[str, float]:
     """Closed-loop real-time factors in one run: the whole diagram (camera 640x480 at
-    30 Hz), the same without perception and reaction, a camera-only diagram (plant,
-    SceneGraph, RgbdSensor, DepthSensor: the render bound), and the whole diagram on the
-    KUKA iiwa 14 mesh description of scenarios/iiwa.yaml (when pybullet, which ships it,
-    is installed) against the shipped primitive model's."""
+    30 Hz; also with the vOTG and the IK fused), the same without perception and reaction,
+    a camera-only diagram (plant, SceneGraph, RgbdSensor, DepthSensor: the render bound),
+    and the whole diagram on the KUKA iiwa 14 mesh description of scenarios/iiwa.yaml (when
+    pybullet, which ships it, is installed) against the shipped primitive model's."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
@@ -102,9 +102,15 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
             rtf(build_diagram(scenario, method="none").diagram) for _ in range(reps)
         ),
         "realtime_factor_camera_only": statistics.median(rtf(camera_only()) for _ in range(reps)),
+        "realtime_factor_fused": statistics.median(
+            rtf(build_diagram(scenario, fused=True).diagram) for _ in range(reps)
+        ),
     }
     out["realtime_factor_vs_camera_only"] = (
         out["realtime_factor"] / out["realtime_factor_camera_only"]
+    )
+    out["realtime_factor_fused_vs_camera_only"] = (
+        out["realtime_factor_fused"] / out["realtime_factor_camera_only"]
     )
     mesh = _mesh_arm_scenario(duration)
     if mesh is not None:

@@ -51,15 +51,6 @@ def settings(arm, q0, period: float, max_joint_step: float, margin: float, branc
     return s
 
 
-def initial_step(q0) -> np.ndarray:
-    """The step of the initial configuration at rest (what a STARTED = 0 step stands for)."""
-    step = np.zeros(STEP_SIZE)
-    step[Q : Q + 7] = q0
-    step[SCALE] = 1.0
-    step[STARTED] = 1.0
-    return step
-
-
 @njit(cache=True)
 def ik_tick(c, s, command, last, out, work):
     """Writes the step of this tick into out (STEP_SIZE) from the pose command (13), the

@@ -22,6 +22,7 @@ from srs_drake.core import ik_stream
 from srs_drake.core.callback_timing import timed
 from srs_drake.core.ik_common import BRANCHES
 from srs_drake.core.pose import POSE_SIZE
+from srs_drake.systems.vector_otg import optional_input
 
 # Status codes of the last tick.
 OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = (
@@ -149,12 +150,9 @@ class IkStream(LeafSystem):
 
     @timed
     def _calc(self, context, output):
-        try:  # (HasValue first would cost a third of the tick)
-            command = self._command.Eval(context)
-        except RuntimeError:
-            if self._command.HasValue(context):  # an upstream failure: not ours to hide
-                raise
-            command = self._bad  # not connected: bad input, the IK holds
+        command = optional_input(self._command, context)
+        if command is None:  # not connected: bad input, the IK holds
+            command = self._bad
         last = self._last.Eval(context)
         ik_stream.stream_tick(self._arm_and_settings, command, last, self._out, self._work)
         output.SetFromVector(self._out)

@@ -15,9 +15,9 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from srs_drake.core.callback_timing import timed
 from srs_drake.core.command_stream import command_tick, first_step
 from srs_drake.core.pose import POSE_SIZE
-from srs_drake.core.pose_otg import MOVING, REJECTED, SCALED_TICKS, PoseOtg, VotgConfig
+from srs_drake.core.pose_otg import PoseOtg, VotgConfig
 from srs_drake.systems.analytic_ik import export_step_ports, ik_settings
-from srs_drake.systems.vector_otg import VectorOtgStatus
+from srs_drake.systems.vector_otg import VectorOtgStatus, optional_input, votg_status
 
 
 class CommandStream(Diagram):
@@ -99,12 +99,9 @@ class _CommandTick(LeafSystem):
         command = discrete_state.get_mutable_value(self._command)
         rest = discrete_state.get_mutable_value(self._rest)
         step = discrete_state.get_mutable_value(self._step)
-        try:
-            target, has_target = self._target.Eval(context), True
-        except RuntimeError:
-            if self._target.HasValue(context):  # an upstream failure: not ours to hide
-                raise
-            target, has_target = command, False  # not connected: the initial pose is kept
+        target = optional_input(self._target, context)
+        has_target = target is not None  # not connected: the initial pose is kept
+        target = target if has_target else command
         command_tick(
             command,
             rest,
@@ -118,8 +115,7 @@ class _CommandTick(LeafSystem):
         )
 
     def _calc_votg_status(self, context, output):
-        r = context.get_discrete_state(self._rest).get_value()
-        output.SetFromVector([*r[MOVING : MOVING + 3], r[SCALED_TICKS], r[REJECTED]])
+        output.SetFromVector(votg_status(context.get_discrete_state(self._rest).get_value()))
 
 
 __all__ = ["CommandStream"]

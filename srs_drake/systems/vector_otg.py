@@ -105,23 +105,32 @@ class VectorOtg(LeafSystem):
         # discrete_state starts as a copy of the context's: the tick runs on it in place.
         command = discrete_state.get_mutable_value(self._command_group)
         rest = discrete_state.get_mutable_value(self._rest_group)
-        try:  # (HasValue first would cost as much as the tick itself)
-            target, has_target = self._target.Eval(context), True
-        except RuntimeError:
-            if self._target.HasValue(context):  # an upstream failure: not ours to hide
-                raise
-            target, has_target = command, False  # not connected: the initial pose is kept
-        try:
-            scale = self._scale.Eval(context)[0]
-        except RuntimeError:
-            if self._scale.HasValue(context):
-                raise
-            scale = 1.0
+        target = optional_input(self._target, context)
+        has_target = target is not None  # not connected: the initial pose is kept
+        scale = optional_input(self._scale, context)
+        scale = 1.0 if scale is None else scale[0]
+        target = target if has_target else command
         vector_otg_tick(command, rest, self._settings, target, has_target, scale, 1e-6)
 
     def _calc_rates(self, context, output):
         output.SetFromVector(self._rest(context)[STEP_P : STEP_PSI + 1] / self._period)
 
     def _calc_status(self, context, output):
-        r = self._rest(context)
-        output.SetFromVector([*r[MOVING : MOVING + 3], r[SCALED_TICKS], r[REJECTED]])
+        output.SetFromVector(votg_status(self._rest(context)))
+
+
+def optional_input(port, context):
+    """The value of an input port, or None when it is not connected (or fixed). Tried
+    first, so that the 1 kHz systems pay one evaluation per tick and not HasValue too; an
+    error from upstream is re-raised, not taken for an unconnected port."""
+    try:
+        return port.Eval(context)
+    except RuntimeError:
+        if port.HasValue(context):
+            raise
+        return None
+
+
+def votg_status(rest) -> list[float]:
+    """The status port's values (VectorOtgStatus) from core.pose_otg's rest of the state."""
+    return [*rest[MOVING : MOVING + 3], rest[SCALED_TICKS], rest[REJECTED]]

@@ -68,3 +68,96 @@ def random_q(arm, rng, n: int) -> np.ndarray:
     lo = np.maximum(arm.q_lower, -np.pi)
     hi = np.minimum(arm.q_upper, np.pi)
     return rng.uniform(lo, hi, (n, 7))
+
+
+def _stl_cylinder(path: Path, radius: float, length: float) -> None:
+    import trimesh
+
+    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=24)
+    mesh.apply_translation([0.0, 0.0, 0.5 * length])
+    mesh.export(path)
+
+
+def write_mjcf_arm(root: Path) -> Path:
+    """Writes ROOT/mjcf_arm/{arm.xml, meshes/*.stl}, as MuJoCo Menagerie and robosuite
+    write an arm: STL meshes under <compiler meshdir>, nested bodies, a zero-mass base
+    body, no inertial elements on the links (MJCF infers them from the geoms), no
+    velocity limits, motor actuators, a site on the last body. The kinematics are
+    write_arm_package's (the tip 46 mm beyond l7's origin, where the site is)."""
+    folder = root / "mjcf_arm"
+    (folder / "meshes").mkdir(parents=True, exist_ok=True)
+    assets, names = [], ["base", *[child for _, _, child, *_ in JOINTS]]
+    for name in names:
+        _stl_cylinder(
+            folder / "meshes" / f"{name}.stl", 0.07 if name == "base" else 0.06, LINK_LENGTHS[name]
+        )
+        assets.append(f'<mesh file="{name}.stl"/>')
+    body = '<site name="flange" pos="0 0 0.046" size="0.01"/>'
+    for name, _parent, child, xyz, axis, limit in reversed(JOINTS):
+        body = (
+            f'<body name="{child}" pos="{xyz[0]} {xyz[1]} {xyz[2]}">'
+            f'<joint name="{name}" type="hinge" axis="{axis}" range="{-limit} {limit}"/>'
+            f'<geom type="mesh" mesh="{child}"/>{body}</body>'
+        )
+    motors = "".join(f'<motor joint="{j[0]}" gear="1"/>' for j in JOINTS)
+    xml = folder / "arm.xml"
+    xml.write_text(
+        '<mujoco model="mjcf_arm">\n<compiler angle="radian" meshdir="meshes"/>\n'
+        f'<asset>{"".join(assets)}</asset>\n<worldbody>\n<body name="base">'
+        '<inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/>'
+        f'<geom type="mesh" mesh="base"/>{body}</body>\n</worldbody>\n'
+        f"<actuator>{motors}</actuator>\n</mujoco>\n"
+    )
+    return xml
+
+
+def write_gripper_arm(root: Path) -> Path:
+    """The shipped srs_arm.sdf with a two-finger gripper on its tip: a palm welded to
+    link_7 (STL box), two fingers on revolute joints (STL boxes, no inertial elements) and
+    a frame `gripper_tcp` 10 cm beyond the flange. Returns ROOT/gripper_arm/arm.sdf."""
+    import trimesh
+
+    from srs_drake.plant.models import model_path
+
+    folder = root / "gripper_arm"
+    (folder / "meshes").mkdir(parents=True, exist_ok=True)
+    trimesh.creation.box([0.09, 0.05, 0.03]).export(folder / "meshes" / "palm.stl")
+    finger = trimesh.creation.box([0.015, 0.02, 0.06])
+    finger.apply_translation([0.0, 0.0, 0.03])
+    finger.export(folder / "meshes" / "finger.stl")
+    z = 1.306  # the shipped arm's flange, in the model frame at q = 0
+
+    def link(name, pose, mesh, inertial=""):
+        geometry = f"<geometry><mesh><uri>meshes/{mesh}.stl</uri></mesh></geometry>"
+        return (
+            f'<link name="{name}"><pose>{pose}</pose>{inertial}'
+            f'<visual name="{name}_v">{geometry}</visual>'
+            f'<collision name="{name}_c">{geometry}</collision></link>'
+        )
+
+    palm_inertial = (
+        "<inertial><mass>0.4</mass><inertia><ixx>1e-4</ixx><iyy>3e-4</iyy><izz>3e-4</izz>"
+        "<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>"
+    )
+    gripper = [
+        link("palm", f"0 0 {z + 0.015} 0 0 0", "palm", palm_inertial),
+        link("finger_left", f"0.03 0 {z + 0.03} 0 0 0", "finger"),
+        link("finger_right", f"-0.03 0 {z + 0.03} 0 0 0", "finger"),
+        '<joint name="palm_weld" type="fixed"><parent>link_7</parent><child>palm</child></joint>',
+    ]
+    for side, sign in (("left", 1), ("right", -1)):
+        gripper.append(
+            f'<joint name="finger_{side}_joint" type="revolute"><parent>palm</parent>'
+            f"<child>finger_{side}</child><axis><xyz>0 {sign} 0</xyz><limit><lower>-0.1"
+            "</lower><upper>0.6</upper><effort>5</effort><velocity>1</velocity></limit>"
+            "</axis></joint>"
+        )
+    gripper.append(
+        f'<frame name="gripper_tcp" attached_to="palm"><pose relative_to="__model__">'
+        f"0 0 {z + 0.1} 0 0 0</pose></frame>"
+    )
+    text = model_path("srs_arm.sdf").read_text()
+    text = text.replace("  </model>", "\n".join(gripper) + "\n  </model>")
+    sdf = folder / "arm.sdf"
+    sdf.write_text(text)
+    return sdf

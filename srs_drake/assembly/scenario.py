@@ -296,7 +296,7 @@ def resolve_arm_paths(arm: ArmConfig, folder: Path) -> None:
     if not arm.shipped and "://" not in arm.model and not Path(arm.model).is_absolute():
         arm.model = str((folder / arm.model).resolve())
     arm.packages = {
-        k: v if Path(v).is_absolute() else str((folder / v).resolve())
+        k: v if "://" in v or Path(v).is_absolute() else str((folder / v).resolve())
         for k, v in arm.packages.items()
     }
 

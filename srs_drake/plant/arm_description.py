@@ -61,11 +61,17 @@ DEFAULT_DENSITY = 1000.0  # kg/m^3, for inertia estimated from collision hulls
 class ArmDescription(Parameters):
     """Where the arm comes from and how to read it (the scenario's `arm` keys)."""
 
-    # A shipped model's name (srs_arm.sdf, srs_arm_elbow_offset.sdf) or a path to a .urdf
-    # or .sdf file (a relative path is relative to the scenario file's folder).
+    # A shipped model's name (srs_arm.sdf, srs_arm_elbow_offset.sdf), a path to a .urdf,
+    # .sdf, .xacro (.urdf.xacro) or MJCF .xml file (a relative path is relative to the
+    # scenario file's folder), or a package:// URI of one.
     model: str = "srs_arm.sdf"
-    # package name -> folder, for package:// URIs (relative to the scenario file).
+    # package name -> folder, for package:// URIs and xacro's $(find): a folder relative
+    # to the scenario file, or package://PYTHON_PACKAGE/sub/folder inside an installed one.
     packages: dict[str, str] = field(default_factory=dict)
+    # xacro argument name -> value (the <xacro:arg> values of a .xacro model).
+    xacro_args: dict[str, str] = field(default_factory=dict)
+    # Joints besides the arm's seven (a gripper's), each locked at a value (rad or m).
+    hold_joints: dict[str, float] = field(default_factory=dict)
     tip_frame: str = "tip"
     tip_offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, tip frame
     base_frame: str = ""  # default: the model's root link
@@ -98,6 +104,17 @@ class ArmDescription(Parameters):
             "packages",
             "must map package names to folders",
         )
+        self.require(
+            all(isinstance(k, str) and isinstance(v, str) for k, v in self.xacro_args.items()),
+            "xacro_args",
+            "must map xacro argument names to strings",
+        )
+        for name, value in self.hold_joints.items():
+            self.require(
+                isinstance(value, (int, float)) and math.isfinite(value),
+                f"hold_joints.{name}",
+                f"must be a finite joint position, got {value!r}",
+            )
 
     @property
     def shipped(self) -> bool:
@@ -126,6 +143,8 @@ class PreparedArm:
     velocity_limits: tuple  # () or 7 rad/s
     efforts: tuple  # (joint name, effort limit from the file or inf)
     srs_tolerance: float
+    hold_joints: tuple = ()  # (joint name, position) of the joints locked in place
+    sites: tuple = ()  # MJCF: (site, (body, position)) of the sites Drake does not read
 
     @property
     def tip_frame_name(self) -> str:
@@ -152,6 +171,7 @@ class PreparedArm:
                 "arm.model", f"{self.source}: expected one model, found {len(instances)}"
             )
         (instance,) = instances
+        self._hold(plant, instance)
         self._weld_base(plant, instance)
         tip = self._tip_frame(plant, instance)
         try:
@@ -167,12 +187,51 @@ class PreparedArm:
     def _frame(self, plant, instance, name: str, key: str):
         if plant.HasFrameNamed(name, instance):
             return plant.GetFrameByName(name, instance)
+        sites = dict(self.sites)
+        if name in sites:
+            body, pos = sites[name]
+            raise ModelError(
+                key,
+                f"{self.source}: {name!r} is an MJCF site, and Drake does not read sites; "
+                f"name the body it is on ({body!r}) and the site's position there in "
+                f"arm.tip_offset ([{', '.join(pos.split())}])",
+            )
         names = sorted(
             plant.get_frame(f).name()
             for f in plant.GetFrameIndices(instance)
             if not plant.get_frame(f).name().startswith("__")
         )
         raise ModelError(key, f"{self.source}: no frame named {name!r}; it has {', '.join(names)}")
+
+    def _hold(self, plant, instance) -> None:
+        """Replaces each held joint by a weld at its position (its actuator removed)."""
+        for name, value in self.hold_joints:
+            key = f"arm.hold_joints.{name}"
+            if not plant.HasJointNamed(name, instance):
+                names = sorted(
+                    plant.get_joint(j).name()
+                    for j in plant.GetJointIndices(instance)
+                    if plant.get_joint(j).num_positions() > 0
+                )
+                raise ModelError(
+                    key, f"{self.source}: no joint named {name!r}; it has {', '.join(names)}"
+                )
+            joint = plant.GetJointByName(name, instance)
+            lo, hi = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+            if not lo - 1e-12 <= value <= hi + 1e-12:
+                raise ModelError(
+                    key, f"{self.source}: {value:g} is outside the joint's limits [{lo:g}, {hi:g}]"
+                )
+            X_FM = _joint_pose(joint, value, key, self.source)
+            for a in plant.GetJointActuatorIndices():
+                if plant.get_joint_actuator(a).joint().index() == joint.index():
+                    plant.RemoveJointActuator(plant.get_joint_actuator(a))
+            F, M = joint.frame_on_parent(), joint.frame_on_child()
+            try:
+                plant.RemoveJoint(joint)
+            except Exception as e:  # noqa: BLE001 (a joint a constraint couples)
+                raise ModelError(key, f"{self.source}: cannot hold {name!r} ({e})") from None
+            plant.WeldFrames(F, M, X_FM)
 
     def _weld_base(self, plant, instance) -> None:
         world = plant.world_body()
@@ -246,6 +305,24 @@ def _pose(xyz_rpy_deg):
 
     x = [float(v) for v in xyz_rpy_deg]
     return RigidTransform(RollPitchYaw(np.radians(x[3:])), x[:3])
+
+
+def _joint_pose(joint, value: float, key: str, source: str):
+    """X_FM of a one-degree-of-freedom joint at `value`."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint
+
+    if isinstance(joint, RevoluteJoint):
+        axis = np.asarray(joint.revolute_axis(), float)
+        return RigidTransform(RotationMatrix(AngleAxis(float(value), axis)), np.zeros(3))
+    if isinstance(joint, PrismaticJoint):
+        return RigidTransform(float(value) * np.asarray(joint.translation_axis(), float))
+    raise ModelError(
+        key,
+        f"{source}: '{joint.name()}' is a {joint.type_name()} joint; only revolute and "
+        "prismatic joints can be held",
+    )
 
 
 def world_welded_bodies(plant):

@@ -99,9 +99,9 @@ class ArmGeometry:
 
         ctx = plant.CreateDefaultContext()
         plant.SetPositions(ctx, instance, np.zeros(7))
-        joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
-        joints = [j for j in joints if isinstance(j, RevoluteJoint)]
-        by_child = {j.child_body().index(): j for j in joints}
+        every = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
+        joints = [j for j in every if isinstance(j, RevoluteJoint)]
+        by_child = {j.child_body().index(): j for j in every}  # welds too (a gripper's)
         order = {
             j.index(): k
             for k, j in enumerate(
@@ -121,8 +121,10 @@ class ArmGeometry:
             moved_by = 0
             walk = body
             while walk.index() in by_child:  # count the arm joints between body and base
-                moved_by = max(moved_by, order[by_child[walk.index()].index()] + 1)
-                walk = by_child[walk.index()].parent_body()
+                inbound = by_child[walk.index()]
+                if inbound.index() in order:
+                    moved_by = max(moved_by, order[inbound.index()] + 1)
+                walk = inbound.parent_body()
             X_WB0 = body.EvalPoseInWorld(ctx).GetAsMatrix4()
             for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity):
                 X_BG = inspector.GetPoseInFrame(g).GetAsMatrix4()

@@ -1,7 +1,9 @@
 """prepare_arm: an ArmDescription checked once and made readable by Drake (a
-PreparedArm), by the steps of plant.arm_description's docstring: the model file found,
-its meshes converted and pointed at absolutely, massless links given their hulls' inertia,
-the limits and the arm's chain checked on a probe plant, the warnings logged once.
+PreparedArm), by the steps of plant.arm_description's docstring: the model file found (a
+xacro file expanded, an MJCF file prepared: plant.description_formats), its meshes
+converted and pointed at absolutely, frame links left alone, massless moving links given
+their hulls' inertia, the held joints welded, the limits and the arm's chain checked on a
+probe plant, the warnings logged once.
 """
 
 import hashlib
@@ -23,12 +25,24 @@ from srs_drake.plant.description_files import (
     converted_mesh,
     drop_shadowed_materials,
     file_efforts,
+    frame_links,
     inertial_mass,
     links,
     moving_links,
     package_map,
     resolve_package_uri,
     set_inertial,
+)
+from srs_drake.plant.description_formats import (
+    expand_xacro,
+    inline_mjcf_includes,
+    mjcf_bodies,
+    mjcf_joint_efforts,
+    mjcf_mesh_folder,
+    mjcf_mesh_refs,
+    model_format,
+    set_mjcf_inertial,
+    strip_mjcf,
 )
 from srs_drake.plant.errors import ModelError
 from srs_drake.plant.models import model_path
@@ -58,8 +72,7 @@ def _model_file(d: ArmDescription) -> Path:
         path = Path(d.model)
     if not path.is_file():
         raise ModelError("arm.model", f"{path}: no such model file")
-    if path.suffix.lower() not in (".urdf", ".sdf"):
-        raise ModelError("arm.model", f"{path}: must be a .urdf or .sdf file")
+    model_format(path)  # ModelError for a format not read
     return path.resolve()
 
 
@@ -68,18 +81,43 @@ class _Preparation:
 
     def __init__(self, d: ArmDescription, path: Path):
         self.d, self.path = d, path
-        self.urdf = path.suffix.lower() == ".urdf"
+        self.format = model_format(path)
+        self.urdf = self.format in ("urdf", "xacro")
+        self.mjcf = self.format == "mjcf"
         self.packages = package_map(d.packages, path)
+        self.mesh_folder = path.parent
+        self.sites, self.mjcf_efforts = {}, {}
 
-    def run(self) -> PreparedArm:
+    def _read(self):
+        """The file's XML root: a xacro file expanded, an MJCF file prepared."""
         ET.register_namespace("drake", "http://drake.mit.edu")  # keep Drake's prefix
         try:
-            tree = ET.parse(self.path)
+            if self.format == "xacro":
+                text = expand_xacro(
+                    self.path, self.d.xacro_args, self.packages, self._find, cache_dir()
+                )
+                return ET.fromstring(text)
+            root = ET.parse(self.path).getroot()
         except (ET.ParseError, OSError) as e:
             raise ModelError("arm.model", f"{self.path}: not readable XML ({e})") from None
-        root = tree.getroot()
-        changed = self._rewrite_meshes(root)
+        if self.mjcf:
+            inline_mjcf_includes(root, self.path.parent)
+            self.mesh_folder = mjcf_mesh_folder(root, self.path.parent)
+            self.mjcf_efforts = mjcf_joint_efforts(root)
+            self.sites = strip_mjcf(root)
+        return root
+
+    def _find(self, name: str) -> str:
+        """The folder of a package xacro's $(find) names that the map does not hold."""
+        path = resolve_package_uri(f"package://{name}/", self.packages, "arm.packages", self.path)
+        return str(path)
+
+    def run(self) -> PreparedArm:
+        root = self._read()
+        changed = self._rewrite_meshes(root) or self.format in ("xacro", "mjcf")
         prepared = self._prepared(str(self.path), root)
+        if self.mjcf:
+            changed |= self._drop_massless_welded(root)
         if changed:
             prepared = self._write(root, prepared)
         massless, base = self._massless_links(root)
@@ -115,8 +153,12 @@ class _Preparation:
             base_frame=d.base_frame,
             base_pose=tuple(float(x) for x in d.base_pose),
             velocity_limits=tuple(float(x) for x in d.velocity_limits),
-            efforts=tuple(file_efforts(root, self.urdf).items()),
+            efforts=tuple(
+                (self.mjcf_efforts if self.mjcf else file_efforts(root, self.urdf)).items()
+            ),
             srs_tolerance=float(d.srs_tolerance),
+            hold_joints=tuple((k, float(v)) for k, v in d.hold_joints.items()),
+            sites=tuple(self.sites.items()),
         )
 
     # ------------------------------------------------------------------ meshes
@@ -124,6 +166,8 @@ class _Preparation:
         """(element, attribute or None, uri) of every mesh reference."""
         if self.urdf:
             return [(m, "filename", m.get("filename", "")) for m in root.iter("mesh")]
+        if self.mjcf:
+            return mjcf_mesh_refs(root)
         return [(u, None, (u.text or "").strip()) for m in root.iter("mesh") for u in m.iter("uri")]
 
     def _rewrite_meshes(self, root) -> bool:
@@ -141,7 +185,7 @@ class _Preparation:
                     f"{self.path}: mesh '{uri}' has an unsupported format '{suffix}' "
                     f"(supported: {', '.join(DRAKE_MESHES + CONVERTED_MESHES)})",
                 )
-            new = f"file://{mesh}"
+            new = str(mesh) if self.mjcf else f"file://{mesh}"
             if attribute:
                 element.set(attribute, new)
             else:
@@ -158,7 +202,7 @@ class _Preparation:
         elif "://" in uri:
             raise ModelError("arm.model", f"{self.path}: mesh '{uri}': unsupported URI scheme")
         else:
-            path = Path(uri) if Path(uri).is_absolute() else self.path.parent / uri
+            path = Path(uri) if Path(uri).is_absolute() else self.mesh_folder / uri
         if not path.is_file():
             raise ModelError("arm.model", f"{self.path}: mesh '{uri}' not found ({path})")
         return path.resolve()
@@ -167,7 +211,10 @@ class _Preparation:
         """The rewritten description in the cache, named by its content."""
         text = ET.tostring(root, encoding="unicode")
         digest = hashlib.sha256(text.encode()).hexdigest()[:20]
-        out = cache_dir() / "models" / digest / self.path.name
+        name = self.path.name
+        if self.format == "xacro":
+            name = name[: -len(".xacro")].removesuffix(".urdf") + ".urdf"
+        out = cache_dir() / "models" / digest / name
         if not out.is_file():
             atomic_write(out, text.encode())
         return _replace(prepared, file=str(out))
@@ -190,21 +237,64 @@ class _Preparation:
 
     def _massless_links(self, root) -> tuple[list[str], list[str]]:
         """(moving, base): links with no inertial element or zero mass, split into those
-        a joint moves and those of the base (the root and what is fixed to it)."""
+        a joint moves and those of the base (the root and what is fixed to it); frames
+        (no mass, no geometry, welded: description_files.frame_links) are neither."""
+        if self.mjcf:
+            return self._massless_bodies(root)
         moving = moving_links(root, self.urdf)
+        frames = frame_links(root, self.urdf)
         out = ([], [])
         for link in links(root, self.urdf):
-            if link.get("name") == "world":  # Drake's world body, not the model's
+            name = link.get("name")
+            if name == "world" or name in frames:  # Drake's world body; frames
                 continue
             inertial = link.find("inertial")
             if inertial is None or not inertial_mass(inertial, self.urdf) > 0.0:
-                out[0 if link.get("name") in moving else 1].append(link.get("name"))
+                out[0 if name in moving else 1].append(name)
         return out
 
+    def _massless_bodies(self, root) -> tuple[list[str], list[str]]:
+        """_massless_links of an MJCF file: a body without an inertial element gets its
+        geoms' mass from Drake's parser (MJCF's inertia from geometry); only a moving
+        body with neither, or with mass 0, has none."""
+        out = []
+        for body, own, moved in mjcf_bodies(root):
+            inertial = body.find("inertial")
+            if inertial is not None:
+                massless = not _float(inertial.get("mass")) > 0.0
+            else:
+                massless = body.find("geom") is None
+            if massless and (own or moved):
+                out.append(body.get("name", ""))
+        return out, []
+
+    def _drop_massless_welded(self, root) -> bool:
+        """Removes the zero-mass inertial of every body no joint moves (a base or a mount,
+        on which Drake's MuJoCo parser would abort). True if any was removed."""
+        removed = False
+        for body, own, moved in mjcf_bodies(root):
+            inertial = body.find("inertial")
+            if not (own or moved) and inertial is not None:
+                if not _float(inertial.get("mass")) > 0.0:
+                    body.remove(inertial)
+                    removed = True
+        return removed
+
+    def _set_inertial(self, link, m, c, I) -> None:
+        if self.mjcf:
+            set_mjcf_inertial(link, m, c, I)
+        else:
+            set_inertial(link, m, c, I, self.urdf)
+
+    def _by_name(self, root) -> dict:
+        if self.mjcf:
+            return {body.get("name", ""): body for body, _, _ in mjcf_bodies(root)}
+        return {link.get("name"): link for link in links(root, self.urdf)}
+
     def _estimate_inertia(self, root, prepared: PreparedArm, names) -> None:
-        by_name = {link.get("name"): link for link in links(root, self.urdf)}
+        by_name = self._by_name(root)
         for name in names:  # a placeholder while the geometry is read (Drake warns of 0)
-            set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3), self.urdf)
+            self._set_inertial(by_name[name], 1.0, np.zeros(3), 1e-3 * np.eye(3))
         plant, scene_graph, instance = self._probe(self._write(root, prepared))
         inspector = scene_graph.model_inspector()
         for name in names:
@@ -217,7 +307,7 @@ class _Preparation:
                     f"{self.path}: link '{name}' has no mass and no geometry to estimate it from",
                 )
             m, c, I_c = _hull_inertia(inspector, geometries, self.d.density)
-            set_inertial(by_name[name], m, c, I_c, self.urdf)
+            self._set_inertial(by_name[name], m, c, I_c)
 
     def _check_limits(self, prepared: PreparedArm) -> None:
         plant, _, instance = self._probe(prepared)
@@ -226,13 +316,21 @@ class _Preparation:
             chain = revolute_chain(plant, tip)
         except ValueError as e:
             raise ModelError("arm.tip_frame", f"{self.path}: {e}") from None
-        extra = plant.num_positions(instance) - 7
+        arm = {j.index() for j in chain}
+        extra = [
+            plant.get_joint(j).name()
+            for j in plant.GetJointIndices(instance)
+            if plant.get_joint(j).num_positions() > 0 and j not in arm
+        ]
         if extra:
             raise ModelError(
-                "arm.model",
-                f"{self.path}: the model moves {extra} joint(s) besides the arm's seven (a "
-                "gripper?); weld them in the file",
+                "arm.hold_joints",
+                f"{self.path}: joints besides the arm's seven: {', '.join(extra)} (a "
+                "gripper?); lock each at a position in arm.hold_joints",
             )
+        if prepared.hold_joints:
+            held = ", ".join(f"{n} = {v:g}" for n, v in prepared.hold_joints)
+            warn_once(f"{self.path.name}: joints held fixed (arm.hold_joints): {held}")
         if not np.array_equal(plant.MakeActuationMatrix(), np.eye(7)):
             raise ModelError(
                 "arm.model", f"{self.path}: the actuators are not in the order of the joints"
@@ -256,6 +354,13 @@ class _Preparation:
                 f"{self.path.name}: no effort limits on joints {', '.join(unlimited)}: the "
                 "controller does not saturate them"
             )
+
+
+def _float(text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return 0.0
 
 
 def _replace(prepared: PreparedArm, **changes) -> PreparedArm:

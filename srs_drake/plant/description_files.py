@@ -84,14 +84,18 @@ def resolve_package_uri(uri: str, packages, key: str, where) -> Path:
 
 
 def package_map(folders: dict, path: Path | None):
-    """A PackageMap of arm.packages (name -> folder) and every package.xml beside or above
+    """A PackageMap of arm.packages (name -> folder, or package://PYTHON_PACKAGE/sub/folder
+    for a folder inside an installed Python package) and every package.xml beside or above
     the model file at `path`."""
     from pydrake.multibody.parsing import PackageMap
 
     packages = PackageMap.MakeEmpty()
     for name, folder in folders.items():
+        key = f"arm.packages.{name}"
+        if folder.startswith("package://"):  # a folder inside an installed package
+            folder = str(resolve_package_uri(folder, PackageMap.MakeEmpty(), key, folder))
         if not (Path(folder).is_dir()):
-            raise ModelError(f"arm.packages.{name}", f"{folder}: no such folder")
+            raise ModelError(key, f"{folder}: no such folder")
         packages.Add(name, str(Path(folder).resolve()))
     for folder in [path.parent, *path.parent.parents] if path is not None else []:
         xml = folder / "package.xml"
@@ -126,9 +130,9 @@ def links(root, urdf: bool):
     return root.findall("link") if urdf else list(root.iter("link"))
 
 
-def moving_links(root, urdf: bool) -> set:
-    """Names of the links that a non-fixed joint moves (directly or through others)."""
-    children = {}  # parent link -> [(child link, fixed)]
+def joint_tree(root, urdf: bool) -> dict:
+    """parent link -> [(child link, fixed)] over the file's joints."""
+    children = {}
     for joint in root.iter("joint"):
         if urdf:
             parent = joint.find("parent")
@@ -140,6 +144,12 @@ def moving_links(root, urdf: bool) -> set:
         if parent and child:
             fixed = joint.get("type") == "fixed"
             children.setdefault(parent.strip(), []).append((child.strip(), fixed))
+    return children
+
+
+def moving_links(root, urdf: bool) -> set:
+    """Names of the links that a non-fixed joint moves (directly or through others)."""
+    children = joint_tree(root, urdf)
     moving, stack = set(), [(p, False) for p in children]
     while stack:
         link, moved = stack.pop()
@@ -148,6 +158,22 @@ def moving_links(root, urdf: bool) -> set:
                 moving.add(child)
                 stack.append((child, True))
     return moving
+
+
+def frame_links(root, urdf: bool) -> set:
+    """Names of the links that are frames: no geometry, no mass, and no moving joint of
+    their own (the root, or hung on a fixed joint), as ROS-Industrial's base, flange and
+    tool0. Drake takes them as massless bodies welded to their parents."""
+    inbound_fixed = {c: fixed for kids in joint_tree(root, urdf).values() for c, fixed in kids}
+    out = set()
+    for link in links(root, urdf):
+        name = link.get("name")
+        geometry = link.find("visual") is not None or link.find("collision") is not None
+        inertial = link.find("inertial")
+        massless = inertial is None or not inertial_mass(inertial, urdf) > 0.0
+        if not geometry and massless and inbound_fixed.get(name, True):
+            out.add(name)
+    return out
 
 
 def inertial_mass(inertial, urdf: bool) -> float:

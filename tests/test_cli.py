@@ -59,7 +59,13 @@ def test_set_and_scenario_text_override_nested_keys():
 
 
 def test_a_bad_override_is_one_line_naming_the_key_and_exit_2(tmp_path):
-    for bad, key in (("reaction.rhoo=1", "reaction.rhoo"), ("camera.width=wide", "camera.width")):
+    cases = (
+        ("reaction.rhoo=1", "reaction.rhoo"),
+        ("camera.width=wide", "camera.width"),
+        ("votg.position_a_max=-1", "'votg.position_a_max' must be a positive finite number"),
+        ("votg.period=0", "'votg.period'"),
+    )
+    for bad, key in cases:
         out = srs_drake("run", "tip", "--no-baseline", "--set", bad, cwd=tmp_path)
         lines = out.stderr.strip().splitlines()
         assert out.returncode == 2 and len(lines) == 1 and key in lines[0], out.stderr

@@ -245,23 +245,25 @@ def test_committed_diagram_is_current():
     built = build_diagram(load_scenario("tip"))
     committed = (ROOT / "diagrams" / "srs_drake.dot").read_text()
     assert normalized_dot(built.diagram) == committed, "run `srs-drake diagram`"
-    names = {
-        built.diagram.GetSubsystemByName(n).get_name()
-        for n in (
-            "plant",
-            "scene_graph",
-            "scripted_obstacle",
-            "rgbd_sensor",
-            "depth_sensor",
-            "obstacle_extractor",
-            "reaction_vector_generator",
-            "vector_otg",
-            "analytic_ik",
-            "impedance_controller",
-            "clearance_monitor",
-        )
+    # The pipeline's systems, each once, and beside them only the task source and logs.
+    names = [s.get_name() for s in built.diagram.GetSystems()]
+    pipeline = {
+        "plant",
+        "scene_graph",
+        "scripted_obstacle",
+        "rgbd_sensor",
+        "depth_sensor",
+        "obstacle_extractor",
+        "reaction_vector_generator",
+        "vector_otg",
+        "analytic_ik",
+        "impedance_controller",
+        "clearance_monitor",
+        "task_pose",
     }
-    assert len(names) == 11
+    assert len(names) == len(set(names))
+    assert pipeline <= set(names), pipeline - set(names)
+    assert all(n.startswith("log_") for n in set(names) - pipeline), set(names) - pipeline
 
 
 @pytest.mark.parametrize("method", ["rvg", "rvg-plus", "none"])

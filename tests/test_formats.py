@@ -382,3 +382,27 @@ def test_the_paper_experiments_on_the_ros_industrial_iiwa_urdf_and_xacro(tmp_pat
             assert m["min_clearance_m"] - m["min_clearance_baseline_m"] >= 0.03, (f, name, m)
             if name == "minor-risk":
                 assert m["max_tip_position_deviation_m"] < 2e-3, (f, m)
+
+
+def test_a_parallel_gripper_with_a_mimic_joint_is_held(tmp_path):
+    """A URDF gripper of two prismatic fingers, one mimicking the other: both held, no
+    coupler constraint is left on the plant (the SAP plant of the diagram)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from srs_drake.plant.arm_plant import add_arm_plant
+
+    urdf = write_arm_package(tmp_path)
+    box = '<visual><geometry><box size="0.01 0.01 0.05"/></geometry></visual>'
+    limit = '<limit lower="0" upper="0.04" velocity="0.1" effort="10"/>'
+    fingers = "".join(
+        f'<link name="f{k}">{box}</link><joint name="g{k}" type="prismatic"><parent link="l7"/>'
+        f'<child link="f{k}"/><axis xyz="{s} 0 0"/>{limit}{mimic}</joint>'
+        for k, s, mimic in ((1, 1, ""), (2, -1, '<mimic joint="g1"/>'))
+    )
+    urdf.write_text(urdf.read_text().replace("</robot>", fingers + "</robot>"))
+    keys = dict(TIP, model=str(urdf), hold_joints={"g1": 0.02, "g2": 0.02})
+    plant, _, instance = add_arm_plant(DiagramBuilder(), model=ArmDescription(**keys))
+    assert plant.num_constraints() == 0 and plant.num_positions(instance) == 7
+    ctx = plant.CreateDefaultContext()
+    gap = plant.GetFrameByName("f1").CalcPose(ctx, plant.GetFrameByName("f2")).translation()
+    assert gap == pytest.approx([0.04, 0.0, 0.0], abs=1e-12)

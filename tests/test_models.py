@@ -69,6 +69,7 @@ def test_models_dir_is_the_checkout_folder_in_a_source_install():
     assert (models_dir() / "package.xml").is_file()
 
 
+@pytest.mark.slow  # a real `pip install` of the package
 def test_installed_wheel_loads_both_models_from_any_directory(tmp_path):
     """`pip install .` (not editable) into a fresh target, then load both models from an
     unrelated working directory with the checkout off the path."""

@@ -294,7 +294,7 @@ def test_feasibility_keeps_targets_near_limits_and_reach_ik_feasible():
     has an in-limits IK solution on the branch, with the margins, along its path."""
     rng = np.random.default_rng(8)
     params = RvgParams()
-    shrunk = clamped = 0
+    shrunk = 0
     for _ in range(300):
         q = random_config(rng, margin=0.15)
         q[rng.integers(7)] = rng.choice([-1, 1]) * (ARM.q_upper[0] - 0.12)  # near a limit
@@ -307,12 +307,17 @@ def test_feasibility_keeps_targets_near_limits_and_reach_ik_feasible():
         # A big push outward (toward the reach limit) and a big arm-angle step.
         p, R, psi = current
         out = p / np.linalg.norm(p) * rng.uniform(0.2, 0.8)
-        candidate = (p + out, R, psi + rng.uniform(-2, 2))
+        dpsi = rng.uniform(-2, 2)
+        candidate = (p + out, R, psi + dpsi)
         pose, factor = feasible_target(ARM, branch, q, current, current, candidate, params)
         shrunk += factor < 1.0
-        clamped += factor == 1.0 and pose[2] != candidate[2]
+        assert 0.0 <= factor <= 1.0
+        # A shrunk target lies on the way to the candidate, by the same factor in position
+        # and arm angle (not clamped in one coordinate).
+        assert np.allclose(pose[0], p + factor * out, atol=1e-12)
+        assert abs(pose[2] - (psi + factor * dpsi)) < 1e-12
         assert path_is_feasible(ARM, current, pose, branch, q, lo, hi, params.path_points)
-    assert shrunk > 50 and clamped >= 0
+    assert shrunk > 50
 
 
 # ---------------------------------------------------------------- bad input

@@ -11,6 +11,7 @@ group by speed_scale in [0, 1] before the update; 0 (the IK is holding) stops th
 where it is.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,11 +53,28 @@ class VotgConfig(Parameters):
     synchronized: bool = False  # all groups arrive on the same tick
 
     def validate(self) -> None:
-        """ValueError naming the first field out of range."""
+        """ParameterError naming the first field out of range."""
         for name in ("position", "orientation", "arm_angle"):
-            check_positive(f"{name}_a_max", getattr(self, f"{name}_a_max"))
-            check_speed(f"{name}_v_max", getattr(self, f"{name}_v_max"))
-        check_positive("period", self.period)
+            a, v = getattr(self, f"{name}_a_max"), getattr(self, f"{name}_v_max")
+            self.require(
+                _positive(a), f"{name}_a_max", f"must be a positive finite number, got {a}"
+            )
+            self.require(
+                _number(v) and v >= 0.0,
+                f"{name}_v_max",
+                f"must be >= 0 (inf for no limit), got {v}",
+            )
+        self.require(
+            _positive(self.period), "period", f"must be a positive finite number, got {self.period}"
+        )
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _positive(x) -> bool:
+    return _number(x) and 0.0 < x < math.inf
 
 
 # The name the limits had before they carried the tick; the same class.

@@ -107,6 +107,17 @@ class _Preparation:
             self.sites = strip_mjcf(root)
         return root
 
+    def _drop_held_mimics(self, root) -> bool:
+        """Removes a held URDF joint's <mimic> (the coupler constraint Drake would add
+        must not outlive the joint). True if any was removed."""
+        removed = False
+        for joint in root.iter("joint") if self.urdf else ():
+            mimic = joint.find("mimic")
+            if mimic is not None and joint.get("name") in self.d.hold_joints:
+                joint.remove(mimic)
+                removed = True
+        return removed
+
     def _find(self, name: str) -> str:
         """The folder of a package xacro's $(find) names that the map does not hold."""
         path = resolve_package_uri(f"package://{name}/", self.packages, "arm.packages", self.path)
@@ -115,6 +126,7 @@ class _Preparation:
     def run(self) -> PreparedArm:
         root = self._read()
         changed = self._rewrite_meshes(root) or self.format in ("xacro", "mjcf")
+        changed |= self._drop_held_mimics(root)
         prepared = self._prepared(str(self.path), root)
         if self.mjcf:
             changed |= self._drop_massless_welded(root)

@@ -10,7 +10,7 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_plant
 from srs_drake.plant.models import ARM, ARM_ELBOW_OFFSET, add_model_package, model_path
 
 MODEL_FILES = [ARM, ARM_ELBOW_OFFSET]
@@ -27,7 +27,7 @@ class ParsedArm:
         (self.instance,) = parser.AddModels(str(model_path(filename)))
         self.plant.Finalize()
         self.context = self.plant.CreateDefaultContext()
-        self.arm = SrsArm.from_plant(self.plant, self.instance)
+        self.arm = srs_arm_from_plant(self.plant, self.instance)
 
     def frame(self, name):
         return self.plant.GetFrameByName(name, self.instance)

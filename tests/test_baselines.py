@@ -5,13 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from srs_drake.core.peer_settings import StopOnlyConfig, proximity_scale
 from srs_drake.core.pose import pack_pose
 from srs_drake.kinematics import SrsArm
-from srs_drake.systems.proximity_speed_scale import (
-    ProximitySpeedScale,
-    StopOnlyConfig,
-    proximity_scale,
-)
+from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
 from srs_drake.systems.task_pose_source import TaskPoseSource
 
 ARM = SrsArm()

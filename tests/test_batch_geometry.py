@@ -30,10 +30,10 @@ def test_fk_batch_equals_the_scalar_fk(parsed):
 
 
 def test_fk_batch_marks_the_undefined_arm_angle():
-    from srs_drake.kinematics import SrsArm
+    from srs_drake.kinematics import srs_arm_from_model_file
     from srs_drake.plant.models import ARM, model_path
 
-    arm = SrsArm.from_model_file(model_path(ARM))
+    arm = srs_arm_from_model_file(model_path(ARM))
     fk = arm.fk_batch(np.zeros((1, 7)))  # stretched upright: the wrist on the joint-1 axis
     assert np.isnan(fk["psi"][0])
 

@@ -17,9 +17,9 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.core.pose import pack_pose
-from srs_drake.core.pose_otg import PoseOtgLimits
+from srs_drake.core.pose_otg import VotgConfig
 from srs_drake.core.so3 import rotation_angle_between
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.systems.analytic_ik import (
@@ -34,7 +34,7 @@ from srs_drake.systems.vector_otg import VectorOtg
 
 Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
 STIFFNESS, ZETA = 400.0, 1.0
-IIWA = SrsArm.from_model_file(model_path(ARM))  # the model's limits (SrsArm() has none)
+IIWA = srs_arm_from_model_file(model_path(ARM))  # the model's limits (SrsArm() has none)
 
 
 def closed_loop(desired_source, accel_source=None, q0=Q_TASK):
@@ -287,7 +287,7 @@ def test_governor_keeps_joint_speeds_within_limits(case):
     q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.6, 0.0])
     R, p = arm.tip_pose_matrix(q0)
     psi = arm.arm_angle(q0)
-    fast = PoseOtgLimits(2.0, 0.5, 40.0, 6.0, 40.0, 6.0)
+    fast = VotgConfig(2.0, 0.5, 40.0, 6.0, 40.0, 6.0)
     if case == "psi":
         target = pack_pose(p, R, psi + 1.2)
     else:
@@ -351,24 +351,47 @@ def test_an_unconnected_pose_command_holds_the_initial_configuration():
     assert status.failures == 3
 
 
-def command_chain_logs(fused: bool, config, times, targets):
-    """Every output of VectorOtg -> AnalyticIk (or of CommandStream) logged each tick."""
+def command_chain_logs(fused: bool, config, times, targets, distances=None):
+    """Every output of VectorOtg -> AnalyticIk (or of CommandStream) logged each tick.
+    distances: (times, d) of an obstacle's distance for the stop-only baseline's
+    ProximitySpeedScale between the IK's speed scale and the vOTG's."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
     from srs_drake.systems.command_stream import CommandStream
+    from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
 
     builder = DiagramBuilder()
     src = builder.AddSystem(
         TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, np.array(targets).T))
     )
+    scale = None
+    if distances is not None:
+        scale = builder.AddSystem(ProximitySpeedScale())
+        d = builder.AddSystem(
+            TrajectorySource(PiecewisePolynomial.ZeroOrderHold(distances[0], [distances[1]]))
+        )
+        builder.Connect(d.get_output_port(), scale.GetInputPort("obstacle_distance"))
+        found = builder.AddSystem(ConstantVectorSource([1.0]))
+        builder.Connect(found.get_output_port(), scale.GetInputPort("obstacle_found"))
     if fused:
-        chain = builder.AddSystem(CommandStream(IIWA, Q_TASK, config))
+        chain = builder.AddSystem(
+            CommandStream(IIWA, Q_TASK, config, speed_scale_input=scale is not None)
+        )
         target_in = chain.GetInputPort("pose_target")
         names = ["pose_command", "desired_state", "desired_acceleration", "speed_scale"]
         ports = {n: chain.GetOutputPort(n) for n in names + ["ik_status", "votg_status"]}
+        if scale is not None:
+            builder.Connect(chain.GetOutputPort("speed_scale"), scale.get_input_port(0))
+            builder.Connect(scale.get_output_port(), chain.GetInputPort("speed_scale"))
     else:
         otg = builder.AddSystem(VectorOtg.from_configuration(IIWA, Q_TASK, config))
         ik = builder.AddSystem(AnalyticIk(IIWA, Q_TASK, period=config.period))
         builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
-        builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
+        if scale is not None:
+            builder.Connect(ik.GetOutputPort("speed_scale"), scale.get_input_port(0))
+            builder.Connect(scale.get_output_port(), otg.GetInputPort("speed_scale"))
+        else:
+            builder.Connect(ik.GetOutputPort("speed_scale"), otg.GetInputPort("speed_scale"))
         target_in = otg.GetInputPort("pose_target")
         names = ["desired_state", "desired_acceleration", "speed_scale"]
         ports = {n: ik.GetOutputPort(n) for n in names}
@@ -410,3 +433,27 @@ def test_command_stream_equals_the_vector_otg_and_analytic_ik_bit_for_bit():
         status = AnalyticIkStatus(*fused["ik_status"][:, -1])
         assert status.failures > 0 and status.governed_ticks > 0  # holds and governed ticks
         assert fused["votg_status"][-1, -1] == 250  # the NaN target, refused on each tick
+
+
+def test_command_stream_with_the_stop_only_speed_scale_equals_the_separate_systems():
+    """ProximitySpeedScale between the IK's speed scale and the vOTG's, on CommandStream's
+    speed_scale ports and between VectorOtg and AnalyticIk: every output of every tick
+    identical while an obstacle's distance slows, stops and releases the arm."""
+    from srs_drake.core.pose_otg import VotgConfig
+
+    R0, p0 = IIWA.tip_pose_matrix(Q_TASK)
+    psi0 = IIWA.arm_angle(Q_TASK)
+    rng = np.random.default_rng(48)
+    times = [0.25 * k for k in range(12)]
+    targets = [pack_pose(p0 + rng.normal(0.0, 0.05, 3), R0, psi0) for _ in times]
+    distances = ([0.0, 0.4, 0.8, 1.2, 1.6, 2.0], [1.0, 0.2, 0.05, 0.0, 0.15, 1.0])
+    config = VotgConfig(20.0, 4.0, 40.0, 6.0, 40.0, 6.0)
+    separate = command_chain_logs(False, config, times, targets, distances)
+    fused = command_chain_logs(True, config, times, targets, distances)
+    for name, data in separate.items():
+        np.testing.assert_array_equal(fused[name], data, err_msg=name)
+    command = fused["pose_command"]
+    moved = np.abs(np.diff(command[:3], axis=1)).max(axis=0)
+    t = np.arange(command.shape[1]) * 1e-3
+    assert moved[(t[1:] > 1.21) & (t[1:] < 1.6)].max() == 0.0  # d = 0: stopped
+    assert moved[t[1:] > 2.0].max() > 0.0  # released

@@ -255,8 +255,7 @@ def test_committed_diagram_is_current():
         "depth_sensor",
         "obstacle_extractor",
         "reaction_vector_generator",
-        "vector_otg",
-        "analytic_ik",
+        "command_stream",
         "impedance_controller",
         "clearance_monitor",
         "task_pose",
@@ -264,23 +263,3 @@ def test_committed_diagram_is_current():
     assert len(names) == len(set(names))
     assert pipeline <= set(names), pipeline - set(names)
     assert all(n.startswith("log_") for n in set(names) - pipeline), set(names) - pipeline
-
-
-@pytest.mark.parametrize("method", ["rvg", "rvg-plus", "none"])
-def test_the_fused_command_stream_gives_the_same_run(method):
-    """build_diagram(fused=True) puts CommandStream in place of vector_otg and analytic_ik:
-    the elbow experiment's every log is the same bit for bit."""
-    from srs_drake.assembly.simulate import simulate
-
-    s = load_scenario("elbow")
-    s.duration = 1.5
-    runs = []
-    for fused in (False, True):
-        built = build_diagram(s, method=method, fused=fused)
-        assert ("command_stream" in built.systems) == fused
-        logs, _ = simulate(built, progress=False)
-        runs.append(logs)
-    assert runs[0].keys() == runs[1].keys()
-    for name, (t, data) in runs[0].items():
-        np.testing.assert_array_equal(runs[1][name][0], t, err_msg=name)
-        np.testing.assert_array_equal(runs[1][name][1], data, err_msg=name)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.arm_description import ArmDescription
 from srs_drake.plant.arm_plant import plant_from_model_file
 from srs_drake.plant.arm_preparation import prepare_arm
@@ -88,7 +88,7 @@ def test_ros_industrial_urdf_with_frame_links_is_read_unchanged():
     masses = dict(bodies)
     assert masses["tool0"] == 0.0 and masses["base"] == 0.0
     assert all(masses[f"link_{k}"] > 0.2 for k in range(1, 8))  # hull estimates
-    arm = SrsArm.from_model_file(description)
+    arm = srs_arm_from_model_file(description)
     assert arm.d_bs == pytest.approx(0.36, abs=1e-9)
     assert arm.d_wt == pytest.approx(0.126, abs=1e-9)  # tool0: the flange
     assert arm.srs_offset[1] == pytest.approx(0.00043624, abs=1e-8)
@@ -112,7 +112,7 @@ def test_a_massless_link_without_geometry_on_a_moving_joint_is_still_refused(tmp
     urdf.write_text(
         text.replace('<link name="dangling"/>', "").split('<joint name="spin"')[0] + "</robot>"
     )
-    arm = SrsArm.from_model_file(
+    arm = srs_arm_from_model_file(
         ArmDescription(model=str(urdf), tip_frame="tool0", velocity_limits=[1.5] * 7)
     )
     assert arm.d_wt == pytest.approx(0.126, abs=1e-9)
@@ -245,8 +245,10 @@ def test_an_mjcf_arm_runs_with_its_warnings_and_one_line_refusals(tmp_path, caps
     assert metrics["ik_failures"] == 0 and metrics["joint_limit_violations"] == 0
     assert metrics["max_tip_position_deviation_m"] < 2e-3
     # The arm is the URDF package's: same S-R-S lengths, masses from the meshes' geoms.
-    arm = SrsArm.from_model_file(ArmDescription(**keys))
-    urdf_arm = SrsArm.from_model_file(ArmDescription(model=str(write_arm_package(tmp_path)), **TIP))
+    arm = srs_arm_from_model_file(ArmDescription(**keys))
+    urdf_arm = srs_arm_from_model_file(
+        ArmDescription(model=str(write_arm_package(tmp_path)), **TIP)
+    )
     for name in ("d_bs", "d_se", "d_ew", "d_wt"):
         assert getattr(arm, name) == pytest.approx(getattr(urdf_arm, name), abs=1e-9)
     bodies, joints = _plant_summary(prepare_arm(ArmDescription(**keys)))
@@ -314,7 +316,7 @@ def test_held_fingers_are_welded_at_their_positions(tmp_path):
         angle = held[f"finger_{side}_joint"]
         c, s = np.cos(angle), sign * np.sin(angle)  # about +-y
         assert np.allclose(R, [[c, 0, s], [0, 1, 0], [-s, 0, c]], atol=1e-12)
-    arm = SrsArm.from_model_file(
+    arm = srs_arm_from_model_file(
         ArmDescription(model=str(model), tip_frame="gripper_tcp", hold_joints=held)
     )
     assert arm.d_wt == pytest.approx(0.126 + 0.1, abs=1e-9)  # the tip is the gripper's

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.models import model_path
 
 IIWA = "package://pybullet_data/kuka_iiwa/model.urdf"
@@ -22,8 +22,8 @@ def _cache(tmp_path_factory, monkeypatch):
 
 
 def test_the_iiwa_urdf_is_the_shipped_arms_kinematics():
-    arm = SrsArm.from_model_file(IIWA, tip_frame="lbr_iiwa_link_7", tip_offset=(0, 0, 0.045))
-    shipped = SrsArm.from_model_file(model_path("srs_arm.sdf"))
+    arm = srs_arm_from_model_file(IIWA, tip_frame="lbr_iiwa_link_7", tip_offset=(0, 0, 0.045))
+    shipped = srs_arm_from_model_file(model_path("srs_arm.sdf"))
     for name in ("d_bs", "d_se", "d_ew", "d_wt"):
         assert getattr(arm, name) == pytest.approx(getattr(shipped, name), abs=1e-9)
     assert arm.srs_offset[1] < 1e-9  # exactly S-R-S: no warning

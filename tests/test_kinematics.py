@@ -17,6 +17,8 @@ from srs_drake.kinematics import (
     SingularReferenceError,
     SrsArm,
     UnreachableError,
+    srs_arm_from_model_file,
+    srs_arm_from_plant,
 )
 from srs_drake.plant.models import ARM, model_path
 
@@ -91,7 +93,7 @@ def test_axis_convention_matches_an_independent_iiwa_description():
     """The iiwa14 axis pattern z, y, z, -y, z, y, z written as rpy-free SDF joints elsewhere
     gives sigma = (1, 1, 1, -1, 1, 1, 1) and the same FK as SrsArm's parameters."""
     arm = SrsArm()  # the documented iiwa14 parameters, no model file
-    shipped = SrsArm.from_model_file(model_path(ARM))
+    shipped = srs_arm_from_model_file(model_path(ARM))
     rng = np.random.default_rng(3)
     for q in random_q(arm, rng, 200):
         R1, p1 = arm.tip_pose_matrix(q)
@@ -105,7 +107,7 @@ def test_axis_convention_matches_an_independent_iiwa_description():
 def test_ik_solutions_read_the_same_every_way():
     """IkSolutions: indexing (negative and slices too), iteration and the whole-array views
     q, branches and within_limits all give the same solutions, on 2000 random poses."""
-    arm = SrsArm.from_model_file(model_path("srs_arm.sdf"))
+    arm = srs_arm_from_model_file(model_path("srs_arm.sdf"))
     rng = np.random.default_rng(31)
     for q in random_q(arm, rng, 2000):
         R, p = arm.tip_pose_matrix(q)
@@ -127,7 +129,7 @@ def test_ik_solutions_read_the_same_every_way():
 def test_ik_round_trip_10000(model):
     """Same-branch solution = q to 1e-9; every solution reproduces p (1e-12 m),
     R (1e-10 rad, Frobenius form) and psi (1e-10); flags match the solution."""
-    arm = SrsArm.from_model_file(model_path(model))
+    arm = srs_arm_from_model_file(model_path(model))
     rng = np.random.default_rng(2024)
     err_same = err_p = err_R = err_psi = 0.0
     n_solutions = 0
@@ -164,8 +166,8 @@ def test_compiled_ik_kernel_equals_its_source_run_by_the_interpreter():
     from srs_drake.core import srs_ik
 
     arms = [
-        SrsArm.from_model_file(model_path("srs_arm.sdf")),
-        SrsArm.from_model_file(model_path("srs_arm_elbow_offset.sdf")),
+        srs_arm_from_model_file(model_path("srs_arm.sdf")),
+        srs_arm_from_model_file(model_path("srs_arm_elbow_offset.sdf")),
         SrsArm(
             X_WB=RigidTransform(RotationMatrix.MakeZRotation(0.4), [0.1, -0.2, 0.3]),
             X_7T=RigidTransform(RotationMatrix.MakeXRotation(0.3), [0.01, 0.02, 0.1]),
@@ -350,7 +352,7 @@ def test_psi_sweep_keeps_the_tip_pose(parsed):
 
 @pytest.mark.parametrize("model", ["srs_arm.sdf", "srs_arm_elbow_offset.sdf"])
 def test_feasible_arm_angles_match_dense_sampling(model):
-    arm = SrsArm.from_model_file(model_path(model))
+    arm = srs_arm_from_model_file(model_path(model))
     rng = np.random.default_rng(16)
     grid = np.linspace(-math.pi, math.pi, 7201)
     mismatches = 0
@@ -544,33 +546,33 @@ def test_non_srs_arms_are_refused_naming_the_joint():
     assert moved != base
     plant, inst = _load(moved)
     with pytest.raises(ValueError, match="joint_3.*shoulder is not spherical"):
-        SrsArm.from_plant(plant, inst)
+        srs_arm_from_plant(plant, inst)
     # Joint 6 about x instead of y: breaks the z, y, z, y, z, y, z pattern.
     pattern = re.compile(r'(<joint name="joint_6".*?<xyz expressed_in="__model__">)0 1 0', re.S)
     rotated = pattern.sub(r"\g<1>1 0 0", base)
     assert rotated != base
     plant, inst = _load(rotated)
     with pytest.raises(ValueError, match="joint_6"):
-        SrsArm.from_plant(plant, inst)
+        srs_arm_from_plant(plant, inst)
     # Only six revolute joints.
     six = base.replace(
         '<joint name="joint_7" type="revolute">', '<joint name="joint_7" type="fixed">'
     )
     plant, inst = _load(six)
     with pytest.raises(ValueError, match="7 revolute joints.*found 6"):
-        SrsArm.from_plant(plant, inst)
+        srs_arm_from_plant(plant, inst)
     # A prismatic joint in the chain.
     prism = base.replace(
         '<joint name="joint_5" type="revolute">', '<joint name="joint_5" type="prismatic">'
     )
     plant, inst = _load(prism)
     with pytest.raises(ValueError, match="joint_5.*prismatic"):
-        SrsArm.from_plant(plant, inst)
+        srs_arm_from_plant(plant, inst)
     # No tip frame.
     no_tip = re.sub(r'<frame name="tip".*?</frame>', "", base, flags=re.S)
     plant, inst = _load(no_tip)
     with pytest.raises(ValueError, match="no frame named 'tip'"):
-        SrsArm.from_plant(plant, inst)
+        srs_arm_from_plant(plant, inst)
 
 
 def test_every_ik_geo_solution_is_one_of_ours_at_its_arm_angle():
@@ -601,3 +603,13 @@ def test_every_ik_geo_solution_is_one_of_ours_at_its_arm_angle():
             )
             assert err < 1e-9, (q_g, err)
             checked += 1
+
+
+def test_the_arm_a_built_diagram_carries_is_the_public_srs_arm():
+    """One class: srs_drake.kinematics.SrsArm is the core class the diagram reads."""
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.core import kinematics as core
+
+    assert SrsArm is core.SrsArm
+    assert isinstance(build_diagram(load_scenario("tip")).arm, SrsArm)

@@ -93,11 +93,11 @@ def test_installed_wheel_loads_both_models_from_any_directory(tmp_path):
         """
         import sys
         import srs_drake
-        from srs_drake.kinematics import SrsArm
+        from srs_drake.kinematics import srs_arm_from_model_file
         from srs_drake.plant.models import model_path, models_dir
         assert str(models_dir()).startswith(sys.argv[1]), models_dir()
         for name in ("srs_arm.sdf", "srs_arm_elbow_offset.sdf"):
-            arm = SrsArm.from_model_file(model_path(name))
+            arm = srs_arm_from_model_file(model_path(name))
             assert abs(arm.d_se - 0.42) < 1e-12
         print("ok", srs_drake.__file__)
         """

@@ -22,26 +22,23 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U
 
 from srs_drake.core.geometry import cylinder_signed_distance
+from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.core.perception import (
     ArmCapsules,
     CameraConfig,
     ExtractorParams,
     kinect_axial_sigma,
 )
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.arm_plant import add_arm_plant
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.depth_sensor import DepthSensor, DepthSensorStatus
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
-from srs_drake.systems.scripted_obstacle import (
-    OBSTACLE_LABEL_BASE,
-    ObstacleSpec,
-    ScriptedObstacle,
-)
+from srs_drake.systems.scripted_obstacle import OBSTACLE_LABEL_BASE, ScriptedObstacle
 
-ARM_MODEL = SrsArm.from_model_file(model_path(ARM))
+ARM_MODEL = srs_arm_from_model_file(model_path(ARM))
 Q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
 
 

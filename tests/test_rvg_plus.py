@@ -375,5 +375,5 @@ def test_rvg_plus_steps_do_not_hold_the_ik():
 
     s = load_scenario("two-obstacles", resolve_scenarios_path("beyond"))
     built, _, metrics = run_method(s, "rvg-plus", progress=False)
-    assert built.systems["vector_otg"].config.synchronized
+    assert built.systems["command_stream"].config.synchronized
     assert metrics["ik_failures"] <= 5 and metrics["min_clearance_m"] > 0.0

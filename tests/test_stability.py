@@ -11,7 +11,7 @@ import pytest
 
 from srs_drake.assembly.scenario import DEFAULT_Q_TASK
 from srs_drake.core.reaction import RvgParams, repulsive_magnitude
-from srs_drake.kinematics import SrsArm
+from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.models import ARM, model_path
 from srs_drake.tools.analysis.stability import (
     RvgIteration,
@@ -24,7 +24,7 @@ from srs_drake.tools.analysis.stability import (
     votg_convergence,
 )
 
-ARM_MODEL = SrsArm.from_model_file(model_path(ARM))
+ARM_MODEL = srs_arm_from_model_file(model_path(ARM))
 
 
 def _refuse(token):

@@ -6,7 +6,7 @@ import textwrap
 import pytest
 
 from srs_drake.assembly.scenario import load_scenarios
-from srs_drake.core import callback_timing as _timing
+from srs_drake.systems import callback_timing as _timing
 from srs_drake.tools.analysis.timing import timing_report
 
 
@@ -27,7 +27,7 @@ def test_a_run_whose_periods_are_known(tmp_path):
     )
     rep = timing_report(load_scenarios(path)["periods"])
     expected = {
-        "vector_otg": 0.002,
+        "command_tick": 0.002,
         "reaction_vector_generator": 0.1,
         "depth_sensor": 0.05,
         "obstacle_extractor": 0.05,

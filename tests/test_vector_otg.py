@@ -10,7 +10,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.core.pose import pack_pose, unpack_pose
-from srs_drake.core.pose_otg import PoseOtg, PoseOtgLimits
+from srs_drake.core.pose_otg import PoseOtg, VotgConfig
 from srs_drake.core.so3 import rotation_exp, rotation_log
 from srs_drake.systems.vector_otg import VectorOtg, VectorOtgStatus
 
@@ -83,7 +83,7 @@ def _simulate_stepped_targets(seed, duration=4.0):
 
 
 def test_stepped_targets_in_a_diagram_keep_the_bound_and_end_on_the_last_target():
-    lim = PoseOtgLimits()
+    lim = VotgConfig()
     dt = 1e-3
     for seed in range(3):
         x, last, otg, ctx = _simulate_stepped_targets(seed)

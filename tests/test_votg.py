@@ -6,15 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from srs_drake.core.pose_otg import PoseOtg, PoseOtgLimits
+from srs_drake.core.pose_otg import PoseOtg, VotgConfig
 from srs_drake.core.so3 import rotation_exp, rotation_log
-from srs_drake.core.votg import (
-    LinearGroup,
-    OrientationGroup,
-    paper_algorithm1,
-    vector_norm,
-    votg_step,
-)
+from srs_drake.core.votg import vector_norm, votg_step
+from srs_drake.core.votg_groups import LinearGroup, OrientationGroup, paper_algorithm1
 
 CASES = 300
 DT = 1e-3
@@ -332,7 +327,7 @@ def test_p12_synchronized_mode_arrives_together_within_each_limit():
     for _ in range(CASES):
         p0, R0, psi0 = random_pose(rng)
         p1, R1, psi1 = random_pose(rng)
-        lim = PoseOtgLimits(18.0, 1.5, 36.0, 4.5, 36.0, 4.5)  # 9x the defaults: fewer ticks
+        lim = VotgConfig(18.0, 1.5, 36.0, 4.5, 36.0, 4.5)  # 9x the defaults: fewer ticks
         otg = PoseOtg(p0, R0, psi0, lim, DT, synchronized=True)
         otg.set_target(p1, R1, psi1)
         stops = {}
@@ -499,7 +494,7 @@ def test_groups_refuse_bad_limits_at_construction():
     with pytest.raises(ValueError, match="not a rotation"):
         OrientationGroup(np.eye(3) * 2.0, 1.0)
     with pytest.raises(ValueError, match="orientation_v_max"):
-        PoseOtgLimits(orientation_v_max=-1.0)
+        VotgConfig(orientation_v_max=-1.0)
     with pytest.raises(ValueError, match="tol"):
         LinearGroup([0.0], 1e-9, dt=1e-3)  # a = 1e-15 per tick is below 1000 tol
 

@@ -1,18 +1,20 @@
 """build_diagram(scenario): the whole RVG pipeline around the arm plant.
 
 ScriptedObstacle -> SceneGraph -> RgbdSensor (depth) -> DepthSensor (30 Hz) ->
-ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> VectorOtg (1 ms) ->
-AnalyticIk (1 ms) -> ImpedanceController -> MultibodyPlant (1 ms), with the speed scale
-fed back from AnalyticIk to VectorOtg, ClearanceMonitor on SceneGraph, and loggers for
-every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
+ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> CommandStream (the vOTG
+and the analytic IK in one 1 ms system, the IK's speed scale fed back to the vOTG inside)
+-> ImpedanceController -> MultibodyPlant (1 ms), with ClearanceMonitor on SceneGraph, and
+loggers for every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
 moving along the scenario's task waypoints) to the RVG's attraction.
 
 The method (METHODS) is the one switch, and it selects what reacts: "rvg" and "rvg-event"
 (the event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
 camera and extractor but no RVG: the vOTG follows the task and ProximitySpeedScale slows
-it near the perceived obstacle; "none" (the baseline) leaves perception and reaction out:
-the arm follows the task while the same obstacles move, and its clearance is measured
-the same way. The scenario's parameter classes are handed to the systems as they are.
+it near the perceived obstacle (between CommandStream's speed-scale output and its
+input); "qp" and "qp-vel" replace the RVG, the vOTG and the IK by QpVelocityDamper;
+"none" (the baseline) leaves perception and reaction out: the arm follows the task while
+the same obstacles move, and its clearance is measured the same way. The scenario's
+parameter classes are handed to the systems as they are.
 """
 
 import dataclasses as dc
@@ -32,7 +34,6 @@ from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
 from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
 from srs_drake.plant.scene import add_depth_camera
-from srs_drake.systems.analytic_ik import AnalyticIk
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.command_stream import CommandStream
 from srs_drake.systems.depth_sensor import DepthSensor
@@ -43,7 +44,6 @@ from srs_drake.systems.qp_controller import QpVelocityDamper
 from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
-from srs_drake.systems.vector_otg import VectorOtg
 
 
 @dataclass(frozen=True)
@@ -131,21 +131,17 @@ def build_diagram(
     meshcat=None,
     log_period: float = 1e-3,
     method: str | None = None,
-    fused: bool = False,
 ) -> BuiltDiagram:
     """The diagram of one scenario. method: one of METHODS (default: the scenario's).
-    meshcat: a pydrake Meshcat to visualise in (or None). fused: the vOTG and the IK as one
-    system, CommandStream (the same commands bit for bit, one Python call per tick instead
-    of two; not for stop-only, whose speed scale sits between the two)."""
+    meshcat: a pydrake Meshcat to visualise in (or None)."""
     method = method or scenario.method
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
     plan = PLANS[method]
     a = _Assembly(scenario, method, log_period)
-    a.fused = fused and not plan.scales_speed
     a.add_plant()
     a.add_obstacles()
-    a.add_joint_control(plan.qp)
+    a.add_joint_control(plan.qp, plan.scales_speed)
     if plan.perceives:
         a.add_perception()
     if plan.qp:
@@ -153,9 +149,9 @@ def build_diagram(
     elif plan.reacts:
         a.add_reaction()
     else:
-        a.builder.Connect(a.task.get_output_port(), a.otg.GetInputPort("pose_target"))
-    if not plan.qp:
-        a.connect_joint_control(plan.scales_speed)
+        a.builder.Connect(a.task.get_output_port(), a.stream.GetInputPort("pose_target"))
+    if plan.scales_speed:
+        a.add_speed_scale()
     a.add_loggers()
     if meshcat is not None:
         a.add_meshcat(meshcat)
@@ -167,7 +163,6 @@ class _Assembly:
 
     def __init__(self, s: Scenario, method: str, log_period: float):
         self.s, self.method, self.log_period = s, method, log_period
-        self.fused = False  # CommandStream in place of vector_otg and analytic_ik
         self.q_task = np.asarray(s.arm.q_task, float)
         self.builder = DiagramBuilder()
         self.systems, self.loggers = {}, {}
@@ -216,24 +211,9 @@ class _Assembly:
             self.scene_graph.get_source_pose_port(self.obstacle.source_id),
         )
 
-    def add_joint_control(self, qp: bool = False):
+    def add_joint_control(self, qp: bool = False, scales_speed: bool = False):
+        """The controller and, unless the QP commands it, the CommandStream driving it."""
         s, arm, q = self.s, self.arm, self.q_task
-        if not qp:
-            votg = s.votg
-            plus = plus_params(s, self.method)
-            if plus is not None and plus.never_freeze:
-                # The path the feasibility step checks is the straight one: the groups
-                # must arrive together to take it.
-                votg = dc.replace(votg, synchronized=True)
-            if self.fused:
-                # One system for both (the same commands); it has the ports of both.
-                self.otg = self.ik = self.add("command_stream", CommandStream(arm, q, votg))
-                self.ik_status = self.ik.GetOutputPort("ik_status")
-            else:
-                self.otg = self.add("vector_otg", VectorOtg.from_configuration(arm, q, votg))
-                self.ik = self.add("analytic_ik", AnalyticIk(arm, q, period=s.votg.period))
-                self.ik_status = self.ik.GetOutputPort("status")
-            self.command = self.otg.GetOutputPort("pose_command")
         controller_plant = make_controller_plant(self.model)
         self.controller_plant = controller_plant
         self.controller = self.add(
@@ -253,6 +233,19 @@ class _Assembly:
             self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
         )
         self.task = self.add("task_pose", TaskPoseSource(arm, q, self.s.task.waypoints))
+        if qp:
+            return
+        votg = s.votg
+        plus = plus_params(s, self.method)
+        if plus is not None and plus.never_freeze:
+            # The path the feasibility step checks is the straight one: the groups must
+            # arrive together to take it.
+            votg = dc.replace(votg, synchronized=True)
+        self.stream = self.add(
+            "command_stream", CommandStream(arm, q, votg, speed_scale_input=scales_speed)
+        )
+        self.command = self.stream.GetOutputPort("pose_command")
+        self.drive(self.stream)
 
     def add_perception(self):
         s, b = self.s, self.builder
@@ -310,8 +303,8 @@ class _Assembly:
             b.Connect(self.extractor.GetOutputPort(name), rvg.GetInputPort(name))
         b.Connect(self.state, rvg.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), rvg.GetInputPort("task_pose"))
-        b.Connect(self.otg.GetOutputPort("pose_command"), rvg.GetInputPort("pose_command"))
-        b.Connect(rvg.GetOutputPort("pose_target"), self.otg.GetInputPort("pose_target"))
+        b.Connect(self.command, rvg.GetInputPort("pose_command"))
+        b.Connect(rvg.GetOutputPort("pose_target"), self.stream.GetInputPort("pose_target"))
 
     def add_qp(self, obstacle_velocity: bool):
         """The QP peer between the perception and the controller."""
@@ -326,56 +319,51 @@ class _Assembly:
                 tip,
                 self.q_task,
                 s.qp,
-                self.geometry.capsule_radii(),
-                s.reaction.num_points,
-                s.votg,
-                s.arm.time_step,
-                s.camera.period,
-                obstacle_velocity,
+                radii=self.geometry.capsule_radii(),
+                num_points=s.reaction.num_points,
+                votg=s.votg,
+                time_step=s.arm.time_step,
+                frame_period=s.camera.period,
+                obstacle_velocity=obstacle_velocity,
             ),
         )
         b.Connect(self.state, qp.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), qp.GetInputPort("task_pose"))
         for name in ("obstacle_points", "obstacle_found"):
             b.Connect(self.extractor.GetOutputPort(name), qp.GetInputPort(name))
-        for name in ("desired_state", "desired_acceleration"):
-            b.Connect(qp.GetOutputPort(name), self.controller.GetInputPort(name))
-        b.Connect(self.state, self.controller.GetInputPort("estimated_state"))
-        b.Connect(
-            self.controller.GetOutputPort("actuation"),
-            self.plant.get_actuation_input_port(self.instance),
-        )
+        self.drive(qp)
         self.command = qp.GetOutputPort("pose_command")
 
-    def connect_joint_control(self, scales_speed: bool):
+    def drive(self, source):
+        """The controller follows source's desired_state and desired_acceleration and
+        drives the plant."""
         b = self.builder
-        speed_scale = self.ik.GetOutputPort("speed_scale")
-        if scales_speed:
-            scale = self.add(
-                "proximity_speed_scale",
-                ProximitySpeedScale(self.s.stop_only, self.s.reaction.num_points),
-            )
-            b.Connect(speed_scale, scale.GetInputPort("speed_scale_in"))
-            for name in ("obstacle_distance", "obstacle_found"):
-                b.Connect(self.extractor.GetOutputPort(name), scale.GetInputPort(name))
-            speed_scale = scale.GetOutputPort("speed_scale")
-            self.log("speed_scale", speed_scale)
-        if self.otg is not self.ik:  # (CommandStream closes this loop inside)
-            b.Connect(self.otg.GetOutputPort("pose_command"), self.ik.GetInputPort("pose_command"))
-            b.Connect(speed_scale, self.otg.GetInputPort("speed_scale"))
         for name in ("desired_state", "desired_acceleration"):
-            b.Connect(self.ik.GetOutputPort(name), self.controller.GetInputPort(name))
+            b.Connect(source.GetOutputPort(name), self.controller.GetInputPort(name))
         b.Connect(self.state, self.controller.GetInputPort("estimated_state"))
         b.Connect(
             self.controller.GetOutputPort("actuation"),
             self.plant.get_actuation_input_port(self.instance),
         )
+
+    def add_speed_scale(self):
+        """stop-only: ProximitySpeedScale between the IK's speed scale and the vOTG's."""
+        b = self.builder
+        scale = self.add(
+            "proximity_speed_scale",
+            ProximitySpeedScale(self.s.stop_only, self.s.reaction.num_points),
+        )
+        b.Connect(self.stream.GetOutputPort("speed_scale"), scale.GetInputPort("speed_scale_in"))
+        for name in ("obstacle_distance", "obstacle_found"):
+            b.Connect(self.extractor.GetOutputPort(name), scale.GetInputPort(name))
+        b.Connect(scale.GetOutputPort("speed_scale"), self.stream.GetInputPort("speed_scale"))
+        self.log("speed_scale", scale.GetOutputPort("speed_scale"))
 
     def add_loggers(self):
         self.log("arm_state", self.state)
         self.log("pose_command", self.command)
-        if "analytic_ik" in self.systems or "command_stream" in self.systems:
-            self.log("ik_status", self.ik_status)
+        if "command_stream" in self.systems:
+            self.log("ik_status", self.stream.GetOutputPort("ik_status"))
         if "qp_velocity_damper" in self.systems:
             self.log("qp_status", self.systems["qp_velocity_damper"].GetOutputPort("status"))
         self.log("obstacle_center", self.obstacle.GetOutputPort("p_WO"))

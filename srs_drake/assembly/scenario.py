@@ -12,13 +12,12 @@ import typing
 from pathlib import Path
 
 from srs_drake.core.checks import ParameterError
+from srs_drake.core.obstacle_path import ObstacleSpec
+from srs_drake.core.peer_settings import QpParams, StopOnlyConfig
 from srs_drake.core.perception import CameraConfig, ExtractorParams
 from srs_drake.core.pose_otg import VotgConfig
 from srs_drake.core.reaction import RvgParams, RvgPlusParams
 from srs_drake.plant.arm_description import ArmDescription
-from srs_drake.systems.proximity_speed_scale import StopOnlyConfig
-from srs_drake.systems.qp_controller import QpParams
-from srs_drake.systems.scripted_obstacle import ObstacleSpec
 
 DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 

@@ -30,3 +30,12 @@ class Parameters:
 
     def require(self, condition: bool, field: str, reason: str) -> None:
         require(condition, type(self).__name__, field, reason)
+
+
+def offsets(table) -> tuple[dict, int]:
+    """({name: start}, total size) of an array layout given as ((name, size), ...)."""
+    starts, n = {}, 0
+    for name, size in table:
+        starts[name] = n
+        n += size
+    return starts, n

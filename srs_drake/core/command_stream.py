@@ -23,11 +23,14 @@ from srs_drake.core.pose_otg import vector_otg_tick
 
 
 @njit(cache=True)
-def command_tick(command, rest, step, votg_settings, ik_settings, target, has_target, tol, work):
-    """One tick in place: the vOTG on (command, rest) with the speed scale of `step`, then
-    the IK stream from `step` onto the new command (ik_settings: ik_stream.stream_tick's
+def command_tick(
+    command, rest, step, votg_settings, ik_settings, target, has_target, scale, tol, work
+):
+    """One tick in place: the vOTG on (command, rest) with the speed scale `scale` (the
+    speed scale of `step`, or what a system between the two made of it), then the IK
+    stream from `step` onto the new command (ik_settings: ik_stream.stream_tick's
     [kernel constants, settings])."""
-    vector_otg_tick(command, rest, votg_settings, target, has_target, step[ik_stream.SCALE], tol)
+    vector_otg_tick(command, rest, votg_settings, target, has_target, scale, tol)
     last = step.copy()
     ik_stream.stream_tick(ik_settings, command, last, step, work)
 

@@ -9,11 +9,9 @@ nearest feasible interval, and then the step from the previous target is shorten
 bisection; if nothing is feasible the previous target is kept.
 
 The path check (`path_is_feasible`) runs whole in compiled code (`_path_feasible`: the
-path's poses, srs_ik's kernel at each, the limit and jump tests), about 30 us of Python per
-point before. Its rotations come from so3.rotation_exp compiled from the same source; the
-product with the start rotation is summed in plain order where numpy's BLAS product
-differed in the last bit, so a point exactly on a limit could, in principle, be judged
-differently than before (never seen: campaign rows re-run identical).
+path's poses, srs_ik's kernel at each, the limit and jump tests). Its rotations come from
+so3.rotation_exp compiled from the same source, and the product with the start rotation is
+summed in plain order, so the check is the same on every machine (no BLAS in the loop).
 """
 
 from __future__ import annotations

@@ -213,7 +213,7 @@ class ConvexPolytope:
 
 
 def cross3(a, b) -> np.ndarray:
-    """a x b for 3-vectors (np.cross costs ~15 us a call)."""
+    """a x b for 3-vectors, without np.cross's per-call overhead."""
     a0, a1, a2 = a
     b0, b1, b2 = b
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])

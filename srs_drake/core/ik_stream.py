@@ -24,19 +24,61 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core import srs_ik
+from srs_drake.core.checks import offsets
 from srs_drake.core.so3 import compiled_rotation_error
 
 # Status codes of a tick.
 OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = 0, 1, 2, 3, 4
 
-# Layout of a step.
-Q, V, A = 0, 7, 14
-SCALE, FAILURES, CODE, RATIO, GOVERNED, GROWTH, STARTED = 21, 22, 23, 24, 25, 26, 27
-STEP_SIZE = 28
-# Layout of the settings array.
-S_Q0, S_LOWER, S_UPPER, S_VLIM_DT = 0, 7, 14, 21
-S_MAX_STEP, S_MARGIN, S_INV_PERIOD, S_BRANCH = 28, 29, 30, 31
-SETTINGS_SIZE = 32
+
+# The layout of a step: what AnalyticIk holds and outputs, in the order of its ports
+# (desired_state = q, v; desired_acceleration = a; speed_scale; status = failures ..
+# governed; growth and started stay inside).
+STEP_LAYOUT = (
+    ("q", 7),
+    ("v", 7),
+    ("a", 7),
+    ("scale", 1),
+    ("failures", 1),
+    ("code", 1),
+    ("ratio", 1),
+    ("governed", 1),
+    ("growth", 1),
+    ("started", 1),
+)
+_STEP, STEP_SIZE = offsets(STEP_LAYOUT)
+Q, V, A, SCALE = _STEP["q"], _STEP["v"], _STEP["a"], _STEP["scale"]
+FAILURES, CODE, RATIO = _STEP["failures"], _STEP["code"], _STEP["ratio"]
+GOVERNED, GROWTH, STARTED = _STEP["governed"], _STEP["growth"], _STEP["started"]
+# The step's output ports: (name, the layout entries it carries).
+STEP_PORTS = (
+    ("desired_state", ("q", "v")),
+    ("desired_acceleration", ("a",)),
+    ("speed_scale", ("scale",)),
+    ("status", ("failures", "code", "ratio", "governed")),
+    ("internal", ("growth", "started")),
+)
+# The layout of the settings array.
+SETTINGS_LAYOUT = (
+    ("q0", 7),
+    ("lower", 7),
+    ("upper", 7),
+    ("vlim_dt", 7),
+    ("max_step", 1),
+    ("margin", 1),
+    ("inv_period", 1),
+    ("branch", 1),
+)
+_SETTINGS, SETTINGS_SIZE = offsets(SETTINGS_LAYOUT)
+S_Q0, S_LOWER, S_UPPER = _SETTINGS["q0"], _SETTINGS["lower"], _SETTINGS["upper"]
+S_VLIM_DT, S_MAX_STEP, S_MARGIN = _SETTINGS["vlim_dt"], _SETTINGS["max_step"], _SETTINGS["margin"]
+S_INV_PERIOD, S_BRANCH = _SETTINGS["inv_period"], _SETTINGS["branch"]
+
+
+def step_port_sizes() -> list[int]:
+    """The sizes of STEP_PORTS, in order (they tile the step)."""
+    size = dict(STEP_LAYOUT)
+    return [sum(size[n] for n in names) for _, names in STEP_PORTS]
 
 
 def settings(arm, q0, period: float, max_joint_step: float, margin: float, branch: int):

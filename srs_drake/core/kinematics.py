@@ -7,8 +7,8 @@ elbow. SrsArm holds the arm's parameters and validates inputs; the math lives in
 functions: srs_fk (FK, psi, branch flags), srs_ik (closed-form IK of one pose),
 srs_ik_batch (the same kernel over many poses), arm_angles (joint angles along psi and the feasible
 psi intervals). Plain floats and numpy, no pydrake: reading an arm from a MultibodyPlant
-is a plant adapter (srs_drake.plant.arm_reader), offered to users as SrsArm.from_plant
-and SrsArm.from_model_file on the public srs_drake.kinematics.SrsArm.
+is a plant adapter (srs_drake.plant.arm_reader), offered to users as the builder
+functions srs_arm_from_plant and srs_arm_from_model_file of srs_drake.kinematics.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class SrsArm:
     """A 7-DoF spherical-revolute-spherical arm: FK, arm angle, analytic IK, feasible psi.
 
     Build it from its parameters, or read it from a MultibodyPlant or a model file
-    (srs_drake.plant.arm_reader; SrsArm.from_plant on the public srs_drake.kinematics).
+    (srs_drake.plant.arm_reader; srs_arm_from_plant on the public srs_drake.kinematics).
     Lengths in m, angles in rad; all poses are in the world frame W (the arm's base
     frame B is X_WB, found from the model).
 

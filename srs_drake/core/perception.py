@@ -21,12 +21,7 @@ from numba import njit
 
 from srs_drake.core.checks import Parameters
 
-# The extractor processes each frame this long after the camera captured it (s), so that
-# it works on the newest one; the event-triggered RVG runs after it.
-EXTRACTION_OFFSET = 1e-3
-
 __all__ = [
-    "EXTRACTION_OFFSET",
     "ArmCapsules",
     "CameraConfig",
     "CameraIntrinsics",

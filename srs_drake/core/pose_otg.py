@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from srs_drake.core.checks import Parameters
+from srs_drake.core.checks import Parameters, offsets
 from srs_drake.core.pose import POSE_OK, pose_check
 from srs_drake.core.so3 import require_rotation
 from srs_drake.core.votg import (
@@ -35,7 +35,7 @@ from srs_drake.core.votg import (
     tick_n,
 )
 
-__all__ = ["PoseOtg", "PoseOtgLimits", "PoseOtgState", "VotgConfig"]
+__all__ = ["PoseOtg", "VotgConfig"]
 
 
 @dataclass
@@ -77,33 +77,25 @@ def _positive(x) -> bool:
     return _number(x) and 0.0 < x < math.inf
 
 
-# The name the limits had before they carried the tick; the same class.
-PoseOtgLimits = VotgConfig
-
-
-@dataclass
-class PoseOtgState:
-    """Everything PoseOtg remembers between ticks, in named groups (per-tick units)."""
-
-    command: list[float]  # the pose vector: p_WT (3), R_WT row-major (9), psi
-    step: list[float]  # the last step: position (3), rotation vector (3), psi (1)
-    target: list[float]  # the pose vector of the target
-    moving: list[float]  # position, orientation, arm angle: 1.0 while moving
-    scaled_ticks: int  # ticks on which the speed governor slowed the command
-
-
 # ---------------------------------------------------------------- the compiled step
 #
 # The state of the pose vOTG is two float arrays (so that VectorOtg keeps them as two
 # discrete groups and a tick is one compiled call on them in place): the command pose
 # vector (13: p_WT, R_WT row-major, psi) and the rest, laid out as below.
-STEP_P, STEP_W, STEP_PSI = 0, 3, 6  # the last step: position, rotation vector, psi
-TARGET = 7  # the target pose vector (13)
-MOVING = 20  # position, orientation, arm angle: 1.0 while moving
-SCALED_TICKS = 23  # ticks on which the speed governor slowed the command
-REJECTED = 24  # targets refused (NaN, not a rotation): VectorOtg's count
-LAST_GOOD = 25  # the last command followed with a speed scale > 0 (13): VectorOtg's
-REST_SIZE = 38
+REST_LAYOUT = (
+    ("step_p", 3),  # the last step: position, rotation vector, psi
+    ("step_w", 3),
+    ("step_psi", 1),
+    ("target", 13),  # the target pose vector
+    ("moving", 3),  # position, orientation, arm angle: 1.0 while moving
+    ("scaled_ticks", 1),  # ticks on which the speed governor slowed the command
+    ("rejected", 1),  # targets refused (NaN, not a rotation): VectorOtg's count
+    ("last_good", 13),  # the last command followed with a speed scale > 0: VectorOtg's
+)
+_REST, REST_SIZE = offsets(REST_LAYOUT)
+STEP_P, STEP_W, STEP_PSI = _REST["step_p"], _REST["step_w"], _REST["step_psi"]
+TARGET, MOVING, SCALED_TICKS = _REST["target"], _REST["moving"], _REST["scaled_ticks"]
+REJECTED, LAST_GOOD = _REST["rejected"], _REST["last_good"]
 # The settings array: a and v per tick for each group, the tolerance, synchronised or not.
 A_P, V_P, A_O, V_O, A_Q, V_Q, TOL, SYNC = range(8)
 
@@ -313,25 +305,6 @@ class PoseOtg:
     def velocity(self):
         """(v_WT (3), w_WT (3), psi_dot) in SI units."""
         return self.position.velocity, self.orientation.angular_velocity, self.arm_angle.velocity[0]
-
-    def get_state(self) -> PoseOtgState:
-        """The generator's state as named groups (lists)."""
-        r = self.rest.tolist()
-        return PoseOtgState(
-            command=self.command.tolist(),
-            step=r[STEP_P : STEP_PSI + 1],
-            target=r[TARGET : TARGET + 13],
-            moving=r[MOVING : MOVING + 3],
-            scaled_ticks=int(r[SCALED_TICKS]),
-        )
-
-    def set_state(self, s: PoseOtgState) -> None:
-        """Inverse of get_state (no validation: the state came from get_state)."""
-        self.command[:] = s.command
-        self.rest[STEP_P : STEP_PSI + 1] = s.step
-        self.rest[TARGET : TARGET + 13] = s.target
-        self.rest[MOVING : MOVING + 3] = [float(m != 0.0) for m in s.moving]
-        self.rest[SCALED_TICKS] = s.scaled_ticks
 
 
 class _GroupView:

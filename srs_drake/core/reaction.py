@@ -14,17 +14,17 @@ runs at 8.3 Hz.
 """
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from srs_drake.core.checks import ParameterError, Parameters
 from srs_drake.core.geometry import (
     closest_point_on_segment,
     closest_point_on_triangle,
     cross3,
     unit,
 )
+from srs_drake.core.reaction_params import MODES, PLUS_FIXES, RvgParams, RvgPlusParams
 from srs_drake.core.so3 import axis_angle_matrix, exp_matrix, log_matrix, orthonormalize
 
 __all__ = [
@@ -41,181 +41,7 @@ __all__ = [
     "update_target",
 ]
 
-MODES = ("tip", "wrist", "arm")
 _EPS = 1e-9
-
-
-# ---------------------------------------------------------------- parameters
-
-
-TRIGGERS = ("periodic", "event")
-
-
-@dataclass
-class RvgParams(Parameters):
-    """RVG parameters; the paper's values where it gives them ([paper]), extensions marked
-    [ext]. The same class is the scenario's `reaction` section."""
-
-    d_max: float = 0.8  # D_max, maximum admissible displacement per update (m) [paper]
-    rho: float = 0.25  # shaping factor rho (m) [paper]
-    k_theta: float = 1.0  # rad/m^2, eq. (4) [paper]
-    k_psi: float = 1.0  # rad/m, eq. (7) [ext: the paper gives none]
-    shape: str = "printed"  # "printed" eq. (2) | "normalized" (the text's description)
-    tip_point: str = "segment"  # "segment": nearest point of W-T | "tip": T (the paper)
-    modes: list[str] = field(default_factory=lambda: list(MODES))  # Gamma [paper]
-    attraction: float = 0.0  # lambda: 0 is the paper's eq. (9); 0.2 for new scenarios
-    omega_max: float = math.pi / 6  # cap on the tool rotation per update (rad) [ext]
-    psi_step_max: float = 0.5  # cap on |delta psi| per update (rad) [ext]
-    psi_sign_threshold: float = 0.05  # |cos| below which the psi sign is kept [ext]
-    signs: str = "fixed"  # "fixed" (away from the obstacle) | "paper" (as printed: toward)
-    weights: list[float] = field(default_factory=list)  # K per obstacle point; [] = all 1
-    margin_q2: float = 0.1  # |q2| >= margin on the branch (rad) [ext]
-    margin_q6: float = 0.1  # |q6| >= margin (rad) [ext]
-    margin_q4: float = 0.3  # |q4 - stretched| >= margin (rad) [ext]
-    # Every joint this far inside its limits at the checked points, so that the vOTG's path
-    # between them stays inside (rad) [ext].
-    margin_limits: float = 0.02
-    path_points: int = 8  # feasibility checks along the vOTG's path [ext]
-    period: float = 0.12  # update period (s) [paper]
-    num_points: int = 1  # obstacle points (the extractor's k nearest clusters) [ext]
-    # "periodic": every period (the paper); "event": also on each new camera frame while
-    # the threat rises (the nearest obstacle point comes closer) [ext].
-    trigger: str = "periodic"
-
-    def validate(self) -> None:
-        """ParameterError naming the first field out of range."""
-
-        for name in ("d_max", "k_theta", "k_psi", "omega_max", "psi_step_max"):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
-            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
-        self.require(
-            math.isfinite(self.rho) and self.rho > 0.0, "rho", f"must be > 0, got {self.rho!r}"
-        )
-        for name, allowed in (
-            ("shape", ("printed", "normalized")),
-            ("tip_point", ("segment", "tip")),
-            ("signs", ("fixed", "paper")),
-            ("trigger", TRIGGERS),
-        ):
-            v = getattr(self, name)
-            self.require(
-                v in allowed, name, f"must be {' or '.join(map(repr, allowed))}, got {v!r}"
-            )
-        unknown = [m for m in self.modes if m not in MODES]
-        self.require(
-            not unknown, "modes", f"has unknown mode(s) {unknown}; known: {', '.join(MODES)}"
-        )
-        self.require(
-            0.0 <= self.attraction <= 1.0,
-            "attraction",
-            f"must be in [0, 1], got {self.attraction!r}",
-        )
-        self.require(
-            0.0 <= self.psi_sign_threshold < 1.0, "psi_sign_threshold", "must be in [0, 1)"
-        )
-        w = [float(x) for x in self.weights]
-        self.require(
-            all(math.isfinite(x) and x >= 0.0 for x in w),
-            "weights",
-            f"must be finite and >= 0, got {self.weights!r}",
-        )
-        for name in ("margin_q2", "margin_q6", "margin_q4", "margin_limits"):
-            self.require(getattr(self, name) >= 0.0, name, "must be >= 0")
-        self.require(
-            int(self.path_points) == self.path_points and self.path_points >= 0,
-            "path_points",
-            "must be a whole number >= 0",
-        )
-        self.require(
-            math.isfinite(self.period) and self.period > 0.0,
-            "period",
-            f"must be > 0, got {self.period!r}",
-        )
-        self.require(
-            int(self.num_points) == self.num_points and self.num_points >= 1,
-            "num_points",
-            f"must be >= 1, got {self.num_points!r}",
-        )
-
-    def weights_for(self, n: int) -> tuple[float, ...]:
-        """The weights K for n obstacle points; ValueError if they do not match."""
-        if not self.weights:
-            return (1.0,) * n
-        if len(self.weights) != n:
-            raise ParameterError(
-                "RvgParams", "weights", f"has {len(self.weights)} entries for {n} obstacle points"
-            )
-        return tuple(float(x) for x in self.weights)
-
-    def cutoff_distance(self) -> float:
-        """Distance beyond which rv(d) is exactly 0."""
-        if self.shape == "printed":
-            return self.rho / 2.0 + 3.0 / 8.0
-        return 7.0 * self.rho / 8.0
-
-
-# The fixes of rvg-plus, each a switch of RvgPlusParams.
-PLUS_FIXES = ("memory", "never_freeze", "early", "near_filter")
-
-
-@dataclass
-class RvgPlusParams(Parameters):
-    """[ext] The RVG's fixes beyond the paper (methods rvg-plus and rvg-plus-event; the
-    ablation methods rvg+<fix> switch on one alone). The scenario's `rvg_plus` section.
-    Chosen from the campaign's failure analysis and the arm's speed limits, not tuned on
-    the campaign's draws."""
-
-    # Obstacle memory: a point the extractor no longer reports is held for memory_time,
-    # moved with its estimated velocity for at most extrapolation_time; meanwhile the
-    # psi-sign latch is kept and the attraction to the task is suspended.
-    memory: bool = True
-    memory_time: float = 0.5  # s
-    extrapolation_time: float = 0.25  # s
-    velocity_filter: float = 0.5  # weight of a new velocity estimate (differences of points)
-    # Never freeze: feasibility per component (the task and attraction part first, then
-    # delta psi, the tool rotation, RV_T), each reaction component cut to the largest
-    # feasible share instead of the whole step being dropped; and the vOTG synchronised,
-    # so that it takes the straight path the feasibility step checks (independent groups
-    # leave it when a large psi step arrives, and the IK then holds).
-    never_freeze: bool = True
-    # Earlier and rate-aware: distances from the link surfaces, shortened by the closing
-    # speed times contact_horizon, and delta psi as a displacement of the threatened point
-    # of S-E-W (k_psi = 1 / its distance r_perp to the S-W axis, tapering to 0 within
-    # r_perp_min of the axis).
-    early: bool = True
-    contact_horizon: float = 0.3  # s
-    r_perp_min: float = 0.1  # m
-    # Self-filter: a point between near_margin and the extractor's self_margin from the
-    # arm's per-link capsules is kept when it joins (link_distance, chained) obstacle
-    # points beyond self_margin.
-    near_filter: bool = True
-    near_margin: float = 0.01  # m
-    link_distance: float = 0.015  # m
-
-    def validate(self) -> None:
-        """ParameterError naming the first field out of range."""
-        for name in PLUS_FIXES:
-            v = getattr(self, name)
-            self.require(isinstance(v, bool), name, f"must be true or false, got {v!r}")
-        for name in (
-            "memory_time",
-            "extrapolation_time",
-            "contact_horizon",
-            "near_margin",
-            "link_distance",
-        ):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
-            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
-        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
-        self.require(self.r_perp_min > 0.0, "r_perp_min", "must be > 0")
-
-    def only(self, fix: str) -> "RvgPlusParams":
-        """These parameters with `fix` alone switched on (the ablation)."""
-        if fix not in PLUS_FIXES:
-            raise ValueError(f"unknown fix {fix!r}; known: {', '.join(PLUS_FIXES)}")
-        return replace(self, **{f: f == fix for f in PLUS_FIXES})
 
 
 # ---------------------------------------------------------------- eq. (2)
@@ -344,12 +170,23 @@ def reaction(
     state = state if state is not None else RvgState()
     state.ensure(index + 1)
     rv = lambda d: repulsive_magnitude(d, params.d_max, params.rho, params.shape)  # noqa: E731
-    R_WT = np.asarray(R_WT, float)
     u_WT = unit(T - W)
     if u_WT is None:
-        u_WT = R_WT[:, 2]
+        u_WT = np.asarray(R_WT, float)[:, 2]
+    RV_T = _tip_reaction(arm_points, W, T, O, u_WT, params, state, index, closeness, rv)
+    k, X, dX, RV_X = _nearest_point_reaction(arm_points, S, E, W, O, u_WT, closeness, rv)
+    omega, axis_out, R_theta = _tool_rotation(RV_X - RV_T, W, T, u_WT, params)
+    dpsi, sign = _arm_angle_step(arm_points, S, E, W, O, dX, params, state, index, closeness, rv)
+    if "tip" not in params.modes:
+        RV_T = np.zeros(3)
+    return Reaction(RV_T, R_theta, omega, axis_out, dpsi, _NEAREST[k], X.copy(), dX, sign)
 
-    # RV_T (eq. 1), measured from T or from the nearest point of the hand segment W-T.
+
+_NEAREST = ("P", "E", "A", "W")  # the candidates for X
+
+
+def _tip_reaction(arm_points, W, T, O, u_WT, params, state, index, closeness, rv):
+    """RV_T (eq. 1), measured from T or from the nearest point of the hand segment W-T."""
     C = T if params.tip_point == "tip" else closest_point_on_segment(W, T, O)
     OC = C - O
     dC = float(np.linalg.norm(OC))
@@ -362,38 +199,41 @@ def reaction(
     if closeness is not None:
         _, v_C = closeness.on_segment("W", "T", arm_points, O)
         dC = closeness.distance(O, C, v_C, closeness.radii[3])
-    RV_T = rv(dC) * dir_T
+    return rv(dC) * dir_T
 
-    # X: nearest of P, E, A, W; RV_X by eqs. (1)-(2).
-    names = ("P", "E", "A", "W")
-    pts = (P, E, A, W)
+
+def _nearest_point_reaction(arm_points, S, E, W, O, u_WT, closeness, rv):
+    """(index, X, its distance, RV_X): X the nearest of P, E, A, W, RV_X by eqs. (1)-(2)."""
+    pts = tuple(np.asarray(arm_points[n], float) for n in _NEAREST)
     dists = [float(np.linalg.norm(X - O)) for X in pts]
     k = int(np.argmin(dists))
     X, dX = pts[k], dists[k]
-    n_plane = cross3(W - S, E - S)
     if dX > _EPS:
         dir_X = (X - O) / dX
     else:  # O on X: push along the arm-plane normal (any finite choice is safe)
-        dir_X = unit(n_plane)
+        dir_X = unit(cross3(W - S, E - S))
         if dir_X is None:
             dir_X = -u_WT
     if closeness is not None:
-        r = closeness.radii[_POINT_RADIUS[names[k]]]
-        dX = closeness.distance(O, X, closeness.v_points[names[k]], r)
-    RV_X = rv(dX) * dir_X
+        r = closeness.radii[_POINT_RADIUS[_NEAREST[k]]]
+        dX = closeness.distance(O, X, closeness.v_points[_NEAREST[k]], r)
+    return k, X, dX, rv(dX) * dir_X
 
-    # R_theta (eqs. 3-6): omega = k_theta |WT x mu|, axis unit(mu x u_WT) [fix].
-    mu = RV_X - RV_T
-    WT = T - W
-    omega = min(params.k_theta * float(np.linalg.norm(cross3(WT, mu))), params.omega_max)
+
+def _tool_rotation(mu, W, T, u_WT, params):
+    """(omega, axis, R_theta) by eqs. (3)-(6): omega = k_theta |WT x mu| (capped), axis
+    unit(mu x u_WT) [fix], mu = RV_X - RV_T."""
+    omega = min(params.k_theta * float(np.linalg.norm(cross3(T - W, mu))), params.omega_max)
     cross = cross3(mu, u_WT) if params.signs == "fixed" else cross3(u_WT, mu)
     axis = unit(cross)
     if axis is None or omega <= 0.0 or "wrist" not in params.modes:
-        omega, axis_out, R_theta = 0.0, np.zeros(3), np.eye(3)
-    else:
-        axis_out, R_theta = axis, axis_angle_matrix(axis, omega)
+        return 0.0, np.zeros(3), np.eye(3)
+    return omega, axis, axis_angle_matrix(axis, omega)
 
-    # delta psi (eqs. 7-8): magnitude from X and Q (nearest point of triangle S, E, W).
+
+def _arm_angle_step(arm_points, S, E, W, O, dX, params, state, index, closeness, rv):
+    """(delta psi, its sign) by eqs. (7)-(8): the magnitude from X and Q (the nearest
+    point of triangle S, E, W), or with closeness from the threatened point."""
     Q = closest_point_on_triangle(S, E, W, O)
     OQ = Q - O
     if closeness is None:
@@ -404,10 +244,7 @@ def reaction(
         r_min = closeness.r_perp_min
         mag = min(r_psi * r_perp / max(r_perp, r_min) ** 2, params.psi_step_max)
     sign = _psi_sign(S, E, W, O, OQ, r_psi, params, state, index)
-    dpsi = sign * mag if "arm" in params.modes else 0.0
-    if "tip" not in params.modes:
-        RV_T = np.zeros(3)
-    return Reaction(RV_T, R_theta, omega, axis_out, dpsi, names[k], X.copy(), dX, sign)
+    return (sign * mag if "arm" in params.modes else 0.0), sign
 
 
 def _threatened_point(closeness: Closeness, arm_points, O, rv):

@@ -8,8 +8,8 @@ extraction reads are formed.
 
 Why compiled, and why numba: the kernel runs at 1 kHz in the IK system, nine times per
 RVG update in the feasibility search and millions of times in the batch IK of campaigns and
-feasible-psi scans. Written in Python on plain floats it cost about 10 us per pose, most of
-it interpreter overhead. numba compiles this one source (no Python copy beside a compiled
+feasible-psi scans, where interpreter overhead would dominate its few hundred floating
+point operations. numba compiles this one source (no Python copy beside a compiled
 copy that could drift apart) to machine code at first use and caches the result next to the
 module, so the README's plain `pip install` builds nothing and every platform with a numba
 wheel works. `solve_pose` also checks its inputs (finite, a rotation to 1e-6) and returns an
@@ -45,8 +45,8 @@ N_CONSTANTS = 67
 
 # branch argument of solve_pose: an index into BRANCHES, or one of these.
 ALL_BRANCHES = -1  # every solution, merged branches once
-# The branch of the hint: srs_fk.branch_flags(arm, hint) in compiled form (called from
-# Python, branch_flags on a numpy hint costs 1.3 us, a quarter of ik_nearest).
+# The branch of the hint: srs_fk.branch_flags(arm, hint) computed inside the kernel, so
+# that ik_nearest is one compiled call.
 HINT_BRANCH = -2
 
 # flags of solve_pose, or-ed.

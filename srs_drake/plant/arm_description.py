@@ -283,10 +283,10 @@ class PreparedArm:
 _WARNED: set = set()
 
 
-def warn_once(message: str) -> None:
-    """Logs a warning line once per process."""
-    if message not in _WARNED:
-        _WARNED.add(message)
+def warn_once(message: str, source: str = "") -> None:
+    """Logs a warning line once per process and model file (`source`)."""
+    if (source, message) not in _WARNED:
+        _WARNED.add((source, message))
         _log.warning("%s", message)
 
 

@@ -145,7 +145,8 @@ class _Preparation:
         if massless:
             warn_once(
                 f"{self.path.name}: no mass in links {', '.join(massless)}: inertia estimated "
-                f"from their collision geometry at {self.d.density:g} kg/m^3"
+                f"from their collision geometry at {self.d.density:g} kg/m^3",
+                str(self.path),
             )
         self._check_limits(prepared)
         return prepared
@@ -342,7 +343,9 @@ class _Preparation:
             )
         if prepared.hold_joints:
             held = ", ".join(f"{n} = {v:g}" for n, v in prepared.hold_joints)
-            warn_once(f"{self.path.name}: joints held fixed (arm.hold_joints): {held}")
+            warn_once(
+                f"{self.path.name}: joints held fixed (arm.hold_joints): {held}", str(self.path)
+            )
         if not np.array_equal(plant.MakeActuationMatrix(), np.eye(7)):
             raise ModelError(
                 "arm.model", f"{self.path}: the actuators are not in the order of the joints"
@@ -364,7 +367,8 @@ class _Preparation:
         if unlimited:
             warn_once(
                 f"{self.path.name}: no effort limits on joints {', '.join(unlimited)}: the "
-                "controller does not saturate them"
+                "controller does not saturate them",
+                str(self.path),
             )
 
 

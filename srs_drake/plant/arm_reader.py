@@ -37,9 +37,8 @@ from srs_drake.plant.arm_preparation import prepare_arm
 ANGLE_TOLERANCE = 1e-6  # |cos| of the angle between axes that must be parallel/perpendicular
 
 
-def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6, arm_type=SrsArm):
-    """The S-R-S arm of a finalized plant's model instance, as `arm_type` (SrsArm or a
-    subclass).
+def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6) -> SrsArm:
+    """The S-R-S arm of a finalized plant's model instance.
 
     The arm is the chain of revolute joints from the instance's base up to the tip frame
     (the instance's frame named "tip" unless `tip_frame` is given). Lengths, offsets, axis
@@ -60,7 +59,7 @@ def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6,
     X_WT0 = tip_frame.CalcPoseInWorld(ctx)
     R_7T = R_WB.T @ X_WT0.rotation().matrix()
     p_7T = R_WB.T @ (np.asarray(X_WT0.translation(), float) - W)
-    arm = arm_type(
+    arm = SrsArm(
         **lengths,
         sigma=sigma,
         **_limits(plant, chain),
@@ -79,7 +78,6 @@ def load_srs_arm(
     path,
     tip_frame_name: str = "tip",
     tolerance: float = 1e-6,
-    arm_type=SrsArm,
     tip_offset=(0.0, 0.0, 0.0),
     packages=None,
 ):
@@ -101,7 +99,7 @@ def load_srs_arm(
     plant, instance = plant_from_model_file(prepared)
     tip = plant.GetFrameByName(prepared.tip_frame_name, instance)
     try:
-        arm = read_srs_arm(plant, instance, tip, prepared.srs_tolerance, arm_type)
+        arm = read_srs_arm(plant, instance, tip, prepared.srs_tolerance)
     except ValueError as e:
         raise ModelError("arm.model", f"{prepared.source}: {e}") from None
     warn_srs_offset(arm, plant, instance, tip, prepared.source)
@@ -112,7 +110,7 @@ def warn_srs_offset(arm, plant, instance, tip_frame, source) -> None:
     """Logs srs_offset_warning once per process and model, if the arm is nearly S-R-S."""
     warning = srs_offset_warning(arm, plant, instance, tip_frame)
     if warning:
-        warn_once(f"{Path(source).name}: {warning}")
+        warn_once(f"{Path(source).name}: {warning}", str(source))
 
 
 def srs_offset_warning(arm, plant, instance, tip_frame, samples: int = 200) -> str | None:

@@ -19,9 +19,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
 
 from srs_drake.core import ik_stream
-from srs_drake.core.callback_timing import timed
 from srs_drake.core.ik_common import BRANCHES
 from srs_drake.core.pose import POSE_SIZE
+from srs_drake.systems.callback_timing import timed
 from srs_drake.systems.vector_otg import optional_input
 
 # Status codes of the last tick.
@@ -116,11 +116,10 @@ def export_step_ports(builder, step_port, status_name: str) -> None:
     """Splits a step (core.ik_stream's layout: q, v | a | scale | failures, code, ratio,
     governed | growth, started) into the ports desired_state, desired_acceleration,
     speed_scale and the status port, exported from the diagram being built."""
-    sizes = [14, 7, 1, len(AnalyticIkStatus._fields), 2]
-    split = builder.AddNamedSystem("split", Demultiplexer(sizes))
+    split = builder.AddNamedSystem("split", Demultiplexer(ik_stream.step_port_sizes()))
     builder.Connect(step_port, split.get_input_port())
-    for i, name in enumerate(("desired_state", "desired_acceleration", "speed_scale", status_name)):
-        builder.ExportOutput(split.get_output_port(i), name)
+    for i, (name, _) in enumerate(ik_stream.STEP_PORTS[:4]):
+        builder.ExportOutput(split.get_output_port(i), status_name if name == "status" else name)
 
 
 class IkStream(LeafSystem):

@@ -7,13 +7,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.geometry import QueryObject, Role
 from pydrake.systems.framework import LeafSystem
 
-from srs_drake.core.callback_timing import timed
 from srs_drake.core.geometry import (
     cylinder_signed_distance,
     segment_to_convex_min,
     sphere_signed_distance,
 )
 from srs_drake.plant.arm_geometry import arm_shape
+from srs_drake.systems.callback_timing import timed
 
 
 class ClearanceMonitor(LeafSystem):

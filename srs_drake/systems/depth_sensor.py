@@ -11,8 +11,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
-from srs_drake.core.callback_timing import record, timed
 from srs_drake.core.perception import CameraConfig, kinect_axial_sigma
+from srs_drake.systems.callback_timing import record, timed
 
 
 class DepthSensorStatus(NamedTuple):

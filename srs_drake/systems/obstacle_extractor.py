@@ -10,17 +10,20 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
-from srs_drake.core.callback_timing import timed
 from srs_drake.core.perception import (
-    EXTRACTION_OFFSET,
     ArmCapsules,
     CameraConfig,
     CameraIntrinsics,
     ExtractorParams,
     extract_obstacles,
 )
+from srs_drake.systems.callback_timing import timed
 
 _log = logging.getLogger(__name__)
+
+# The extractor processes each frame this long after the camera captured it (s), so that
+# it works on the newest one; the event-triggered RVG runs after it.
+EXTRACTION_OFFSET = 1e-3
 
 
 class ExtractorStatus(NamedTuple):

@@ -1,39 +1,10 @@
 """ProximitySpeedScale: the stop-only baseline (speed scaling near the obstacle)."""
 
 import math
-from dataclasses import dataclass
 
 from pydrake.systems.framework import LeafSystem
 
-from srs_drake.core.checks import Parameters
-
-
-@dataclass
-class StopOnlyConfig(Parameters):
-    """The stop-only baseline: scale = exp(k (d - d_thr)) for d < d_thr, k = ln(1 /
-    scale_at_contact) / d_thr, 0 at d <= 0, where d is the perceived distance between the
-    arm and the nearest obstacle point. The scenario's `stop_only` section."""
-
-    d_thr: float = 0.25  # distance below which the speed is scaled (m)
-    scale_at_contact: float = 0.001  # the scale as d reaches 0
-
-    def validate(self) -> None:
-        """ParameterError naming the field out of range."""
-        self.require(self.d_thr > 0.0, "d_thr", f"must be > 0, got {self.d_thr}")
-        ok = 0.0 < self.scale_at_contact < 1.0
-        self.require(ok, "scale_at_contact", "must be in (0, 1)")
-
-
-def proximity_scale(d: float, d_thr: float, scale_at_contact: float = 1e-3) -> float:
-    """exp(k (d - d_thr)) for 0 < d < d_thr with k = ln(1 / scale_at_contact) / d_thr
-    (scale_at_contact at d = 0, 1 at d_thr, the shape of MoveIt Servo's collision
-    scaling); 1 beyond d_thr, 0 at d <= 0 and for a NaN distance."""
-    if not d > 0.0:  # also NaN
-        return 0.0
-    if d >= d_thr:
-        return 1.0
-    k = math.log(1.0 / scale_at_contact) / d_thr
-    return math.exp(k * (d - d_thr))
+from srs_drake.core.peer_settings import StopOnlyConfig, proximity_scale
 
 
 class ProximitySpeedScale(LeafSystem):

@@ -30,58 +30,17 @@ damper of its reference implementation (rho_i 0.9 rad, rho_s 0.05 rad, eta 1).
 """
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.callback_timing import timed
-from srs_drake.core.checks import Parameters
 from srs_drake.core.geometry import closest_point_on_segment
+from srs_drake.core.peer_settings import QpParams
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
 from srs_drake.core.so3 import log_matrix
-
-
-@dataclass
-class QpParams(Parameters):
-    """The QP peer's settings (the scenario's `qp` keys)."""
-
-    period: float = 0.01  # s: a QP every 10 ms (100 Hz)
-    influence_distance: float = 0.3  # d_i (m), NEO
-    safety_distance: float = 0.05  # d_s (m), NEO
-    damper_gain: float = 1.0  # xi (m/s), NEO
-    joint_influence: float = 0.9  # rho_i (rad)
-    joint_safety: float = 0.05  # rho_s (rad)
-    joint_gain: float = 1.0  # eta (rad/s)
-    task_gain: float = 2.0  # 1/s: nu = gain x pose error
-    velocity_cost: float = 0.01  # lambda
-    null_gain: float = 1.0  # 1/s: qdot_ref = null_gain (q_ref - q)
-    null_cost: float = 0.1  # mu
-    slack_cost: float = 100.0  # w
-    acceleration: float = 5.0  # a_max (rad/s^2) per joint
-    velocity_filter: float = 0.5  # qp-vel: weight of a new velocity estimate
-
-    def validate(self) -> None:
-        """ParameterError naming the first field out of range."""
-        for name in ("period", "influence_distance", "damper_gain", "joint_influence"):
-            self.require(getattr(self, name) > 0.0, name, "must be > 0")
-        for name in ("task_gain", "velocity_cost", "slack_cost", "acceleration"):
-            self.require(getattr(self, name) > 0.0, name, "must be > 0")
-        for name in ("safety_distance", "joint_safety", "null_gain", "null_cost"):
-            self.require(getattr(self, name) >= 0.0, name, "must be >= 0")
-        self.require(
-            self.safety_distance < self.influence_distance,
-            "safety_distance",
-            "must be below influence_distance",
-        )
-        self.require(
-            self.joint_safety < self.joint_influence,
-            "joint_safety",
-            "must be below joint_influence",
-        )
-        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
+from srs_drake.systems.callback_timing import timed
 
 
 class QpStatus(NamedTuple):
@@ -279,6 +238,7 @@ class QpVelocityDamper(LeafSystem):
         tip_frame,
         q0,
         params: QpParams,
+        *,
         radii,
         num_points: int,
         votg,

@@ -7,10 +7,8 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.callback_timing import timed
 from srs_drake.core.feasibility import feasible_by_component, feasible_target
 from srs_drake.core.obstacle_memory import Track, recall
-from srs_drake.core.perception import EXTRACTION_OFFSET
 from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
 from srs_drake.core.reaction import (
     Closeness,
@@ -25,6 +23,8 @@ from srs_drake.core.reaction import (
     update_target,
 )
 from srs_drake.core.so3 import exp_matrix, log_matrix
+from srs_drake.systems.callback_timing import timed
+from srs_drake.systems.obstacle_extractor import EXTRACTION_OFFSET
 
 _POINT_NAMES = ("P", "E", "A", "W")
 

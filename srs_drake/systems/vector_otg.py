@@ -7,7 +7,6 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.callback_timing import timed
 from srs_drake.core.pose import POSE_SIZE, RATES_SIZE
 from srs_drake.core.pose_otg import (
     MOVING,
@@ -19,6 +18,7 @@ from srs_drake.core.pose_otg import (
     VotgConfig,
     vector_otg_tick,
 )
+from srs_drake.systems.callback_timing import timed
 
 
 class VectorOtgStatus(NamedTuple):

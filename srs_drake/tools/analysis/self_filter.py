@@ -106,12 +106,13 @@ class _LabelRig:
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+        from srs_drake.core.obstacle_path import ObstacleSpec
         from srs_drake.core.perception import CameraIntrinsics, look_at
         from srs_drake.plant.arm_geometry import ArmGeometry
         from srs_drake.plant.arm_plant import add_arm_plant
         from srs_drake.plant.arm_preparation import prepare_arm
         from srs_drake.plant.arm_reader import read_srs_arm
-        from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+        from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 
         self.s, self.radius = s, 0.05
         self.q_task = np.asarray(s.arm.q_task, float)

@@ -25,7 +25,7 @@ import numpy as np
 from srs_drake.core.kinematics import IkError, SrsArm
 from srs_drake.core.reaction import RvgParams, RvgState, reaction, update_target
 from srs_drake.core.so3 import rotation_exp, rotation_log
-from srs_drake.core.votg import LinearGroup
+from srs_drake.core.votg_groups import LinearGroup
 
 # ---------------------------------------------------------------- (a) the closed loop
 

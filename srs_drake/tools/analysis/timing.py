@@ -12,9 +12,10 @@ import numpy as np
 from srs_drake.assembly.diagram import build_diagram
 from srs_drake.assembly.metrics import reaction_latency
 from srs_drake.assembly.simulate import simulate
-from srs_drake.core.callback_timing import recording
+from srs_drake.systems.callback_timing import recording
 
-PERIODIC = ("vector_otg", "reaction_vector_generator", "depth_sensor", "obstacle_extractor")
+# The 1 kHz tick is CommandStream's leaf, command_tick.
+PERIODIC = ("command_tick", "reaction_vector_generator", "depth_sensor", "obstacle_extractor")
 
 
 def timing_report(scenario) -> dict:
@@ -28,7 +29,7 @@ def timing_report(scenario) -> dict:
         by_system.setdefault(name, []).append((float(t), dt))
     periods, jitter, nominal, callback = {}, {}, {}, {}
     declared = {
-        "vector_otg": scenario.votg.period,
+        "command_tick": scenario.votg.period,
         "reaction_vector_generator": scenario.reaction.period,
         "depth_sensor": scenario.camera.period,
         "obstacle_extractor": scenario.camera.period,

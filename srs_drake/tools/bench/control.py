@@ -74,9 +74,9 @@ def _qp_solve_time(q, obstacle, calls: int, repeats: int) -> float:
 
 def bench_control(quick: bool = False) -> dict[str, float]:
     """The impedance controller step next to Drake's InverseDynamicsController step, the
-    AnalyticIk step, and the 1 kHz loop (vOTG + IK + controller + plant; and with the vOTG
-    and the IK fused in CommandStream) per simulated millisecond next to the plant with
-    Drake's controller alone."""
+    AnalyticIk step, and the 1 kHz loop per simulated millisecond (CommandStream, the route
+    build_diagram assembles, + controller + plant; and with the standalone VectorOtg and
+    AnalyticIk in its place) next to the plant with Drake's controller alone."""
     from pydrake.systems.controllers import InverseDynamicsController
 
     from srs_drake.plant.arm_plant import make_controller_plant
@@ -104,16 +104,18 @@ def bench_control(quick: bool = False) -> dict[str, float]:
     out["controller_vs_drake_idc"] = out["controller_step_us"] / out["drake_idc_step_us"]
     out["ik_step_us"] = 1e6 * _ik_step_s(arm, calls, repeats)
     duration = 1.0 if quick else 2.0
-    loop, fused, peer = [], [], []
+    loop, separate, peer = [], [], []
     for _ in range(3):  # interleaved, so that a slow moment hits all three alike
         loop.append(_loop_s_per_ms(arm, robot, duration))
-        fused.append(_loop_s_per_ms(arm, robot, duration, fused=True))
+        separate.append(_loop_s_per_ms(arm, robot, duration, separate=True))
         peer.append(_loop_s_per_ms(arm, robot, duration, (K, D)))
     out["loop_us_per_ms"] = 1e6 * statistics.median(loop)
-    out["loop_fused_us_per_ms"] = 1e6 * statistics.median(fused)
+    out["loop_separate_us_per_ms"] = 1e6 * statistics.median(separate)
     out["drake_idc_loop_us_per_ms"] = 1e6 * statistics.median(peer)
     out["loop_vs_drake_idc"] = out["loop_us_per_ms"] / out["drake_idc_loop_us_per_ms"]
-    out["loop_fused_vs_drake_idc"] = out["loop_fused_us_per_ms"] / out["drake_idc_loop_us_per_ms"]
+    out["loop_separate_vs_drake_idc"] = (
+        out["loop_separate_us_per_ms"] / out["drake_idc_loop_us_per_ms"]
+    )
     return out
 
 
@@ -156,10 +158,10 @@ def _ik_step_s(arm, calls: int, repeats: int) -> float:
     return median_time_per_call(run, 1, repeats) / calls
 
 
-def _loop_s_per_ms(arm, robot, duration: float, drake_gains=None, fused=False) -> float:
-    """Wall seconds per simulated millisecond of the plant with vOTG + AnalyticIk +
-    ImpedanceController (fused: CommandStream + ImpedanceController), or (drake_gains =
-    (K, D)) with Drake's controller alone."""
+def _loop_s_per_ms(arm, robot, duration: float, drake_gains=None, separate=False) -> float:
+    """Wall seconds per simulated millisecond of the plant with CommandStream +
+    ImpedanceController (separate: VectorOtg + AnalyticIk in CommandStream's place), or
+    (drake_gains = (K, D)) with Drake's controller alone."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.framework import DiagramBuilder
@@ -174,7 +176,7 @@ def _loop_s_per_ms(arm, robot, duration: float, drake_gains=None, fused=False) -
     builder = DiagramBuilder()
     plant, _, inst = add_arm_plant(builder, q0=Q0)
     state, actuation = plant.get_state_output_port(inst), plant.get_actuation_input_port(inst)
-    if fused:
+    if drake_gains is None and not separate:
         from srs_drake.systems.command_stream import CommandStream
 
         R, p = arm.tip_pose_matrix(Q0)

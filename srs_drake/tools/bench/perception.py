@@ -15,12 +15,13 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
     RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere."""
     from pydrake.systems.framework import DiagramBuilder
 
+    from srs_drake.core.obstacle_path import ObstacleSpec
     from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.plant.arm_reader import load_srs_arm
     from srs_drake.plant.models import ARM
     from srs_drake.plant.scene import add_depth_camera
     from srs_drake.systems.obstacle_extractor import ObstacleExtractor
-    from srs_drake.systems.scripted_obstacle import ObstacleSpec, ScriptedObstacle
+    from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 
     arm = load_srs_arm(ARM)
     q = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
@@ -58,7 +59,7 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
 
 def bench_loop(quick: bool = False) -> dict[str, float]:
     """Closed-loop real-time factors in one run: the whole diagram (camera 640x480 at
-    30 Hz; also with the vOTG and the IK fused), the same without perception and reaction,
+    30 Hz), the same without perception and reaction,
     a camera-only diagram (plant, SceneGraph, RgbdSensor, DepthSensor: the render bound),
     and the whole diagram on the KUKA iiwa 14 mesh description of scenarios/iiwa.yaml (when
     pybullet, which ships it, is installed) against the shipped primitive model's."""
@@ -102,15 +103,9 @@ def bench_loop(quick: bool = False) -> dict[str, float]:
             rtf(build_diagram(scenario, method="none").diagram) for _ in range(reps)
         ),
         "realtime_factor_camera_only": statistics.median(rtf(camera_only()) for _ in range(reps)),
-        "realtime_factor_fused": statistics.median(
-            rtf(build_diagram(scenario, fused=True).diagram) for _ in range(reps)
-        ),
     }
     out["realtime_factor_vs_camera_only"] = (
         out["realtime_factor"] / out["realtime_factor_camera_only"]
-    )
-    out["realtime_factor_fused_vs_camera_only"] = (
-        out["realtime_factor_fused"] / out["realtime_factor_camera_only"]
     )
     mesh = _mesh_arm_scenario(duration)
     if mesh is not None:

@@ -68,7 +68,8 @@ def _votg_tick_costs(rng, ticks: int, repeats: int) -> dict[str, float]:
     a new target every tick (never the cheap stopped case)."""
     from srs_drake.core.pose_otg import PoseOtg
     from srs_drake.core.so3 import exp_matrix
-    from srs_drake.core.votg import LinearGroup, votg_step
+    from srs_drake.core.votg import votg_step
+    from srs_drake.core.votg_groups import LinearGroup
 
     targets = rng.uniform(-0.3, 0.3, (ticks, 3)).tolist()
 
@@ -128,7 +129,7 @@ def _ruckig_tick_costs(rng, ticks: int, repeats: int) -> dict[str, float]:
 
 def _rest_to_rest(rng, cases: int) -> dict[str, float]:
     """Rest to rest, same start, target and limits: arrival ticks and straightness."""
-    from srs_drake.core.votg import LinearGroup
+    from srs_drake.core.votg_groups import LinearGroup
 
     diffs, ratios_box, straight_votg, straight_box = [], [], [], []
     for _ in range(cases):

@@ -88,15 +88,27 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     """collision_rate.png (rates with Wilson 95 % intervals), clearance.png (the
     distribution of each run's minimum clearance) and latency.png (reaction latency of
     the RVG methods)."""
-    from matplotlib.figure import Figure
-
     out_dir = Path(out_dir)
     methods = list(summary)
     labels = [_LABELS.get(m, m) for m in methods]
+    figures = [
+        ("collision_rate.png", _plot_rates(summary, methods, labels)),
+        ("clearance.png", _plot_clearance(rows, methods, labels)),
+        ("latency.png", _plot_latency(rows, methods)),
+    ]
     paths = []
+    for name, fig in figures:
+        if fig is not None:
+            fig.tight_layout()
+            paths.append(out_dir / name)
+            fig.savefig(paths[-1], dpi=120)
+    return paths
+
+
+def _plot_rates(summary, methods, labels):
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(max(7.0, 0.8 * len(methods)), 4.4))
-
     ax = fig.subplots()
     rate = np.array([summary[m]["collision_rate"] for m in methods]) * 100
     ci = np.array([summary[m]["collision_rate_ci95"] for m in methods]) * 100
@@ -112,15 +124,15 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     for label in ax.get_xticklabels():  # long names: slanted, ending under their bar
         label.set_rotation(30)
         label.set_horizontalalignment("right")
-    fig.tight_layout()
-    paths.append(out_dir / "collision_rate.png")
-    fig.savefig(paths[-1], dpi=120)
+    return fig
+
+
+def _plot_clearance(rows, methods, labels):
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7, 3.6))
-
     ax = fig.subplots()
-    from matplotlib import colormaps
-
     colors = colormaps["tab20" if len(methods) > 10 else "tab10"].colors
     for i, (m, label) in enumerate(zip(methods, labels)):
         c = np.sort(
@@ -136,39 +148,40 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     ax.set_title("Distribution of the minimum clearance (ECDF)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    paths.append(out_dir / "clearance.png")
-    fig.savefig(paths[-1], dpi=120)
+    return fig
+
+
+def _plot_latency(rows, methods):
+    """The RVG methods' reaction latency histogram, or None without them."""
+    from matplotlib.figure import Figure
 
     rvg = [m for m in methods if m in ("rvg", "rvg-event")]
-    if rvg:
-        fig = Figure(figsize=(7, 3.2))
-        ax = fig.subplots()
-        bins = np.linspace(0.0, 300.0, 61)
-        for m in rvg:
-            lat = np.array(
-                [r["reaction_latency_s"] for r in rows if r["method"] == m and not r["error"]]
+    if not rvg:
+        return None
+    fig = Figure(figsize=(7, 3.2))
+    ax = fig.subplots()
+    bins = np.linspace(0.0, 300.0, 61)
+    for m in rvg:
+        lat = np.array(
+            [r["reaction_latency_s"] for r in rows if r["method"] == m and not r["error"]]
+        )
+        lat = lat[np.isfinite(lat)] * 1000
+        if lat.size:
+            beyond = int(np.sum(lat > bins[-1]))
+            ax.hist(
+                np.minimum(lat, bins[-1] - 1e-9),
+                bins=bins,
+                histtype="step",
+                lw=1.5,
+                label=f"{_LABELS.get(m, m)} (n={lat.size}; {beyond} beyond "
+                f"{bins[-1]:.0f} ms, in the last bin)",
             )
-            lat = lat[np.isfinite(lat)] * 1000
-            if lat.size:
-                beyond = int(np.sum(lat > bins[-1]))
-                ax.hist(
-                    np.minimum(lat, bins[-1] - 1e-9),
-                    bins=bins,
-                    histtype="step",
-                    lw=1.5,
-                    label=f"{_LABELS.get(m, m)} (n={lat.size}; {beyond} beyond "
-                    f"{bins[-1]:.0f} ms, in the last bin)",
-                )
-        ax.axvline(1000 / 30, c="grey", ls=":", lw=1)
-        ax.text(1000 / 30 + 2, ax.get_ylim()[1] * 0.9, "one frame", fontsize=7, color="grey")
-        ax.set_xlabel("reaction latency (ms): obstacle in range -> first non-zero reaction")
-        ax.set_ylabel("runs")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        paths.append(out_dir / "latency.png")
-        fig.savefig(paths[-1], dpi=120)
-    return paths
+    ax.axvline(1000 / 30, c="grey", ls=":", lw=1)
+    ax.text(1000 / 30 + 2, ax.get_ylim()[1] * 0.9, "one frame", fontsize=7, color="grey")
+    ax.set_xlabel("reaction latency (ms): obstacle in range -> first non-zero reaction")
+    ax.set_ylabel("runs")
+    ax.legend(fontsize=8)
+    return fig
 
 
 def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.core.task_motion import TaskMotion
-from srs_drake.systems.scripted_obstacle import ObstacleSpec
 from srs_drake.tools.campaign.config import CampaignConfig
 
 _ARMS = {}

@@ -66,3 +66,21 @@ def test_no_upward_import_between_layers():
         ["lint-imports"], capture_output=True, text=True, cwd=PACKAGE.parent, timeout=300
     )
     assert out.returncode == 0, out.stdout[-3000:]
+
+
+def test_the_layering_check_catches_an_upward_import(tmp_path):
+    """A copy of the package whose math layer imports a system: lint-imports fails on it."""
+    import os
+
+    copy = tmp_path / "srs_drake"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(PACKAGE.parent / "pyproject.toml", tmp_path / "pyproject.toml")
+    geometry = copy / "core" / "geometry.py"
+    geometry.write_text(
+        geometry.read_text() + "\nfrom srs_drake.systems import scripted_obstacle  # noqa\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    out = subprocess.run(
+        ["lint-imports"], capture_output=True, text=True, cwd=tmp_path, timeout=300, env=env
+    )
+    assert out.returncode != 0 and "srs_drake.core.geometry" in out.stdout, out.stdout[-3000:]

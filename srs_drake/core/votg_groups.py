@@ -12,17 +12,9 @@ import math
 
 import numpy as np
 
+from srs_drake.core import votg
 from srs_drake.core.so3 import require_rotation
-from srs_drake.core.votg import (
-    DEFAULT_TOLERANCE,
-    check_positive,
-    check_speed,
-    check_tolerance,
-    check_vector,
-    linear_step,
-    remaining_rotation,
-    rotation_step,
-)
+from srs_drake.core.votg import DEFAULT_TOLERANCE
 
 __all__ = ["LinearGroup", "OrientationGroup", "paper_algorithm1"]
 
@@ -35,14 +27,14 @@ class LinearGroup:
     """
 
     def __init__(self, position, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
-        self.dt = check_positive("dt", dt)
-        self._P = np.array(check_vector("position", position))
+        self.dt = votg.check_positive("dt", dt)
+        self._P = np.array(votg.check_vector("position", position))
         self.n = len(self._P)
         self._target = self._P.copy()
         self._V = np.zeros(self.n)
         self.moving = False
         self.set_limits(a_max, v_max)
-        self.tol = check_tolerance(tol, self.a)
+        self.tol = votg.check_tolerance(tol, self.a)
 
     P = property(lambda self: self._P.tolist(), lambda self, x: _store(self._P, x))
     V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
@@ -50,14 +42,14 @@ class LinearGroup:
 
     def set_limits(self, a_max, v_max=math.inf) -> None:
         """New limits from the next tick on; a faster motion brakes at a_max to v_max."""
-        self.a_max = check_positive("a_max", a_max)
-        self.v_max = check_speed("v_max", v_max)
+        self.a_max = votg.check_positive("a_max", a_max)
+        self.v_max = votg.check_speed("v_max", v_max)
         self.a = self.a_max * self.dt * self.dt
         self.v = self.v_max * self.dt
 
     def set_target(self, target) -> bool:
         """Stores a target; returns True (and sets moving) only if it changed."""
-        t = check_vector("target", target, self.n)
+        t = votg.check_vector("target", target, self.n)
         if t == self.target:  # the same target resent
             return False
         self._target[:] = t
@@ -69,7 +61,7 @@ class LinearGroup:
         if not self.moving:
             self._V[:] = 0.0
         else:
-            self.moving = linear_step(
+            self.moving = votg.linear_step(
                 self._P, self._V, self._target, self.a, self.v, self.tol, speed_scale
             )
         return self.P, self.V, self.moving
@@ -88,13 +80,13 @@ class OrientationGroup:
     """
 
     def __init__(self, R, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
-        self.dt = check_positive("dt", dt)
+        self.dt = votg.check_positive("dt", dt)
         self._R = np.array(require_rotation("R", R))
         self._target = self._R.copy()
         self._V = np.zeros(3)
         self.moving = False
         self.set_limits(a_max, v_max)
-        self.tol = check_tolerance(tol, self.a)
+        self.tol = votg.check_tolerance(tol, self.a)
 
     set_limits = LinearGroup.set_limits
     R = property(lambda self: tuple(self._R.tolist()), lambda self, x: _store(self._R, x))
@@ -111,14 +103,14 @@ class OrientationGroup:
 
     def remaining(self) -> tuple[float, float, float]:
         """Rotation vector of R_target R^T (what is left to turn, world frame)."""
-        return remaining_rotation(self._target, self._R)
+        return votg.remaining_rotation(self._target, self._R)
 
     def step(self, speed_scale: float = 1.0):
         """One tick: (R, V, moving), V = omega dt (rad per tick, world frame)."""
         if not self.moving:
             self._V[:] = 0.0
         else:
-            self.moving = rotation_step(
+            self.moving = votg.rotation_step(
                 self._R, self._V, self._target, self.a, self.v, self.tol, speed_scale
             )
         return self.R, self.V, self.moving

@@ -76,21 +76,23 @@ def read_srs_arm(plant, model_instance, tip_frame=None, tolerance: float = 1e-6)
 
 def load_srs_arm(
     path,
-    tip_frame_name: str = "tip",
-    tolerance: float = 1e-6,
+    tip_frame: str = "tip",
+    tolerance: float = 1e-3,
     tip_offset=(0.0, 0.0, 0.0),
     packages=None,
-):
-    """The S-R-S arm of a model file (a shipped model's name, a path or an
-    ArmDescription; base welded at the world origin unless the file welds it), its tip
-    the frame `tip_frame_name` moved by `tip_offset` (m), package:// folders from
-    `packages` (name -> folder) and any package.xml above the file."""
+) -> SrsArm:
+    """The S-R-S arm of a model file (a shipped model's name, a path or an ArmDescription;
+    base welded at the world origin unless the file welds it): the tip is the frame
+    `tip_frame` moved by `tip_offset` (m, in that frame), package:// URIs resolve
+    through `packages` (name -> folder) and any package.xml above the file, meshes are
+    converted (plant.arm_description), and axis offsets up to `tolerance` (m) are accepted
+    as S-R-S. A model problem raises ModelError (a ValueError), one line."""
     if isinstance(path, ArmDescription):
         description = path
     else:
         description = ArmDescription(
             model=str(path),
-            tip_frame=tip_frame_name,
+            tip_frame=tip_frame,
             tip_offset=list(tip_offset),
             packages=dict(packages or {}),
             srs_tolerance=tolerance,

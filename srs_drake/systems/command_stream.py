@@ -20,10 +20,15 @@ from srs_drake.core.pose import POSE_SIZE
 from srs_drake.core.pose_otg import PoseOtg, VotgConfig
 from srs_drake.systems.analytic_ik import export_step_ports, ik_settings
 from srs_drake.systems.callback_timing import timed
-from srs_drake.systems.vector_otg import VectorOtgStatus, optional_input, votg_status
+from srs_drake.systems.vector_otg import (
+    VectorOtgStatus,
+    VotgSettings,
+    optional_input,
+    votg_status,
+)
 
 
-class CommandStream(Diagram):
+class CommandStream(VotgSettings, Diagram):
     """Pose targets to joint commands at 1 kHz: VectorOtg and AnalyticIk in one system.
 
     Ports as the two systems': pose_target (and speed_scale, if asked for) in; pose_command
@@ -73,15 +78,6 @@ class CommandStream(Diagram):
         export_step_ports(builder, leaf.GetOutputPort("step"), "ik_status")
         builder.ExportOutput(leaf.GetOutputPort("votg_status"), "votg_status")
         builder.BuildInto(self)
-
-    @property
-    def period(self) -> float:
-        return self._period
-
-    @property
-    def config(self) -> VotgConfig:
-        """The vOTG's settings."""
-        return self._config
 
 
 class _CommandTick(LeafSystem):

@@ -31,7 +31,24 @@ class VectorOtgStatus(NamedTuple):
     rejected_targets: float  # targets with NaN or a non-rotation, ignored
 
 
-class VectorOtg(LeafSystem):
+class VotgSettings:
+    """The vOTG settings of a 1 kHz system (VectorOtg, CommandStream): its tick and its
+    VotgConfig."""
+
+    _period: float
+    _config: VotgConfig
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    @property
+    def config(self) -> VotgConfig:
+        """The vOTG's settings."""
+        return self._config
+
+
+class VectorOtg(VotgSettings, LeafSystem):
     """Smooths the RVG's pose targets into a 1 kHz pose command (the corrected vOTG).
 
     Every period (1 ms by default) it reads the pose target x = (p_WT, R_WT, psi) and the
@@ -88,14 +105,6 @@ class VectorOtg(LeafSystem):
         """A VectorOtg starting at the tip pose and arm angle of configuration q0."""
         R, p = arm.tip_pose_matrix(q0)
         return cls(p, R, arm.arm_angle(q0), config)
-
-    @property
-    def period(self) -> float:
-        return self._period
-
-    @property
-    def config(self) -> VotgConfig:
-        return self._config
 
     def _rest(self, context) -> np.ndarray:
         return context.get_discrete_state(self._rest_group).get_value()

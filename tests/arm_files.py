@@ -161,3 +161,22 @@ def write_gripper_arm(root: Path) -> Path:
     sdf = folder / "arm.sdf"
     sdf.write_text(text)
     return sdf
+
+
+# What the RVG as the paper defines it does not avoid, since it knows only the obstacle:
+# the paper's Exp. 2 (wrist) pushes the tip down through the floor (13 cm on the shipped
+# arm), and the two-obstacle scenario takes the hand 6 cm below it. Everything else a
+# run may not touch at all.
+FLOOR_CONTACT = {"wrist", "two-obstacles"}
+
+
+def contacts(m) -> set:
+    """What a run's arm touched: a subset of {"obstacle", "floor", "self"}."""
+    return set(filter(None, m["collided_with"].split(",")))
+
+
+def assert_only_known_contacts(name: str, m) -> None:
+    """The obstacle and the arm's own links untouched; the floor only where known."""
+    allowed = {"floor"} if name in FLOOR_CONTACT else set()
+    assert contacts(m) <= allowed, (name, m["collided_with"], m["min_floor_clearance_m"])
+    assert m["min_clearance_m"] > 0.0, (name, m["min_clearance_m"])

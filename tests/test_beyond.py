@@ -12,6 +12,8 @@ from srs_drake.assembly.simulate import run_method
 from srs_drake.systems.depth_sensor import DepthSensorStatus
 from srs_drake.systems.reaction_vector_generator import RvgStatus
 
+from .arm_files import assert_only_known_contacts
+
 BEYOND = resolve_scenarios_path("beyond")
 # Long enough for the elbow obstacle to arrive (2.47 s) and sit on the arm for 1.5 s.
 FAULT_DURATION = 4.0
@@ -32,11 +34,11 @@ def clean_elbow():
     return _run("elbow", duration=FAULT_DURATION)[2]
 
 
-def _safe(m):
+def _safe(m, name=""):
     assert m["all_finite"], "NaN or inf in the state"
     assert m["joint_limit_violations"] == 0
     assert m["ik_failures"] == 0
-    assert not m["collided"]
+    assert_only_known_contacts(name, m)
 
 
 def test_shipped_beyond_scenarios_load():
@@ -81,7 +83,7 @@ def test_crossing_obstacle_leaves_and_the_arm_returns():
 @pytest.mark.slow
 def test_two_obstacles_are_both_seen_and_avoided():
     _, logs, m = _run("two-obstacles")
-    _safe(m)
+    _safe(m, "two-obstacles")
     found = logs["obstacle_found"][1]
     assert found.shape[0] == 2 and np.any(np.all(found > 0.5, axis=0)), "two clusters at once"
     _, _, b = _run("two-obstacles", "none")

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
@@ -34,7 +35,11 @@ from srs_drake.systems.vector_otg import VectorOtg
 
 Q_TASK = np.array([0.1, 0.7, -0.2, -1.4, 0.3, 0.9, 0.1])
 STIFFNESS, ZETA = 400.0, 1.0
-IIWA = srs_arm_from_model_file(model_path(ARM))  # the model's limits (SrsArm() has none)
+BUDGET = srs_arm_from_model_file(model_path(ARM))  # the model's limits (SrsArm() has none)
+# The same arm without its acceleration budget: the IK's exactness and the speed governor
+# are tested on it (the budget's own tests use BUDGET).
+IIWA = srs_arm_from_model_file(model_path(ARM))
+IIWA.acceleration_limits = np.full(7, np.inf)
 
 
 def closed_loop(desired_source, accel_source=None, q0=Q_TASK):
@@ -351,7 +356,7 @@ def test_an_unconnected_pose_command_holds_the_initial_configuration():
     assert status.failures == 3
 
 
-def command_chain_logs(fused: bool, config, times, targets, distances=None):
+def command_chain_logs(fused: bool, config, times, targets, distances=None, arm=IIWA):
     """Every output of VectorOtg -> AnalyticIk (or of CommandStream) logged each tick.
     distances: (times, d) of an obstacle's distance for the stop-only baseline's
     ProximitySpeedScale between the IK's speed scale and the vOTG's."""
@@ -375,7 +380,7 @@ def command_chain_logs(fused: bool, config, times, targets, distances=None):
         builder.Connect(found.get_output_port(), scale.GetInputPort("obstacle_found"))
     if fused:
         chain = builder.AddSystem(
-            CommandStream(IIWA, Q_TASK, config, speed_scale_input=scale is not None)
+            CommandStream(arm, Q_TASK, config, speed_scale_input=scale is not None)
         )
         target_in = chain.GetInputPort("pose_target")
         names = ["pose_command", "desired_state", "desired_acceleration", "speed_scale"]
@@ -384,8 +389,8 @@ def command_chain_logs(fused: bool, config, times, targets, distances=None):
             builder.Connect(chain.GetOutputPort("speed_scale"), scale.get_input_port(0))
             builder.Connect(scale.get_output_port(), chain.GetInputPort("speed_scale"))
     else:
-        otg = builder.AddSystem(VectorOtg.from_configuration(IIWA, Q_TASK, config))
-        ik = builder.AddSystem(AnalyticIk(IIWA, Q_TASK, period=config.period))
+        otg = builder.AddSystem(VectorOtg.from_configuration(arm, Q_TASK, config))
+        ik = builder.AddSystem(AnalyticIk(arm, Q_TASK, period=config.period))
         builder.Connect(otg.GetOutputPort("pose_command"), ik.GetInputPort("pose_command"))
         if scale is not None:
             builder.Connect(ik.GetOutputPort("speed_scale"), scale.get_input_port(0))
@@ -424,14 +429,16 @@ def test_command_stream_equals_the_vector_otg_and_analytic_ik_bit_for_bit():
             x[0] += 2.0  # out of reach: the IK holds
         times.append(0.25 * k)
         targets.append(x)
-    for sync in (False, True):
+    for sync, arm in ((False, IIWA), (True, IIWA), (False, BUDGET)):
         config = VotgConfig(20.0, 4.0, 40.0, 6.0, 40.0, 6.0, synchronized=sync)
-        separate = command_chain_logs(False, config, times, targets)
-        fused = command_chain_logs(True, config, times, targets)
+        separate = command_chain_logs(False, config, times, targets, arm=arm)
+        fused = command_chain_logs(True, config, times, targets, arm=arm)
         for name, data in separate.items():
             np.testing.assert_array_equal(fused[name], data, err_msg=name)
         status = AnalyticIkStatus(*fused["ik_status"][:, -1])
-        assert status.failures > 0 and status.governed_ticks > 0  # holds and governed ticks
+        assert status.governed_ticks > 0  # governed ticks
+        assert status.failures > 0 or arm is BUDGET  # holds (the budget slows the command)
+        assert (status.accel_limited_ticks > 0) == (arm is BUDGET)
         assert fused["votg_status"][-1, -1] == 250  # the NaN target, refused on each tick
 
 
@@ -457,3 +464,55 @@ def test_command_stream_with_the_stop_only_speed_scale_equals_the_separate_syste
     t = np.arange(command.shape[1]) * 1e-3
     assert moved[(t[1:] > 1.21) & (t[1:] < 1.6)].max() == 0.0  # d = 0: stopped
     assert moved[t[1:] > 2.0].max() > 0.0  # released
+
+
+def _budget_run(arm, commands):
+    """AnalyticIk fed one command per tick: (q_d, v_d, a_d) emitted on each tick."""
+    ik, ctx = ik_context(arm, Q_TASK, commands[0])
+    out = []
+    for c in commands:  # the step emitted for this tick's command, then the tick
+        ik.GetInputPort("pose_command").FixValue(ctx, c)
+        x = ik.GetOutputPort("desired_state").Eval(ctx)
+        a = ik.GetOutputPort("desired_acceleration").Eval(ctx)
+        out.append((x[:7].copy(), x[7:].copy(), a.copy()))
+        step(ik, ctx)
+    return out
+
+
+def test_the_acceleration_budget_holds_and_the_joints_catch_up_without_overshoot():
+    """Random arm-angle and tip steps (fixed seed, 60 cases): with the budget every
+    tick's joint acceleration is within the limit and its speed within the limit, the
+    joints end on the IK solution of the final command, and no joint passes it on the
+    way (the error keeps its sign); without the budget the same commands are followed
+    exactly, and a command within the budget is followed exactly with it too."""
+    rng = np.random.default_rng(61)
+    R0, p0 = BUDGET.tip_pose_matrix(Q_TASK)
+    psi0 = BUDGET.arm_angle(Q_TASK)
+    a_lim, v_lim = BUDGET.acceleration_limits, BUDGET.velocity_limits
+    limited = 0
+    for _ in range(60):
+        p1 = p0 + rng.uniform(-0.01, 0.01, 3)
+        psi1 = psi0 + rng.uniform(-0.12, 0.12)
+        commands = [pack_pose(p1, R0, psi1)] * 1500  # a step: far beyond the budget
+        run = _budget_run(BUDGET, commands)
+        q = np.array([r[0] for r in run])
+        v = np.array([r[1] for r in run])
+        a = np.array([r[2] for r in run])
+        assert np.all(np.abs(a) <= a_lim * (1 + 1e-6) + 1e-9)
+        assert np.all(np.abs(v) <= v_lim * (1 + 1e-9))
+        X1 = RigidTransform(RotationMatrix(R0), p1)
+        q_final = BUDGET.ik_nearest(X1, psi1, Q_TASK)
+        assert np.abs(q[-1] - q_final).max() < 1e-9
+        error = q_final[None, :] - q
+        sign = np.sign(error[0])
+        assert np.all(error * sign[None, :] >= -1e-9)  # never beyond the target
+        limited += 1
+        exact = np.array([r[0] for r in _budget_run(IIWA, commands[:5])])
+        assert np.allclose(exact[0], q_final, atol=1e-9)
+    assert limited == 60
+    # Within the budget: a slow ramp of the arm angle is followed exactly.
+    ramp = [pack_pose(p0, R0, psi0 + 1e-6 * k * k) for k in range(200)]
+    slow = _budget_run(BUDGET, ramp)
+    free = _budget_run(IIWA, ramp)
+    for (qb, _, _), (qf, _, _) in zip(slow, free):
+        np.testing.assert_array_equal(qb, qf)

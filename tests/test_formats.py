@@ -19,7 +19,13 @@ from srs_drake.plant.arm_plant import plant_from_model_file
 from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.tools.cli import main
 
-from .arm_files import TIP, write_arm_package, write_gripper_arm, write_mjcf_arm
+from .arm_files import (
+    TIP,
+    assert_only_known_contacts,
+    write_arm_package,
+    write_gripper_arm,
+    write_mjcf_arm,
+)
 
 rtbdata = pytest.importorskip("rtbdata")
 KUKA = Path(rtbdata.__path__[0]) / "xacro" / "kuka_description"
@@ -380,7 +386,8 @@ def test_the_paper_experiments_on_the_ros_industrial_iiwa_urdf_and_xacro(tmp_pat
     for f in files:
         for name in names:
             m = json.loads((tmp_path / f / name / "metrics.json").read_text())
-            assert not m["collided"] and m["joint_limit_violations"] == 0, (f, name, m)
+            assert_only_known_contacts(name, m)
+            assert m["joint_limit_violations"] == 0, (f, name, m)
             assert m["min_clearance_m"] - m["min_clearance_baseline_m"] >= 0.03, (f, name, m)
             if name == "minor-risk":
                 assert m["max_tip_position_deviation_m"] < 2e-3, (f, m)

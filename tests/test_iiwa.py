@@ -13,6 +13,8 @@ from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
 from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.models import model_path
 
+from .arm_files import assert_only_known_contacts
+
 IIWA = "package://pybullet_data/kuka_iiwa/model.urdf"
 
 
@@ -65,7 +67,8 @@ def test_the_paper_experiments_on_the_iiwa_meshes(tmp_path):
         assert proc.returncode == 0, err[-2000:]
     for k, name in enumerate(names):
         m = json.loads((tmp_path / f"p{k // 2}" / name / "metrics.json").read_text())
-        assert not m["collided"] and m["joint_limit_violations"] == 0, (name, m)
+        assert_only_known_contacts(name, m)
+        assert m["joint_limit_violations"] == 0, (name, m)
         assert m["min_clearance_m"] - m["min_clearance_baseline_m"] >= 0.03, (name, m)
         if name == "minor-risk":
             assert m["max_tip_position_deviation_m"] < 2e-3

@@ -18,11 +18,16 @@ def built():
 
 
 def test_random_states_satisfy_every_damper_and_bound(built):
+    """2000 random states: the QP is always solved (its dampers relax rather than the QP
+    failing); the command keeps within the acceleration budget and the speed limits; the
+    dampers hold exactly wherever they did not have to relax, and do relax somewhere."""
     qp = built.systems["qp_velocity_damper"].qp
     arm, p = built.arm, built.scenario.qp
     rng = np.random.default_rng(11)
     q_task = np.asarray(built.scenario.arm.q_task)
-    solved = braked = rows = 0
+    solved = relaxed = rows = 0
+    step = arm.acceleration_limits * p.period
+    assert np.all(np.isfinite(step)) and p.acceleration == 0.0  # the arm's budget
     for _ in range(2000):
         q = np.clip(q_task + rng.uniform(-1.0, 1.0, 7), arm.q_lower, arm.q_upper)
         qdot_prev = rng.uniform(-0.5, 0.5, 7) * arm.velocity_limits
@@ -34,18 +39,17 @@ def test_random_states_satisfy_every_damper_and_bound(built):
         found = rng.random(2) < 0.8
         v_o = rng.normal(0.0, 0.5, (2, 3))
         sol = qp.solve(q, qdot_prev, task, points, found, v_o)
+        assert np.all(np.abs(sol.qdot - qdot_prev) <= step + 1e-6)
+        assert np.all(np.abs(sol.qdot) <= arm.velocity_limits + 1e-6)
         if sol.ok:
             solved += 1
             rows += len(sol.ub)
-            assert np.all(sol.A @ sol.qdot <= sol.ub + 1e-6)
             assert np.all(sol.qdot >= sol.lower - 1e-6) and np.all(sol.qdot <= sol.upper + 1e-6)
-            assert np.all(np.abs(sol.qdot) <= arm.velocity_limits + 1e-6)
-        else:
-            braked += 1
-            step = p.acceleration * p.period
-            assert np.all(np.abs(sol.qdot - qdot_prev) <= step + 1e-12)
-            assert np.all(np.abs(sol.qdot) <= np.abs(qdot_prev))
-    assert solved > 1500 and rows > 1000, (solved, braked, rows)
+            if qp.relaxed:
+                relaxed += 1
+            else:
+                assert np.all(sol.A @ sol.qdot <= sol.ub + 1e-6)
+    assert solved >= 1998 and rows > 1000 and relaxed > 20, (solved, relaxed, rows)
 
 
 def test_the_qp_gets_the_rvgs_perception(built):

@@ -88,6 +88,7 @@ class BuiltDiagram:
     loggers: dict = field(default_factory=dict)
     visualizer: object = None
     geometry: ArmGeometry | None = None  # the arm's collision shapes and how they move
+    model: object = None  # the PreparedArm the plant was built from
 
     @property
     def avoidance(self) -> bool:
@@ -245,6 +246,7 @@ class _Assembly:
             "command_stream", CommandStream(arm, q, votg, speed_scale_input=scales_speed)
         )
         self.command = self.stream.GetOutputPort("pose_command")
+        self.desired_acceleration = self.stream.GetOutputPort("desired_acceleration")
         self.drive(self.stream)
 
     def add_perception(self):
@@ -333,6 +335,7 @@ class _Assembly:
             b.Connect(self.extractor.GetOutputPort(name), qp.GetInputPort(name))
         self.drive(qp)
         self.command = qp.GetOutputPort("pose_command")
+        self.desired_acceleration = qp.GetOutputPort("desired_acceleration")
 
     def drive(self, source):
         """The controller follows source's desired_state and desired_acceleration and
@@ -362,6 +365,7 @@ class _Assembly:
     def add_loggers(self):
         self.log("arm_state", self.state)
         self.log("pose_command", self.command)
+        self.log("desired_acceleration", self.desired_acceleration)
         if "command_stream" in self.systems:
             self.log("ik_status", self.stream.GetOutputPort("ik_status"))
         if "qp_velocity_damper" in self.systems:
@@ -429,4 +433,5 @@ class _Assembly:
             self.loggers,
             self.visualizer,
             self.geometry,
+            self.model,
         )

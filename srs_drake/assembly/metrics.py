@@ -46,10 +46,58 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
         "max_tip_orientation_deviation_rad": float(dev_R.max()),
         "max_arm_angle_excursion_rad": float(dev_psi.max()),
         "max_joint_speed_ratio": float((np.abs(v) / arm.velocity_limits[:, None]).max()),
+        **acceleration_ratios(arm, t, v, logs.get("desired_acceleration")),
         "joint_limit_violations": int(np.count_nonzero(np.any((q < lo) | (q > hi), axis=0))),
         "ik_failures": command_failures(logs),
         "finite": bool(np.all(np.isfinite(x))),
         "_deviations": (dev_p, dev_R, dev_psi),
+    }
+
+
+def acceleration_ratios(arm, t, v, commanded) -> dict:
+    """The peak joint acceleration over its limit, commanded (the desired acceleration the
+    controller was given, logged each step) and measured (the plant's velocity differenced
+    between steps); 0 where the arm has no acceleration limits."""
+    limit = arm.acceleration_limits[:, None]
+    out = {"max_commanded_acceleration_ratio": 0.0, "max_measured_acceleration_ratio": 0.0}
+    if not np.all(np.isfinite(limit)):
+        return out
+    if commanded is not None:
+        out["max_commanded_acceleration_ratio"] = float((np.abs(commanded[1]) / limit).max())
+    if t.size > 1:
+        a = np.diff(v, axis=1) / np.diff(t)[None, :]
+        out["max_measured_acceleration_ratio"] = float((np.abs(a) / limit).max())
+    return out
+
+
+_SELF: dict = {}  # (model file, q_task) -> SelfContact
+
+
+def contact_metrics(built: BuiltDiagram, logs, obstacle_clearance) -> dict:
+    """The least clearance to the obstacle, the floor and the arm's own links (m), whether
+    any was penetrated, and which ("obstacle", "floor", "self", comma-separated)."""
+    from srs_drake.plant.arm_contact import SelfContact, floor_clearance
+
+    q = logs["arm_state"][1][:7].T
+    key = (built.model.file, tuple(built.scenario.arm.q_task))
+    if key not in _SELF:
+        _SELF[key] = SelfContact(built.model, built.scenario.arm.q_task)
+    floor = float(floor_clearance(built.geometry, q).min())
+    own = float(_SELF[key].min_distance(q[::10]).min())
+    hit = [
+        name
+        for name, d in (
+            ("obstacle", float(obstacle_clearance.min())),
+            ("floor", floor),
+            ("self", own),
+        )
+        if d < 0.0
+    ]
+    return {
+        "min_floor_clearance_m": floor,
+        "min_self_distance_m": own,
+        "collided": bool(hit),
+        "collided_with": ",".join(hit),
     }
 
 

@@ -6,12 +6,20 @@ tick, `ik_tick` writes the step to emit now:
 - the command is refused (bad input) if any of its 13 numbers is NaN or inf (or their sum
   overflows) or its rotation is off orthonormal by more than 1e-6;
 - q is the IK of the command on the branch of the initial configuration, nearest to the
-  last q (srs_ik.solve_pose with the hint); no solution, a joint beyond its limits or a
-  joint step beyond max_joint_step hold: q stays, v = a = 0, speed scale 0, the failure
+  last solution (srs_ik.solve_pose with the hint); no solution, a joint beyond its limits
+  or a joint step from the last solution beyond max_joint_step hold: q stays, v = a = 0
+  (an abrupt stop, outside the acceleration budget below), speed scale 0, the failure
   counted with its reason;
 - otherwise v and a are the exact first and second differences of q, r = max_i |dq_i| /
   (v_limit_i dt) and g the growth of r on the last unscaled step; the speed scale is
-  (margin - g) / r when r + g > 1 (clamped into [0, 1]), else 1.
+  (margin - g) / r when r + g > 1 (clamped into [0, 1]), else 1;
+- the joint acceleration budget: when following the IK solution x exactly would take a
+  joint's acceleration beyond its limit, every joint instead takes the corrected vOTG's
+  tick (core.votg.tick1) toward x in the frame that moves with x (its last step u = x -
+  x_last as the feed-forward): |a_i| stays within a_limit_i, the joint speed within its
+  limit, and the joint catches up with x without overshoot once x slows down. q_d then
+  lags the command (the tip deviates: the budget is physical), and the tick is counted.
+  While nothing binds, q = x exactly.
 
 The step is one float vector (layout below), so that AnalyticIk keeps it in a zero-order
 hold and every tick costs one compiled call. A step whose STARTED entry is 0 (the hold's
@@ -26,6 +34,7 @@ from numba import njit
 from srs_drake.core import srs_ik
 from srs_drake.core.checks import offsets
 from srs_drake.core.so3 import compiled_rotation_error
+from srs_drake.core.votg import ARRIVED, tick1
 
 # Status codes of a tick.
 OK, HOLD_BAD_INPUT, HOLD_NO_SOLUTION, HOLD_LIMITS, HOLD_JUMP = 0, 1, 2, 3, 4
@@ -43,20 +52,23 @@ STEP_LAYOUT = (
     ("code", 1),
     ("ratio", 1),
     ("governed", 1),
+    ("limited", 1),
     ("growth", 1),
     ("started", 1),
+    ("x", 7),
 )
 _STEP, STEP_SIZE = offsets(STEP_LAYOUT)
 Q, V, A, SCALE = _STEP["q"], _STEP["v"], _STEP["a"], _STEP["scale"]
 FAILURES, CODE, RATIO = _STEP["failures"], _STEP["code"], _STEP["ratio"]
 GOVERNED, GROWTH, STARTED = _STEP["governed"], _STEP["growth"], _STEP["started"]
+LIMITED, X = _STEP["limited"], _STEP["x"]
 # The step's output ports: (name, the layout entries it carries).
 STEP_PORTS = (
     ("desired_state", ("q", "v")),
     ("desired_acceleration", ("a",)),
     ("speed_scale", ("scale",)),
-    ("status", ("failures", "code", "ratio", "governed")),
-    ("internal", ("growth", "started")),
+    ("status", ("failures", "code", "ratio", "governed", "limited")),
+    ("internal", ("growth", "started", "x")),
 )
 # The layout of the settings array.
 SETTINGS_LAYOUT = (
@@ -64,6 +76,7 @@ SETTINGS_LAYOUT = (
     ("lower", 7),
     ("upper", 7),
     ("vlim_dt", 7),
+    ("alim_dt2", 7),
     ("max_step", 1),
     ("margin", 1),
     ("inv_period", 1),
@@ -72,6 +85,7 @@ SETTINGS_LAYOUT = (
 _SETTINGS, SETTINGS_SIZE = offsets(SETTINGS_LAYOUT)
 S_Q0, S_LOWER, S_UPPER = _SETTINGS["q0"], _SETTINGS["lower"], _SETTINGS["upper"]
 S_VLIM_DT, S_MAX_STEP, S_MARGIN = _SETTINGS["vlim_dt"], _SETTINGS["max_step"], _SETTINGS["margin"]
+S_ALIM_DT2 = _SETTINGS["alim_dt2"]
 S_INV_PERIOD, S_BRANCH = _SETTINGS["inv_period"], _SETTINGS["branch"]
 
 
@@ -88,6 +102,7 @@ def settings(arm, q0, period: float, max_joint_step: float, margin: float, branc
     s[S_LOWER : S_LOWER + 7] = arm.q_lower
     s[S_UPPER : S_UPPER + 7] = arm.q_upper
     s[S_VLIM_DT : S_VLIM_DT + 7] = arm.velocity_limits * period
+    s[S_ALIM_DT2 : S_ALIM_DT2 + 7] = arm.acceleration_limits * period * period
     s[S_MAX_STEP], s[S_MARGIN], s[S_INV_PERIOD] = max_joint_step, margin, 1.0 / period
     s[S_BRANCH] = branch
     return s
@@ -101,6 +116,7 @@ def ik_tick(c, s, command, last, out, work):
     if last[STARTED] == 0.0:
         prev = np.zeros(STEP_SIZE)
         prev[Q : Q + 7] = s[S_Q0 : S_Q0 + 7]
+        prev[X : X + 7] = s[S_Q0 : S_Q0 + 7]
         prev[SCALE] = 1.0
     else:
         prev = last
@@ -120,7 +136,7 @@ def ik_tick(c, s, command, last, out, work):
             command[0:3],
             command[12],
             int(s[S_BRANCH]),
-            prev[Q : Q + 7],
+            prev[X : X + 7],  # the last solution (q, unless the budget held q back)
             srs_ik.HAS_HINT,
             work,
         )
@@ -129,7 +145,7 @@ def ik_tick(c, s, command, last, out, work):
         else:
             jump = s[S_MAX_STEP]
             for i in range(7):
-                x, h = work[0, i], prev[Q + i]
+                x, h = work[0, i], prev[X + i]
                 if not s[S_LOWER + i] <= x <= s[S_UPPER + i]:
                     code = HOLD_LIMITS
                     break
@@ -141,7 +157,9 @@ def ik_tick(c, s, command, last, out, work):
             out[Q + i] = prev[Q + i]
             out[V + i] = 0.0
             out[A + i] = 0.0
+            out[X + i] = prev[Q + i]
         out[SCALE] = 0.0
+        out[LIMITED] = prev[LIMITED]
         out[FAILURES] = prev[FAILURES] + 1.0
         out[RATIO] = 0.0
         out[GOVERNED] = prev[GOVERNED]
@@ -151,19 +169,25 @@ def ik_tick(c, s, command, last, out, work):
         ratio = 0.0
         for i in range(7):
             x, h = work[0, i], prev[Q + i]
-            r = abs(x - h) / s[S_VLIM_DT + i]
+            # The command's own rate (x against the last solution, which is the last q
+            # unless the acceleration budget held q back).
+            r = abs(x - prev[X + i]) / s[S_VLIM_DT + i]
             if i == 0 or r > ratio:
                 ratio = r
             v = (x - h) * inv
             out[A + i] = (v - prev[V + i]) * inv
             out[Q + i] = x
             out[V + i] = v
+            out[X + i] = x
+        out[LIMITED] = prev[LIMITED]
+        if _lagging(prev) or _beyond_budget(s, out):
+            _limit_acceleration(s, prev, out)
         # The vOTG adds up to one acceleration step on top of the scaled velocity: its
         # size in joint-speed ratio is the growth measured on the last unscaled step (a
         # scaled step hides it). Scale so that r + growth lands on the margin.
         growth = max(0.0, ratio - prev[RATIO]) if prev[SCALE] == 1.0 else prev[GROWTH]
         scale, governed = 1.0, prev[GOVERNED]
-        if ratio + growth > 1.0:
+        if ratio + growth > 1.0 and ratio > 0.0:
             scale = min(1.0, max(0.0, (s[S_MARGIN] - growth) / ratio))
             governed += 1.0
         out[SCALE] = scale
@@ -174,6 +198,54 @@ def ik_tick(c, s, command, last, out, work):
     out[CODE] = float(code)
     out[STARTED] = 1.0
     return code
+
+
+@njit(cache=True)
+def _beyond_budget(s, out) -> bool:
+    """Whether a joint's acceleration in out exceeds its budget (to 1e-9, round-off)."""
+    inv = s[S_INV_PERIOD]
+    for i in range(7):
+        limit = s[S_ALIM_DT2 + i] * inv * inv
+        if abs(out[A + i]) > limit * (1.0 + 1e-9):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _lagging(prev) -> bool:
+    """Whether the last step left q behind the IK solution (the budget held it back)."""
+    for i in range(7):
+        if prev[Q + i] != prev[X + i]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _limit_acceleration(s, prev, out) -> None:
+    """Replaces the exact step toward x = out[X] by the vOTG tick of each joint in the
+    frame moving with x: within the acceleration budget, the joint speed limit and the
+    position limits."""
+    inv = s[S_INV_PERIOD]
+    for i in range(7):
+        h, x = prev[Q + i], out[X + i]
+        a, vmax = s[S_ALIM_DT2 + i], s[S_VLIM_DT + i]
+        u = x - prev[X + i]  # the target's step this tick: its velocity, unless it jumped
+        if not -vmax <= u <= vmax:
+            u = 0.0
+        step_prev = prev[V + i] / inv
+        # In the frame moving with u: the target was at x - u, the last step was
+        # step_prev - u; the tick's step there, plus u.
+        status, rel = tick1((x - u) - h, step_prev - u, a, np.inf, 1e-15)
+        step = u + rel
+        step = min(max(step, -vmax), vmax)
+        q = min(max(h + step, s[S_LOWER + i]), s[S_UPPER + i])
+        if status == ARRIVED and q == h + u + rel:  # on x: tracking it exactly again
+            q = x
+        v = (q - h) * inv
+        out[A + i] = (v - prev[V + i]) * inv
+        out[Q + i] = q
+        out[V + i] = v
+    out[LIMITED] = prev[LIMITED] + 1.0
 
 
 @njit(cache=True)

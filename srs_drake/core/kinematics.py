@@ -83,7 +83,8 @@ class SrsArm:
         a_se, a_ew: in-plane elbow offset on the upper-arm and forearm sides (m).
         sigma: joint axis signs, q_i = sigma_i * theta_i.
         q_lower, q_upper: joint position limits (rad).
-        velocity_limits, effort_limits: per joint (rad/s, N m); inf if unknown.
+        velocity_limits, acceleration_limits, effort_limits: per joint (rad/s, rad/s^2,
+            N m); inf if unknown.
         X_WB: base pose (4x4 or RigidTransform); identity if None.
         X_7T: tip pose in the canonical wrist frame at W (identity rotation at q = 0);
             translation (0, 0, d_wt) if None.
@@ -106,6 +107,7 @@ class SrsArm:
         X_WB=None,
         X_7T=None,
         joint_names=None,
+        acceleration_limits=None,
     ):
         _check_lengths(d_bs, d_se, d_ew, d_wt, a_se, a_ew)
         sigma = tuple(int(s) for s in sigma)
@@ -120,8 +122,11 @@ class SrsArm:
             raise ValueError("q_lower must not exceed q_upper")
         self.velocity_limits = vec7(velocity_limits, math.inf, "velocity_limits")
         self.effort_limits = vec7(effort_limits, math.inf, "effort_limits")
+        self.acceleration_limits = vec7(acceleration_limits, math.inf, "acceleration_limits")
         if np.any(self.velocity_limits <= 0.0):
             raise ValueError("velocity_limits must be positive")
+        if np.any(self.acceleration_limits <= 0.0):
+            raise ValueError("acceleration_limits must be positive")
         self.joint_names = (
             tuple(joint_names) if joint_names else tuple(f"joint_{i + 1}" for i in range(7))
         )

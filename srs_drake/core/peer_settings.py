@@ -53,15 +53,22 @@ class QpParams(Parameters):
     null_gain: float = 1.0  # 1/s: qdot_ref = null_gain (q_ref - q)
     null_cost: float = 0.1  # mu
     slack_cost: float = 100.0  # w
-    acceleration: float = 5.0  # a_max (rad/s^2) per joint
+    # Cost of relaxing the obstacle dampers when they cannot all hold (NEO softened
+    # rather than braking); large, so that they yield only as far as they must.
+    damper_slack_cost: float = 1e3
+    # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
+    # method obeys).
+    acceleration: float = 0.0
     velocity_filter: float = 0.5  # qp-vel: weight of a new velocity estimate
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
         for name in ("period", "influence_distance", "damper_gain", "joint_influence"):
             self.require(getattr(self, name) > 0.0, name, "must be > 0")
-        for name in ("task_gain", "velocity_cost", "slack_cost", "acceleration"):
+        for name in ("task_gain", "velocity_cost", "slack_cost", "damper_slack_cost"):
             self.require(getattr(self, name) > 0.0, name, "must be > 0")
+        a = self.acceleration
+        self.require(math.isfinite(a) and a >= 0.0, "acceleration", "must be >= 0 (0: the arm's)")
         for name in ("safety_distance", "joint_safety", "null_gain", "null_cost"):
             self.require(getattr(self, name) >= 0.0, name, "must be >= 0")
         self.require(

@@ -79,6 +79,9 @@ class ArmDescription(Parameters):
     inertia: str = "estimate"  # or "from_file": refuse links without mass
     density: float = DEFAULT_DENSITY  # kg/m^3, for estimated inertia
     velocity_limits: list[float] = field(default_factory=list)  # rad/s, all 7 when given
+    # rad/s^2, all 7 when given: the joint acceleration budget every method's command obeys
+    # (else the file's drake:acceleration limits; without either, unbounded, with a warning).
+    acceleration_limits: list[float] = field(default_factory=list)
     # Offsets between axes that should meet (m) accepted as S-R-S, with a warning.
     srs_tolerance: float = 1e-3
 
@@ -98,6 +101,11 @@ class ArmDescription(Parameters):
             len(self.velocity_limits) == 7 and all(v > 0.0 for v in self.velocity_limits)
         )
         self.require(ok, "velocity_limits", "must be 7 numbers > 0 (rad/s) when given")
+        ok = not self.acceleration_limits or (
+            len(self.acceleration_limits) == 7
+            and all(math.isfinite(a) and a > 0.0 for a in self.acceleration_limits)
+        )
+        self.require(ok, "acceleration_limits", "must be 7 finite numbers > 0 (rad/s^2) when given")
         self.require(self.srs_tolerance > 0.0, "srs_tolerance", "must be > 0")
         self.require(
             all(isinstance(k, str) and isinstance(v, str) for k, v in self.packages.items()),
@@ -141,6 +149,7 @@ class PreparedArm:
     base_frame: str
     base_pose: tuple
     velocity_limits: tuple  # () or 7 rad/s
+    acceleration_limits: tuple  # () or 7 rad/s^2
     efforts: tuple  # (joint name, effort limit from the file or inf)
     srs_tolerance: float
     hold_joints: tuple = ()  # (joint name, position) of the joints locked in place
@@ -182,6 +191,8 @@ class PreparedArm:
         if self.velocity_limits:
             for j, v in zip(chain, self.velocity_limits):
                 j.set_velocity_limits([-v], [v])
+        for j, a in zip(chain, self.acceleration_limits):
+            j.set_acceleration_limits([-a], [a])
         return instance
 
     def _frame(self, plant, instance, name: str, key: str):

@@ -166,6 +166,7 @@ class _Preparation:
             base_frame=d.base_frame,
             base_pose=tuple(float(x) for x in d.base_pose),
             velocity_limits=tuple(float(x) for x in d.velocity_limits),
+            acceleration_limits=tuple(float(x) for x in d.acceleration_limits),
             efforts=tuple(
                 (self.mjcf_efforts if self.mjcf else file_efforts(root, self.urdf)).items()
             ),
@@ -357,6 +358,17 @@ class _Preparation:
                     "arm.velocity_limits",
                     f"{self.path}: no velocity limits on joints {', '.join(missing)}; give "
                     "all seven in arm.velocity_limits (rad/s)",
+                )
+        if not prepared.acceleration_limits:
+            missing = [
+                j.name() for j in chain if not math.isfinite(j.acceleration_upper_limits()[0])
+            ]
+            if missing:
+                warn_once(
+                    f"{self.path.name}: no acceleration limits on joints {', '.join(missing)}: "
+                    "their commanded accelerations are not bounded (arm.acceleration_limits "
+                    "gives them, rad/s^2)",
+                    str(self.path),
                 )
         efforts = dict(prepared.efforts)
         unlimited = [

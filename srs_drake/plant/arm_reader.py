@@ -282,8 +282,8 @@ class _ZeroPoseAxes:
 
 
 def _limits(plant, chain) -> dict:
-    """Position, velocity and effort limits of the chain's joints (effort: inf where no
-    actuator drives the joint)."""
+    """Position, velocity, acceleration and effort limits of the chain's joints (effort:
+    inf where no actuator drives the joint; acceleration: inf where the model gives none)."""
     effort = [math.inf] * 7
     for ai in plant.GetJointActuatorIndices():
         act = plant.get_joint_actuator(ai)
@@ -295,6 +295,9 @@ def _limits(plant, chain) -> dict:
         "q_upper": [j.position_upper_limits()[0] for j in chain],
         "velocity_limits": [
             min(-j.velocity_lower_limits()[0], j.velocity_upper_limits()[0]) for j in chain
+        ],
+        "acceleration_limits": [
+            min(-j.acceleration_lower_limits()[0], j.acceleration_upper_limits()[0]) for j in chain
         ],
         "effort_limits": effort,
     }

@@ -17,16 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from srs_drake.core import cache_dir
 from srs_drake.plant.errors import ModelError
-
-
-def cache_dir() -> Path:
-    """Where converted meshes and rewritten descriptions are kept."""
-    env = os.environ.get("SRS_DRAKE_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "srs_drake"
 
 
 def converted_mesh(path: Path) -> Path:

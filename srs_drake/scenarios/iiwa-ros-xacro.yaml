@@ -19,6 +19,7 @@ tip:
       kuka_description: package://rtbdata/xacro/kuka_description
     xacro_args: {}
     tip_frame: tool0
+    acceleration_limits: [10, 10, 10, 10, 10, 10, 10]  # rad/s^2: the benchmark's budget
   obstacle:
     radius: 0.05
     waypoints:

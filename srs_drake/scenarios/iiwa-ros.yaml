@@ -15,6 +15,7 @@ tip:
     packages:
       kuka_lbr_iiwa_support: package://rtbdata/xacro/kuka_description/kuka_lbr_iiwa
     tip_frame: tool0
+    acceleration_limits: [10, 10, 10, 10, 10, 10, 10]  # rad/s^2: the benchmark's budget
   obstacle:
     radius: 0.05
     waypoints:

@@ -13,6 +13,7 @@ tip:
     tip_frame: lbr_iiwa_link_7
     tip_offset: [0.0, 0.0, 0.045]
     velocity_limits: [1.4835, 1.4835, 1.7453, 1.3090, 2.2689, 2.3562, 2.3562]
+    acceleration_limits: [10, 10, 10, 10, 10, 10, 10]  # rad/s^2: the benchmark's budget
   obstacle:
     radius: 0.05
     waypoints:

@@ -165,3 +165,4 @@ class AnalyticIkStatus(NamedTuple):
     code: float  # 0 ok, 1 bad input, 2 no solution, 3 limits, 4 jump
     joint_speed_ratio: float
     governed_ticks: float
+    accel_limited_ticks: float  # ticks on which the acceleration budget held q_d back

@@ -5,8 +5,10 @@ At each tick of `period` it solves, with Drake's MathematicalProgram and OSQP, a
 the joint velocities qdot and a task slack delta (6):
 
     min  1/2 lambda |qdot|^2 + 1/2 mu |qdot - qdot_ref|^2 + 1/2 w |delta|^2
+         + 1/2 w_s |sigma|^2
     s.t. J(q) qdot + delta = nu                       (the tip twist toward the task pose)
-         n^T J_c(q) qdot <= xi (d - d_s) / (d_i - d_s) [+ n^T v_o]   per segment and point
+         n^T J_c(q) qdot - sigma_j <= xi (d - d_s) / (d_i - d_s) [+ n^T v_o],  sigma >= 0
+                                                      per segment and point (row j)
          joint dampers, |qdot| <= v_max, |qdot - qdot_prev| <= a_max period
 
 nu is a proportional twist toward the task pose (saturated at the vOTG's tip speeds);
@@ -18,10 +20,13 @@ influence distance d_i: n is the unit vector from the segment's closest point c 
 obstacle point, J_c the translational Jacobian of c on its link. With `obstacle_velocity`
 (method qp-vel) the perceived point's velocity v_o, differenced between camera frames,
 moves each bound by n^T v_o. Joint dampers: qdot_i <= eta (q_max - q - rho_s) / (rho_i -
-rho_s) within rho_i of a limit (and likewise below). If the dampers cannot be met within
-the acceleration bound, the QP is solved again without it (the command still follows
-qdot within a_max); if it is infeasible even then (or OSQP fails), the command brakes:
-qdot moves toward zero at the acceleration bound.
+rho_s) within rho_i of a limit (and likewise below). The obstacle dampers carry a slack
+sigma of large weight w_s: when they cannot all hold within the velocity and acceleration
+bounds, they yield by the least they must (the command keeps pushing away as hard as the
+arm can) instead of the QP being infeasible. a_max is the arm's acceleration budget (its
+acceleration limits, or QpParams.acceleration); where a joint damper and the acceleration
+bound disagree, the acceleration bound holds. If OSQP still fails, the command brakes
+toward rest within a_max (counted as infeasible).
 
 Every plant step the command is integrated into the impedance controller's desired
 position, velocity and acceleration (the velocity follows qdot within a_max). The
@@ -50,6 +55,7 @@ class QpStatus(NamedTuple):
     infeasible: float  # solves that failed: the command braked
     dampers: float  # active obstacle damper rows in the last solve
     min_distance: float  # least perceived surface distance in the last solve (m; inf: none)
+    relaxed: float  # solves in which the obstacle dampers had to yield (their slack > 0)
 
 
 class QpSolution(NamedTuple):
@@ -78,21 +84,28 @@ class DamperQp:
         self.radii = radii
         self.k = int(num_points)
         self.v_max = np.asarray(arm.velocity_limits, float)
+        self.a_max = (
+            np.full(7, float(params.acceleration))
+            if params.acceleration > 0.0
+            else np.asarray(arm.acceleration_limits, float)
+        )
         self.v_tip = (votg.position_v_max, votg.orientation_v_max)
-        prog = MathematicalProgram()
-        self.x = prog.NewContinuousVariables(13, "x")
-        self.cost = prog.AddQuadraticCost(np.eye(13), np.zeros(13), self.x, is_convex=True)
-        self.task = prog.AddLinearEqualityConstraint(np.zeros((6, 13)), np.zeros(6), self.x)
         m = 3 * self.k
+        self.n = 13 + m  # qdot (7), the task slack delta (6), the damper slacks sigma (m)
+        prog = MathematicalProgram()
+        self.x = prog.NewContinuousVariables(self.n, "x")
+        self.cost = prog.AddQuadraticCost(np.eye(self.n), np.zeros(self.n), self.x, is_convex=True)
+        self.task = prog.AddLinearEqualityConstraint(np.zeros((6, self.n)), np.zeros(6), self.x)
         self.dampers = prog.AddLinearConstraint(
-            np.zeros((m, 13)), np.full(m, -np.inf), np.full(m, np.inf), self.x
+            np.zeros((m, self.n)), np.full(m, -np.inf), np.full(m, np.inf), self.x
         )
         self.box = prog.AddBoundingBoxConstraint(np.full(7, -1.0), np.full(7, 1.0), self.x[:7])
+        prog.AddBoundingBoxConstraint(np.zeros(m), np.full(m, np.inf), self.x[13:])
         self.prog = prog
-        self.min_distance, self.active = math.inf, 0
+        self.min_distance, self.active, self.relaxed = math.inf, 0, False
         self.solver = OsqpSolver()
         self.options = SolverOptions()
-        for name, value in (("eps_abs", 1e-8), ("eps_rel", 1e-8), ("max_iter", 20000)):
+        for name, value in (("eps_abs", 1e-6), ("eps_rel", 1e-6), ("max_iter", 50000)):
             self.options.SetOption(OsqpSolver.id(), name, value)
         self.options.SetOption(OsqpSolver.id(), "polishing", 1)
 
@@ -111,31 +124,36 @@ class DamperQp:
             p.task_gain * log_matrix(R_task @ X_tip.rotation().matrix().T), self.v_tip[1]
         )
         v = _clip_norm(p.task_gain * (p_task - X_tip.translation()), self.v_tip[0])
-        Aeq = np.hstack([J_tip, np.eye(6)])
+        Aeq = np.hstack([J_tip, np.eye(6), np.zeros((6, self.n - 13))])
         self.task.evaluator().UpdateCoefficients(Aeq, np.concatenate([w, v]))
         q_ref = self._q_ref(q, p_task, R_task, psi_task)
         qdot_ref = np.clip(p.null_gain * (q_ref - q), -self.v_max, self.v_max)
-        H = np.diag(np.r_[np.full(7, p.velocity_cost + p.null_cost), np.full(6, p.slack_cost)])
-        g = np.r_[-p.null_cost * qdot_ref, np.zeros(6)]
+        m = 3 * self.k
+        H = np.diag(
+            np.r_[
+                np.full(7, p.velocity_cost + p.null_cost),
+                np.full(6, p.slack_cost),
+                np.full(m, p.damper_slack_cost),
+            ]
+        )
+        g = np.r_[-p.null_cost * qdot_ref, np.zeros(6 + m)]
         self.cost.evaluator().UpdateCoefficients(H, g)
         A, ub, d_min = self._damper_rows(q, points, found, v_obstacle)
         A, ub = np.asarray(A, float).reshape(-1, 7), np.asarray(ub, float)
-        m = 3 * self.k
-        A_full, ub_full = np.zeros((m, 13)), np.full(m, np.inf)
+        A_full, ub_full = np.zeros((m, self.n)), np.full(m, np.inf)
         A_full[: len(ub), :7], ub_full[: len(ub)] = A, ub
+        A_full[:, 13:] = -np.eye(m)
         self.dampers.evaluator().UpdateCoefficients(A_full, np.full(m, -np.inf), ub_full)
-        qdot, ok = None, False
-        for accelerate in (True, False):  # the acceleration bound yields to the dampers
-            lower, upper = self._box(q, qdot_prev, accelerate)
-            if not np.all(lower <= upper):
-                continue
-            self.box.evaluator().set_bounds(lower, upper)
-            result = self.solver.Solve(self.prog, None, self.options)
-            if result.is_success():
-                qdot, ok = result.GetSolution(self.x)[:7], True
-                break
-        if not ok:  # brake: toward rest within the acceleration bound
-            step = p.acceleration * p.period
+        lower, upper = self._box(q, qdot_prev)
+        self.box.evaluator().set_bounds(lower, upper)
+        result = self.solver.Solve(self.prog, None, self.options)
+        ok = result.is_success()
+        self.relaxed = False
+        if ok:
+            solution = result.GetSolution(self.x)
+            qdot, self.relaxed = solution[:7], bool(m and solution[13:].max() > 1e-6)
+        else:  # brake: toward rest within the acceleration bound
+            step = self.a_max * p.period
             qdot = qdot_prev - np.clip(qdot_prev, -step, step)
         self.min_distance, self.active = d_min, len(ub)
         return QpSolution(qdot, ok, A, ub, lower, upper)
@@ -185,13 +203,14 @@ class DamperQp:
                 bounds.append(bound)
         return rows, bounds, d_min
 
-    def _box(self, q, qdot_prev, accelerate: bool = True):
-        """Velocity limits, joint-position dampers and (accelerate) the acceleration
-        bound on qdot."""
+    def _box(self, q, qdot_prev):
+        """Velocity limits, joint-position dampers and the acceleration bound on qdot
+        (the bound wins where a joint damper asks for more)."""
         p = self.p
-        step = p.acceleration * p.period if accelerate else math.inf
-        lower = np.maximum(-self.v_max, qdot_prev - step)
-        upper = np.minimum(self.v_max, qdot_prev + step)
+        step = self.a_max * p.period
+        reach_lo, reach_hi = qdot_prev - step, qdot_prev + step
+        lower = np.maximum(-self.v_max, reach_lo)
+        upper = np.minimum(self.v_max, reach_hi)
         span = p.joint_influence - p.joint_safety
         to_upper = self.arm.q_upper - q
         to_lower = q - self.arm.q_lower
@@ -203,6 +222,10 @@ class DamperQp:
         lower = np.where(
             near_l, np.maximum(lower, -p.joint_gain * (to_lower - p.joint_safety) / span), lower
         )
+        # A damper beyond what the acceleration bound reaches this tick: as close as it can.
+        upper = np.clip(upper, reach_lo, reach_hi)
+        lower = np.clip(lower, reach_lo, reach_hi)
+        lower = np.minimum(lower, upper)
         return lower, upper
 
 
@@ -260,7 +283,7 @@ class QpVelocityDamper(LeafSystem):
             "qdot": self.DeclareDiscreteState(BasicVector(np.zeros(7))),
             "seen": self.DeclareDiscreteState(BasicVector(np.zeros(4 * k))),  # last p, found
             "v_o": self.DeclareDiscreteState(BasicVector(np.zeros(3 * k))),
-            "status": self.DeclareDiscreteState(BasicVector([0.0, 0.0, 0.0, np.inf])),
+            "status": self.DeclareDiscreteState(BasicVector([0.0, 0.0, 0.0, np.inf, 0.0])),
         }
         self._state = self.DeclareVectorInputPort("arm_state", 14)
         self._task = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
@@ -319,7 +342,13 @@ class QpVelocityDamper(LeafSystem):
         n_dampers = self._qp.active
         state.set_value(
             g["status"],
-            [status.solves + 1, status.infeasible + (not ok), n_dampers, self._qp.min_distance],
+            [
+                status.solves + 1,
+                status.infeasible + (not ok),
+                n_dampers,
+                self._qp.min_distance,
+                status.relaxed + self._qp.relaxed,
+            ],
         )
 
     def _velocity(self, context, state, points, found):
@@ -348,7 +377,8 @@ class QpVelocityDamper(LeafSystem):
         q_d = context.get_discrete_state(g["q_d"]).value()
         v_d = context.get_discrete_state(g["v_d"]).value()
         target = context.get_discrete_state(g["qdot"]).value()
-        a = np.clip((target - v_d) / h, -self._p.acceleration, self._p.acceleration)
+        a_max = self._qp.a_max
+        a = np.clip((target - v_d) / h, -a_max, a_max)
         v_next = v_d + a * h
         state.set_value(g["a_d"], a)
         state.set_value(g["v_d"], v_next)

@@ -124,13 +124,18 @@ def plot_clearance(result: RunResult, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _collided(m) -> str:
+    """False, or what the arm touched (obstacle, floor, self)."""
+    return m["collided_with"] if m["collided"] else "False"
+
+
 def summary_table(results: list[RunResult]) -> str:
     rows = [
         "| scenario | method / baseline | min clearance (cm) | baseline (cm) | "
         "collided / baseline | tip dev (mm) | tool dev (mrad) | psi excursion (rad) | "
-        "max joint speed / limit | IK failures | latency (ms) | return (s) | "
-        "real-time factor |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "max joint speed / limit | max joint accel / limit | IK failures | latency (ms) | "
+        "return (s) | real-time factor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         m = r.metrics
@@ -138,10 +143,11 @@ def summary_table(results: list[RunResult]) -> str:
         rows.append(
             f"| {m['scenario']} | {m['method']} / {m['baseline']} | "
             f"{100 * m['min_clearance_m']:+.1f} | "
-            f"{100 * m['min_clearance_baseline_m']:+.1f} | {m['collided']} / "
+            f"{100 * m['min_clearance_baseline_m']:+.1f} | {_collided(m)} / "
             f"{m['collided_baseline']} | {1e3 * m['max_tip_position_deviation_m']:.3g} | "
             f"{1e3 * m['max_tip_orientation_deviation_rad']:.3g} | "
             f"{m['max_arm_angle_excursion_rad']:.2f} | {m['max_joint_speed_ratio']:.3f} | "
+            f"{m['max_commanded_acceleration_ratio']:.3f} | "
             f"{m['ik_failures']} | {1e3 * m['reaction_latency_s']:.0f} | "
             f"{'n/a' if math.isnan(ret) else f'{ret:.2f}'} | {m['realtime_factor']:.2f} |"
         )

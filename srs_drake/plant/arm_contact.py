@@ -1,0 +1,95 @@
+"""What else an arm can hit besides the obstacle: the floor and its own links.
+
+Both are measured on the logged configurations after a run (like the obstacle's
+clearance), for every method the same way:
+
+- floor_clearance: the height above the floor (z = 0) of the lowest point of the arm's
+  collision geometry, over the shapes that a joint beyond the first moves (the base, and
+  what turns about joint 1's vertical axis, never changes its height; the base stands on
+  the floor by design). Exact for spheres, cylinders and capsules; hulls by their vertices.
+- SelfContact: the least signed distance between two of the arm's collision shapes,
+  from SceneGraph's distance queries on a probe plant of the arm, except the pairs that
+  touch by design: shapes of one link, of a link and its parent or child, and any pair in
+  contact at q = 0 or at the task configuration (spherical joints' neighbouring shells).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def floor_clearance(geometry, q: np.ndarray) -> np.ndarray:
+    """Per configuration of q (N, 7): the lowest point's height above z = 0 (m)."""
+    T = geometry.joint_transforms(np.atleast_2d(q))
+    low = np.full(T.shape[0], np.inf)
+    for moved_by, shape, X0 in geometry.shapes:
+        if moved_by < 2:
+            continue
+        X = T[:, moved_by] @ X0
+        c, Rz = X[:, 2, 3], X[:, 2, :3]  # the centre's height, the frame's axes' z parts
+        if shape.kind == "sphere":
+            z = c - shape.dims[0]
+        elif shape.kind == "capsule":
+            r, L = shape.dims
+            z = c - 0.5 * L * np.abs(Rz[:, 2]) - r
+        elif shape.kind == "cylinder":
+            r, L = shape.dims
+            a = np.abs(Rz[:, 2])
+            z = c - 0.5 * L * a - r * np.sqrt(np.maximum(0.0, 1.0 - a * a))
+        else:
+            z = c + (shape.polytope.vertices @ Rz.T).min(axis=0)
+        low = np.minimum(low, z)
+    return low
+
+
+class SelfContact:
+    """The least distance between the arm's own collision shapes (the pairs that touch
+    by design excluded), at given configurations."""
+
+    def __init__(self, model, q_task):
+        from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
+        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+        from pydrake.systems.framework import DiagramBuilder
+
+        builder = DiagramBuilder()
+        plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+        instance = model.add_to(plant)
+        plant.Finalize()
+        self._diagram = builder.Build()
+        self._ctx = self._diagram.CreateDefaultContext()
+        self._plant, self._sg, self._instance = plant, sg, instance
+        self._plant_ctx = plant.GetMyMutableContextFromRoot(self._ctx)
+        self._sg_ctx = sg.GetMyContextFromRoot(self._ctx)
+        inspector = sg.model_inspector()
+        geometries = {
+            b: inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity)
+            for b in plant.GetBodyIndices(instance)
+        }
+        manager = sg.collision_filter_manager(self._sg_ctx)
+        for ji in plant.GetJointIndices(instance):
+            joint = plant.get_joint(ji)
+            pair = [joint.parent_body().index(), joint.child_body().index()]
+            ids = [g for b in pair for g in geometries.get(b, [])]
+            manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+        for q in (np.zeros(7), np.asarray(q_task, float)):
+            for a, b in self._pairs_within(q, 0.0):
+                manager.Apply(
+                    CollisionFilterDeclaration().ExcludeBetween(GeometrySet(a), GeometrySet(b))
+                )
+
+    def _pairs_within(self, q, distance: float):
+        self._plant.SetPositions(self._plant_ctx, self._instance, q)
+        query = self._sg.get_query_output_port().Eval(self._sg_ctx)
+        found = query.ComputeSignedDistancePairwiseClosestPoints(distance)
+        return [(r.id_A, r.id_B) for r in found]
+
+    def min_distance(self, q: np.ndarray, beyond: float = 0.05) -> np.ndarray:
+        """Per configuration of q (N, 7): the least distance between two shapes that may
+        not touch, or `beyond` where none comes closer than that (m)."""
+        out = np.full(len(q), beyond)
+        for k, qk in enumerate(np.atleast_2d(q)):
+            self._plant.SetPositions(self._plant_ctx, self._instance, qk)
+            query = self._sg.get_query_output_port().Eval(self._sg_ctx)
+            for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
+                out[k] = min(out[k], r.distance)
+        return out

@@ -52,8 +52,9 @@ def test_random_states_satisfy_every_damper_and_bound(built):
     assert solved >= 1998 and rows > 1000 and relaxed > 20, (solved, relaxed, rows)
 
 
-def test_the_qp_gets_the_rvgs_perception(built):
-    """The extractor feeds the QP as it feeds the RVG; no vOTG, IK or RVG is built."""
+def test_the_qp_gets_the_shared_front_end(built):
+    """The extractor feeds the shared front end's tracker, which feeds the QP its points,
+    their flags and velocities (as it feeds rvg-plus); no vOTG, IK or RVG is built."""
     systems = built.systems
     assert "obstacle_extractor" in systems and "qp_velocity_damper" in systems
     assert not {"vector_otg", "analytic_ik", "reaction_vector_generator"} & set(systems)
@@ -66,7 +67,14 @@ def test_the_qp_gets_the_rvgs_perception(built):
         for (isys, i), (osys, o) in diagram.connection_map().items()
     }
     for name in ("obstacle_points", "obstacle_found"):
-        assert edges[("qp_velocity_damper", name)] == ("obstacle_extractor", name)
+        assert edges[("obstacle_tracker", name)] == ("obstacle_extractor", name)
+    assert edges[("obstacle_tracker", "capture_time")] == ("depth_sensor", "capture_time")
+    for name, out in (
+        ("obstacle_points", "points"),
+        ("obstacle_found", "used"),
+        ("obstacle_velocity", "velocity"),
+    ):
+        assert edges[("qp_velocity_damper", name)] == ("obstacle_tracker", out)
     assert edges[("impedance_controller", "desired_state")] == (
         "qp_velocity_damper",
         "desired_state",

@@ -14,7 +14,7 @@ from srs_drake.core.feasibility import (
     feasible_target,
     path_is_feasible,
 )
-from srs_drake.core.obstacle_memory import Track, recall
+from srs_drake.core.obstacle_memory import FrontEndParams, Track, recall
 from srs_drake.core.perception import ArmCapsules, ExtractorParams, self_filter
 from srs_drake.core.reaction import (
     PLUS_FIXES,
@@ -51,14 +51,16 @@ def test_each_fix_is_a_switch_and_bad_values_name_their_field():
     with pytest.raises(ValueError, match="unknown fix"):
         p.only("magic")
     for field, value in (
-        ("memory_time", -1.0),
         ("contact_horizon", math.nan),
-        ("velocity_filter", 0.0),
         ("r_perp_min", 0.0),
         ("memory", "yes"),
     ):
         with pytest.raises(ValueError, match=field):
             dc.replace(p, **{field: value}).validate()
+    f = FrontEndParams()
+    for field, value in (("memory_time", -1.0), ("velocity_filter", 0.0), ("link_distance", 0)):
+        with pytest.raises(ValueError, match=field):
+            dc.replace(f, **{field: value}).validate()
 
 
 # ---------------------------------------------------------------- obstacle memory
@@ -377,3 +379,43 @@ def test_rvg_plus_steps_do_not_hold_the_ik():
     built, _, metrics = run_method(s, "rvg-plus", progress=False)
     assert built.systems["command_stream"].config.synchronized
     assert metrics["ik_failures"] <= 5 and metrics["min_clearance_m"] > 0.0
+
+
+def test_the_tracker_times_velocities_by_capture_time_and_remembers_lost_points():
+    """An obstacle point at 0.3 m/s seen every frame, one frame repeated (the camera
+    dropped it: same capture time, same image) and then lost: the velocity converges to
+    0.3 m/s and the repeated frame leaves it unchanged; the lost point is remembered and
+    moved with that velocity for at most extrapolation_time, then forgotten."""
+    from srs_drake.systems.obstacle_tracker import ObstacleTracker
+
+    params = FrontEndParams()
+    period = 1.0 / 30.0
+    tracker = ObstacleTracker(params, 1, period)
+    ctx = tracker.CreateDefaultContext()
+    v_true = np.array([0.3, 0.0, 0.0])
+    ports = {n: tracker.GetInputPort(n) for n in ("obstacle_points", "obstacle_found")}
+    velocity = []
+    for k in range(40):
+        t_capture = k * period if k != 20 else 19 * period  # frame 20 repeats frame 19
+        p = np.array([0.5, 0.2, 0.6]) + v_true * t_capture
+        found = 1.0 if k < 30 else 0.0
+        ports["obstacle_points"].FixValue(ctx, p)
+        ports["obstacle_found"].FixValue(ctx, [found])
+        tracker.GetInputPort("capture_time").FixValue(ctx, [t_capture])
+        ctx.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(ctx))
+        velocity.append(tracker.GetOutputPort("velocity").Eval(ctx).copy())
+        used = tracker.GetOutputPort("used").Eval(ctx)[0]
+        remembered = tracker.GetOutputPort("remembered").Eval(ctx)[0]
+        if k == 29:
+            seen = tracker.GetOutputPort("points").Eval(ctx).copy()
+        if 30 <= k:
+            age = t_capture - 29 * period
+            expect_remembered = age <= params.memory_time
+            assert bool(remembered) == expect_remembered and bool(used) == expect_remembered
+            if expect_remembered:
+                moved = tracker.GetOutputPort("points").Eval(ctx) - seen
+                assert np.allclose(
+                    moved, velocity[29] * min(age, params.extrapolation_time), atol=1e-12
+                )
+    np.testing.assert_array_equal(velocity[20], velocity[19])  # the repeated frame
+    assert np.allclose(velocity[29], v_true, atol=1e-3)

@@ -39,6 +39,7 @@ from srs_drake.systems.command_stream import CommandStream
 from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
+from srs_drake.systems.obstacle_tracker import ObstacleTracker
 from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
 from srs_drake.systems.qp_controller import QpVelocityDamper
 from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
@@ -55,18 +56,25 @@ class MethodPlan:
     scales_speed: bool  # ProximitySpeedScale between the IK's governor and the vOTG
     qp: bool = False  # QpVelocityDamper commands the controller (no vOTG, IK or RVG)
     obstacle_velocity: bool = False  # the QP's dampers use the obstacle's velocity
+    # The shared perception front end (front_end: the near self-filter, and with
+    # `tracked` the ObstacleTracker's memory and velocities); the paper's front end else.
+    shared_front_end: bool = False
+    tracked: bool = False
 
 
 PLANS = {
     "rvg": MethodPlan(True, True, False),
     "rvg-event": MethodPlan(True, True, False),
     "tip-only": MethodPlan(True, True, False),
-    "stop-only": MethodPlan(True, False, True),
+    # stop-only: the near filter; no memory (its speed scale needs measured distances).
+    "stop-only": MethodPlan(True, False, True, shared_front_end=True),
     "none": MethodPlan(False, False, False),
-    "qp": MethodPlan(True, False, False, qp=True),
-    "qp-vel": MethodPlan(True, False, False, qp=True, obstacle_velocity=True),
-    "rvg-plus": MethodPlan(True, True, False),
-    "rvg-plus-event": MethodPlan(True, True, False),
+    "qp": MethodPlan(True, False, False, qp=True, shared_front_end=True, tracked=True),
+    "qp-vel": MethodPlan(
+        True, False, False, qp=True, obstacle_velocity=True, shared_front_end=True, tracked=True
+    ),
+    "rvg-plus": MethodPlan(True, True, False, shared_front_end=True, tracked=True),
+    "rvg-plus-event": MethodPlan(True, True, False, shared_front_end=True, tracked=True),
     "rvg+memory": MethodPlan(True, True, False),
     "rvg+never-freeze": MethodPlan(True, True, False),
     "rvg+early": MethodPlan(True, True, False),
@@ -261,13 +269,15 @@ class _Assembly:
         # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
         # forearm, hand) of the largest primitive radius. The near filter of rvg-plus:
         # per-link capsules on every arm, and obstacle points near the arm kept.
-        plus = plus_params(s, self.method)
-        near = plus is not None and plus.near_filter
+        plan, plus = PLANS[self.method], plus_params(s, self.method)
+        near = plan.shared_front_end or (plus is not None and plus.near_filter)
         links = g.link_capsules() if g.has_hulls or near else None
         extractor = s.extractor
         if near:
             extractor = dc.replace(
-                extractor, near_margin=plus.near_margin, link_distance=plus.link_distance
+                extractor,
+                near_margin=s.front_end.near_margin,
+                link_distance=s.front_end.link_distance,
             )
         self.extractor = self.add(
             "obstacle_extractor",
@@ -286,6 +296,24 @@ class _Assembly:
         )
         b.Connect(sensor.GetOutputPort("depth_image"), self.extractor.GetInputPort("depth_image"))
         b.Connect(self.state, self.extractor.GetInputPort("arm_state"))
+        # What the method reads: the extractor's points, or the tracker's.
+        self.obstacle_ports = {
+            n: self.extractor.GetOutputPort(n) for n in ("obstacle_points", "obstacle_found")
+        }
+        if plan.tracked:
+            tracker = self.add(
+                "obstacle_tracker",
+                ObstacleTracker(s.front_end, s.reaction.num_points, s.camera.period),
+            )
+            for name in ("obstacle_points", "obstacle_found"):
+                b.Connect(self.extractor.GetOutputPort(name), tracker.GetInputPort(name))
+            b.Connect(sensor.GetOutputPort("capture_time"), tracker.GetInputPort("capture_time"))
+            self.obstacle_ports = {
+                "obstacle_points": tracker.GetOutputPort("points"),
+                "obstacle_found": tracker.GetOutputPort("used"),
+                "obstacle_remembered": tracker.GetOutputPort("remembered"),
+                "obstacle_velocity": tracker.GetOutputPort("velocity"),
+            }
 
     def add_reaction(self):
         b = self.builder
@@ -299,10 +327,11 @@ class _Assembly:
                 self.s.camera.period,
                 plus_params(self.s, self.method),
                 self.geometry.capsule_radii(),
+                front_end=self.s.front_end,
+                tracked=PLANS[self.method].tracked,
             ),
         )
-        for name in ("obstacle_points", "obstacle_found"):
-            b.Connect(self.extractor.GetOutputPort(name), rvg.GetInputPort(name))
+        self.connect_obstacle(rvg)
         b.Connect(self.state, rvg.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), rvg.GetInputPort("task_pose"))
         b.Connect(self.command, rvg.GetInputPort("pose_command"))
@@ -327,15 +356,22 @@ class _Assembly:
                 time_step=s.arm.time_step,
                 frame_period=s.camera.period,
                 obstacle_velocity=obstacle_velocity,
+                front_end=s.front_end,
+                tracked=PLANS[self.method].tracked,
             ),
         )
         b.Connect(self.state, qp.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), qp.GetInputPort("task_pose"))
-        for name in ("obstacle_points", "obstacle_found"):
-            b.Connect(self.extractor.GetOutputPort(name), qp.GetInputPort(name))
+        self.connect_obstacle(qp)
         self.drive(qp)
         self.command = qp.GetOutputPort("pose_command")
         self.desired_acceleration = qp.GetOutputPort("desired_acceleration")
+
+    def connect_obstacle(self, system):
+        """The method's obstacle inputs from what perception offers it (obstacle_ports)."""
+        for name, port in self.obstacle_ports.items():
+            if system.HasInputPort(name):
+                self.builder.Connect(port, system.GetInputPort(name))
 
     def drive(self, source):
         """The controller follows source's desired_state and desired_acceleration and

@@ -12,6 +12,7 @@ import typing
 from pathlib import Path
 
 from srs_drake.core.checks import ParameterError
+from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.core.peer_settings import QpParams, StopOnlyConfig
 from srs_drake.core.perception import CameraConfig, ExtractorParams
@@ -99,13 +100,26 @@ class Scenario:
     qp: QpParams = dc.field(default_factory=QpParams)
     # The RVG's fixes beyond the paper (methods rvg-plus, rvg-plus-event, rvg+<fix>).
     rvg_plus: RvgPlusParams = dc.field(default_factory=RvgPlusParams)
+    # The perception front end every method but the paper's rvg shares (and the numbers
+    # of rvg-plus's memory and near-filter fixes).
+    front_end: FrontEndParams = dc.field(default_factory=FrontEndParams)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
 
 
 # The sections that are parameter classes of the layers below, each validated by itself.
-_SECTIONS = ("arm", "reaction", "votg", "camera", "extractor", "stop_only", "qp", "rvg_plus")
+_SECTIONS = (
+    "arm",
+    "reaction",
+    "votg",
+    "camera",
+    "extractor",
+    "stop_only",
+    "qp",
+    "rvg_plus",
+    "front_end",
+)
 
 
 def validate_scenario(s: Scenario, where: str) -> None:

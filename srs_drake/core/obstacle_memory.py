@@ -1,4 +1,5 @@
-"""Obstacle memory for rvg-plus: each perceived point tracked between RVG updates.
+"""The obstacle memory and velocity estimator of the shared perception front end (and of
+rvg-plus's memory fix): each perceived point tracked from frame to frame.
 
 A point the extractor reports updates its track: the last position, the time it was
 seen and a low-pass filtered velocity (differences of positions between updates at
@@ -11,14 +12,51 @@ state in plain arrays (the RVG keeps them as discrete state).
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from srs_drake.core.checks import Parameters
 
 # Velocity estimates from updates closer together than this are too noisy (s), and from
 # updates farther apart are of another approach (s).
 MIN_DT = 0.02
 MAX_DT = 0.3
+
+
+@dataclass
+class FrontEndParams(Parameters):
+    """The perception front end every method but the paper's `rvg` shares (the scenario's
+    `front_end` section): the near self-filter's numbers and the obstacle memory's. Times
+    are the depth images' capture times, so a dropped (repeated) frame neither moves a
+    track nor corrupts its velocity."""
+
+    # Near self-filter: a point between near_margin and the extractor's self_margin from
+    # the arm's per-link capsules is kept when it joins (link_distance, chained) obstacle
+    # points beyond self_margin.
+    near_margin: float = 0.01  # m
+    link_distance: float = 0.015  # m
+    # Memory: a point no longer reported is held for memory_time after it was last seen,
+    # moved with its estimated velocity for at most extrapolation_time.
+    memory_time: float = 0.5  # s
+    extrapolation_time: float = 0.25  # s
+    velocity_filter: float = 0.5  # weight of a new velocity estimate
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+        for name in ("near_margin", "link_distance", "memory_time", "extrapolation_time"):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
+            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
+        self.require(self.link_distance > 0.0, "link_distance", "must be > 0")
+        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
+
+
+def empty_track(k: int) -> Track:
+    """A track of k points, none seen yet."""
+    return Track(np.zeros((k, 3)), np.zeros((k, 3)), np.full(k, -np.inf))
 
 
 class Track(NamedTuple):

@@ -59,7 +59,6 @@ class QpParams(Parameters):
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
-    velocity_filter: float = 0.5  # qp-vel: weight of a new velocity estimate
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
@@ -81,4 +80,3 @@ class QpParams(Parameters):
             "joint_safety",
             "must be below joint_influence",
         )
-        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")

@@ -128,13 +128,10 @@ class RvgPlusParams(Parameters):
     Chosen from the campaign's failure analysis and the arm's speed limits, not tuned on
     the campaign's draws."""
 
-    # Obstacle memory: a point the extractor no longer reports is held for memory_time,
-    # moved with its estimated velocity for at most extrapolation_time; meanwhile the
+    # Obstacle memory (its times: the scenario's front_end section): a point the extractor
+    # no longer reports is held and moved with its estimated velocity; meanwhile the
     # psi-sign latch is kept and the attraction to the task is suspended.
     memory: bool = True
-    memory_time: float = 0.5  # s
-    extrapolation_time: float = 0.25  # s
-    velocity_filter: float = 0.5  # weight of a new velocity estimate (differences of points)
     # Never freeze: feasibility per component (the task and attraction part first, then
     # delta psi, the tool rotation, RV_T), each reaction component cut to the largest
     # feasible share instead of the whole step being dropped; and the vOTG synchronised,
@@ -148,29 +145,18 @@ class RvgPlusParams(Parameters):
     early: bool = True
     contact_horizon: float = 0.3  # s
     r_perp_min: float = 0.1  # m
-    # Self-filter: a point between near_margin and the extractor's self_margin from the
-    # arm's per-link capsules is kept when it joins (link_distance, chained) obstacle
-    # points beyond self_margin.
+    # Near self-filter (its numbers: front_end): obstacle points near the arm kept when
+    # they join the obstacle's other points.
     near_filter: bool = True
-    near_margin: float = 0.01  # m
-    link_distance: float = 0.015  # m
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
         for name in PLUS_FIXES:
             v = getattr(self, name)
             self.require(isinstance(v, bool), name, f"must be true or false, got {v!r}")
-        for name in (
-            "memory_time",
-            "extrapolation_time",
-            "contact_horizon",
-            "near_margin",
-            "link_distance",
-        ):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
-            self.require(ok, name, f"must be a finite number >= 0, got {v!r}")
-        self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
+        v = self.contact_horizon
+        ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
+        self.require(ok, "contact_horizon", f"must be a finite number >= 0, got {v!r}")
         self.require(self.r_perp_min > 0.0, "r_perp_min", "must be > 0")
 
     def only(self, fix: str) -> "RvgPlusParams":

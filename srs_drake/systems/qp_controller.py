@@ -250,8 +250,9 @@ class QpVelocityDamper(LeafSystem):
     arm_state [q, v] (14); obstacle_points 3 k and obstacle_found k (the extractor's);
     desired_state [q_d, v_d], desired_acceleration a_d; pose_command the tip pose and arm
     angle of q_d (13); status the fields of QpStatus. With obstacle_velocity, each
-    perceived point's velocity is differenced between camera frames (frame_period) and
-    low-pass filtered (QpParams.velocity_filter).
+    perceived point's velocity comes from the shared front end's ObstacleTracker (tracked:
+    an obstacle_velocity input), or is differenced between camera frames (frame_period)
+    and low-pass filtered.
     """
 
     def __init__(
@@ -268,6 +269,8 @@ class QpVelocityDamper(LeafSystem):
         time_step: float,
         frame_period: float,
         obstacle_velocity: bool = False,
+        front_end=None,
+        tracked: bool = False,
     ):
         super().__init__()
         params.validate()
@@ -275,6 +278,8 @@ class QpVelocityDamper(LeafSystem):
         self._arm, self._p, self._h = arm, params, float(time_step)
         self._k, self._use_velocity = int(num_points), bool(obstacle_velocity)
         self._frame_period = float(frame_period)
+        self._velocity_filter = front_end.velocity_filter if front_end is not None else 0.5
+        self._tracked = bool(tracked)
         k, q0 = self._k, np.asarray(q0, float)
         self._groups = {
             "q_d": self.DeclareDiscreteState(BasicVector(q0.copy())),
@@ -289,6 +294,8 @@ class QpVelocityDamper(LeafSystem):
         self._task = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
         self._points = self.DeclareVectorInputPort("obstacle_points", 3 * k)
         self._found = self.DeclareVectorInputPort("obstacle_found", k)
+        if self._tracked:  # the shared front end's ObstacleTracker: its velocities
+            self._tracked_velocity = self.DeclareVectorInputPort("obstacle_velocity", 3 * k)
         self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._solve)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._integrate)
         g = self._groups
@@ -331,7 +338,11 @@ class QpVelocityDamper(LeafSystem):
         qdot_prev = context.get_discrete_state(g["qdot"]).value().copy()
         points = np.asarray(self._points.Eval(context)).reshape(k, 3)
         found = np.asarray(self._found.Eval(context)) > 0.5
-        v_o = self._velocity(context, state, points, found) if self._use_velocity else None
+        v_o = None
+        if self._use_velocity and self._tracked:
+            v_o = np.asarray(self._tracked_velocity.Eval(context)).reshape(self._k, 3)
+        elif self._use_velocity:
+            v_o = self._velocity(context, state, points, found)
         if not np.all(np.isfinite(x)):
             sol_qdot, ok = np.zeros(7), False
         else:
@@ -361,7 +372,7 @@ class QpVelocityDamper(LeafSystem):
             moved = not np.array_equal(points[i], last[i])
             if found[i] and was[i] and moved:
                 estimate = (points[i] - last[i]) / self._frame_period
-                a = self._p.velocity_filter
+                a = self._velocity_filter
                 v_o[i] = (1.0 - a) * v_o[i] + a * estimate
             elif not found[i]:
                 v_o[i] = 0.0

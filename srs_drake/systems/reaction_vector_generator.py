@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from srs_drake.core.feasibility import feasible_by_component, feasible_target
-from srs_drake.core.obstacle_memory import Track, recall
+from srs_drake.core.obstacle_memory import FrontEndParams, Track, recall
 from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
 from srs_drake.core.reaction import (
     Closeness,
@@ -105,8 +105,12 @@ class ReactionVectorGenerator(LeafSystem):
         frame_period: float = 1.0 / 30.0,
         plus: RvgPlusParams | None = None,
         radii=None,
+        front_end: FrontEndParams | None = None,
+        tracked: bool = False,
     ):
         super().__init__()
+        self._front_end = front_end or FrontEndParams()
+        self._tracked = bool(tracked)
         self._arm = arm
         self._params = params or RvgParams()
         self._params.validate()
@@ -132,6 +136,9 @@ class ReactionVectorGenerator(LeafSystem):
         K = self._K
         self._points = self.DeclareVectorInputPort("obstacle_points", 3 * K)
         self._found = self.DeclareVectorInputPort("obstacle_found", K)
+        if self._tracked:  # the shared front end's ObstacleTracker feeds the points
+            self._remembered = self.DeclareVectorInputPort("obstacle_remembered", K)
+            self._velocity = self.DeclareVectorInputPort("obstacle_velocity", 3 * K)
         self._arm_state = self.DeclareVectorInputPort("arm_state", 14)
         self._task_in = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
         self._command = self.DeclareVectorInputPort("pose_command", POSE_SIZE)
@@ -246,7 +253,13 @@ class ReactionVectorGenerator(LeafSystem):
         status[RvgStatus._fields.index("rejected_points")] += rejected
         points = np.asarray(self._points.Eval(context)).reshape(self._K, 3)
         closeness, remembered = None, False
-        if self._plus is not None:
+        if self._plus is not None and self._tracked:
+            remembered = bool(np.any(np.asarray(self._remembered.Eval(context))[finite] > 0.5))
+            v_O = np.asarray(self._velocity.Eval(context)).reshape(self._K, 3)
+            status[RvgStatus._fields.index("remembered_updates")] += remembered
+            if self._plus.early:
+                closeness = self._closeness(context, v_O)
+        elif self._plus is not None:
             points, finite, remembered, v_O = self._recall(context, x, points, finite)
             status[RvgStatus._fields.index("remembered_updates")] += remembered
             if self._plus.early:
@@ -266,7 +279,7 @@ class ReactionVectorGenerator(LeafSystem):
     def _recall(self, context, x, points, finite):
         """The obstacle memory's update: (points, indices to react to, any remembered,
         velocities (K, 3))."""
-        p = self._plus
+        p, f = self._plus, self._front_end
         found = np.zeros(self._K, bool)
         found[finite] = True
         track = Track(
@@ -274,15 +287,15 @@ class ReactionVectorGenerator(LeafSystem):
             x["track_v"].reshape(self._K, 3),
             x["track_seen"],
         )
-        memory_time = p.memory_time if p.memory else -1.0
+        memory_time = f.memory_time if p.memory else -1.0
         r = recall(
             track,
             context.get_time(),
             np.where(found[:, None], points, 0.0),
             found,
             memory_time,
-            p.extrapolation_time,
-            p.velocity_filter,
+            f.extrapolation_time,
+            f.velocity_filter,
         )
         x["track_last"], x["track_v"] = r.track.last.ravel(), r.track.velocity.ravel()
         x["track_seen"] = r.track.t_seen

@@ -10,7 +10,7 @@ per link on a mesh arm, as the diagram builds them. Reported: the share of the a
 pixels that the filter removes, and the share of the obstacle's pixels that it keeps
 over the frames whose true clearance (ArmGeometry: the arm's collision geometry) is at
 least 3 cm, and apart for 1-3 cm. With near=True the self-filter of rvg-plus: per-link
-capsules on every arm and obstacle points beyond rvg_plus.near_margin kept when they
+capsules on every arm and obstacle points beyond front_end.near_margin kept when they
 join the obstacle (core.perception.self_filter). With the scenario's camera noise on, the
 depth gets the Kinect's axial noise as the DepthSensor adds it (seeded).
 """
@@ -128,8 +128,8 @@ class _LabelRig:
         if near:
             self.params = dc.replace(
                 s.extractor,
-                near_margin=s.rvg_plus.near_margin,
-                link_distance=s.rvg_plus.link_distance,
+                near_margin=s.front_end.near_margin,
+                link_distance=s.front_end.link_distance,
             )
         self.noise = np.random.default_rng([seed, 1]) if s.camera.noise else None
         # The sphere jumps to frame k's place at t = k (waypoints set per frame).

@@ -9,8 +9,10 @@ clearance), for every method the same way:
   the floor by design). Exact for spheres, cylinders and capsules; hulls by their vertices.
 - SelfContact: the least signed distance between two of the arm's collision shapes,
   from SceneGraph's distance queries on a probe plant of the arm, except the pairs that
-  touch by design: shapes of one link, of a link and its parent or child, and any pair in
-  contact at q = 0 or at the task configuration (spherical joints' neighbouring shells).
+  touch by design: shapes of links at most two arm joints apart (around the spherical
+  shoulder and wrist, links 1-3 and 5-7 turn about one point and their shells overlap in
+  many configurations; a tool or gripper welded to a link counts as that link), and any
+  pair in contact at q = 0 or at the task configuration.
 """
 
 from __future__ import annotations
@@ -66,11 +68,16 @@ class SelfContact:
             for b in plant.GetBodyIndices(instance)
         }
         manager = sg.collision_filter_manager(self._sg_ctx)
-        for ji in plant.GetJointIndices(instance):
-            joint = plant.get_joint(ji)
-            pair = [joint.parent_body().index(), joint.child_body().index()]
-            ids = [g for b in pair for g in geometries.get(b, [])]
-            manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+        depth = _arm_joints_below(plant, instance)
+        bodies = list(geometries)
+        for i, a in enumerate(bodies):
+            for b in bodies[i:]:
+                if abs(depth[a] - depth[b]) <= 2 and geometries[a] and geometries[b]:
+                    manager.Apply(
+                        CollisionFilterDeclaration().ExcludeBetween(
+                            GeometrySet(geometries[a]), GeometrySet(geometries[b])
+                        )
+                    )
         for q in (np.zeros(7), np.asarray(q_task, float)):
             for a, b in self._pairs_within(q, 0.0):
                 manager.Apply(
@@ -93,3 +100,20 @@ class SelfContact:
             for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
                 out[k] = min(out[k], r.distance)
         return out
+
+
+def _arm_joints_below(plant, instance) -> dict:
+    """Body index -> the number of moving joints between it and the base."""
+    inbound = {}
+    for ji in plant.GetJointIndices(instance):
+        joint = plant.get_joint(ji)
+        inbound[joint.child_body().index()] = joint
+    out = {}
+    for b in plant.GetBodyIndices(instance):
+        n, body = 0, plant.get_body(b)
+        while body.index() in inbound:
+            joint = inbound[body.index()]
+            n += joint.num_positions() > 0
+            body = joint.parent_body()
+        out[b] = n
+    return out

@@ -388,6 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
         *overrides,
     ).set_defaults(func=_cmd_analyze)
     _add_sweep(sub, overrides)
+    _add_tune(sub)
     diagram = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     _options(
         diagram, (("--out",), {"default": "diagrams", "metavar": "DIR", "help": "output folder"})
@@ -420,6 +421,37 @@ def _add_sweep(sub, overrides) -> None:
         (("--report-only",), {"action": "store_true", "help": "only rewrite the report"}),
         *overrides,
     ).set_defaults(func=_cmd_sweep)
+
+
+def _add_tune(sub) -> None:
+    tune = sub.add_parser(
+        "tune",
+        help="tune the compared methods with equal effort (Optuna, on Dask)",
+        description="Searches each method of FILE (a tuning YAML file, or a shipped name: "
+        "tuning) with the same budget of single-draw runs on its tuning campaign's draws; "
+        "writes OUT/trials.csv, tuning.json, frozen.yaml and report.md, and resumes from "
+        "the trials already in OUT.",
+    )
+    _options(
+        tune,
+        (("file",), {"metavar": "FILE", "nargs": "?", "default": "tuning"}),
+        (("--workers",), {"type": int, "default": 2, "help": "local worker processes (default 2)"}),
+        (("--scheduler",), {"metavar": "ADDRESS", "help": "an existing Dask scheduler"}),
+        (("--out",), {"default": "diagrams/tuning", "metavar": "DIR", "help": "output folder"}),
+    ).set_defaults(func=_cmd_tune)
+
+
+def _cmd_tune(args) -> int:
+    from srs_drake.assembly.scenario import resolve_scenarios_path
+    from srs_drake.tools.campaign.tuning import load_tuning, tune
+
+    _require_extra("optuna", "sweep")
+    _require_extra("distributed", "sweep")
+    t = load_tuning(resolve_scenarios_path(args.file))
+    for method, (value, params) in tune(t, args.out, args.workers, args.scheduler, _stderr).items():
+        print(f"{method}: objective {value:.4f} with {params}")
+    print(f"wrote {args.out}/trials.csv, tuning.json, frozen.yaml, report.md")
+    return 0
 
 
 def main(argv=None) -> int:

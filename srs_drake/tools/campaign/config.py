@@ -27,6 +27,9 @@ class CampaignConfig:
     # The base scenario: arm, reaction, vOTG, camera and stop-only settings. Its duration,
     # task and obstacles are replaced by each run's draw.
     scenario: Scenario = dc.field(default_factory=Scenario)
+    # Per method: overrides of the scenario for that method alone ("key=value" as for
+    # --set), e.g. a tuned method's frozen parameters; recorded in campaign.json.
+    method_settings: dict[str, list[str]] = dc.field(default_factory=dict)
     # Start pose: each joint of scenario.arm.q_task perturbed uniformly by +- this (rad);
     # a draw not 0.1 rad inside the limits, or with |q2| or |q6| < 0.2 rad, fails its run.
     start_pose_spread: float = 0.3
@@ -81,6 +84,16 @@ def validate_campaign(c: CampaignConfig, where: str) -> None:
         validate_scenario(c.scenario, f"{where}: scenario")
     except ScenarioError as e:
         raise CampaignError(str(e)) from None
+    for method, settings in c.method_settings.items():
+        if method not in c.methods:
+            bad(f"method_settings.{method}", f"is not one of the campaign's methods {c.methods}")
+        try:  # each method's overrides are valid settings of the scenario
+            scenario = Overrides(list(settings)).apply(
+                dc.replace(c.scenario), Scenario, f"{where}: method_settings.{method}"
+            )
+            validate_scenario(scenario, f"{where}: method_settings.{method}")
+        except (ScenarioError, ValueError) as e:
+            raise CampaignError(one_line(e)) from None
 
 
 def load_campaign(path, overrides: Overrides | None = None) -> CampaignConfig:

@@ -216,12 +216,44 @@ def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
 def format_paired(pairs: dict, reference: str) -> str:
     """Paired counts against `reference` (Markdown)."""
     name = _LABELS.get(reference, reference)
-    lines = [f"| vs | runs | only {name} | only the other |", "|---|---|---|---|"]
+    lines = [
+        f"| vs | runs | only {name} | only the other | exact McNemar p |",
+        "|---|---|---|---|---|",
+    ]
     for m, p in pairs.items():
         lines.append(
-            f"| {_LABELS.get(m, m)} | {p['runs']} | {p[f'only_{reference}']} | {p[f'only_{m}']} |"
+            f"| {_LABELS.get(m, m)} | {p['runs']} | {p[f'only_{reference}']} | {p[f'only_{m}']} "
+            f"| {p['mcnemar_p']:.3g} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def format_budget_and_contacts(summary: dict) -> str:
+    """Peak joint speed and acceleration over the limits, and collisions by what the arm
+    touched, per method (Markdown)."""
+    lines = [
+        "| method | collisions | with the obstacle / the floor / itself | max joint speed / "
+        "limit | max joint accel / limit, commanded / measured |",
+        "|---|---|---|---|---|",
+    ]
+    for m, s in summary.items():
+        a, b = s["max_commanded_acceleration_ratio"], s["max_measured_acceleration_ratio"]
+        lines.append(
+            f"| {_LABELS.get(m, m)} | {s['collisions']} | {s['collisions_obstacle']} / "
+            f"{s['collisions_floor']} / {s['collisions_self']} | "
+            f"{s['max_joint_speed_ratio']:.3f} | {a:.3f} / {b:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def best_two(summary: dict) -> list[str]:
+    """The two methods (not the baseline none) with the fewest collisions per run."""
+    ranked = sorted(
+        (s["collision_rate"], m)
+        for m, s in summary.items()
+        if m != "none" and math.isfinite(s["collision_rate"])
+    )
+    return [m for _, m in ranked[:2]]
 
 
 def format_ablation(summary: dict, pairs: dict) -> str:
@@ -317,6 +349,16 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
         if paired:
             text.append("\nPaired (same draws): runs where only one of the two collided\n")
             text.append(format_paired(paired, ref))
+    top = best_two(summary)
+    if len(top) == 2:
+        best_pair = {top[1]: paired_counts(rows, top[0], top[1])}
+        text.append(
+            f"\nThe two methods with the fewest collisions, paired: {_LABELS.get(top[0], top[0])}"
+            f" against {_LABELS.get(top[1], top[1])}\n"
+        )
+        text.append(format_paired(best_pair, top[0]))
+    text.append("\nThe physical budget, and what the arm touched\n")
+    text.append(format_budget_and_contacts(summary))
     if any(m in methods for m in ABLATION):
         text.append("\nAblation: each fix of RVG-plus alone on the paper's RVG, same draws\n")
         text.append(format_ablation(summary, pairs))

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from srs_drake.assembly.scenario import (
     METHODS,
+    Overrides,
+    Scenario,
     one_line,
 )
 from srs_drake.tools.campaign.config import CampaignConfig, CampaignError
@@ -29,6 +31,11 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
     row = {"method": method, "run": int(index), "seed": int(config.seed), "error": ""}
     try:
         scenario, draws = sample_run(config, index)
+        settings = config.method_settings.get(method)
+        if settings:
+            scenario = Overrides(settings).apply(
+                scenario, Scenario, f"method_settings.{method}", CampaignError
+            )
         row.update(draws)
         _, _, metrics = run_method(scenario, method, progress=False)
         row.update({k: metrics[k] for k in RESULT_KEYS})

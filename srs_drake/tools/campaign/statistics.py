@@ -57,8 +57,21 @@ def summarize(rows: list[dict], methods=None) -> dict:
             "max_joint_speed_ratio": float(
                 max((r["max_joint_speed_ratio"] for r in ok), default=math.nan)
             ),
+            **_budget_and_contacts(ok),
             **_depth_and_cost(ok, c),
         }
+    return out
+
+
+def _budget_and_contacts(ok: list[dict]) -> dict:
+    """Peak joint acceleration over its limit (commanded, measured) and the collisions by
+    what the arm touched (rows of tables written before these columns: NaN, 0)."""
+    out = {}
+    for key in ("max_commanded_acceleration_ratio", "max_measured_acceleration_ratio"):
+        values = [r[key] for r in ok if key in r and np.isfinite(r[key])]
+        out[key] = float(max(values, default=math.nan))
+    for kind in ("obstacle", "floor", "self"):
+        out[f"collisions_{kind}"] = sum(kind in str(r.get("collided_with", "")) for r in ok)
     return out
 
 
@@ -87,8 +100,17 @@ def paired_counts(rows: list[dict], method: str, other: str) -> dict:
         if not r["error"]:
             by.setdefault(r["run"], {})[r["method"]] = bool(r["collided"])
     both = [v for v in by.values() if method in v and other in v]
-    return {
-        "runs": len(both),
-        f"only_{method}": sum(v[method] and not v[other] for v in both),
-        f"only_{other}": sum(v[other] and not v[method] for v in both),
-    }
+    b = sum(v[method] and not v[other] for v in both)
+    c = sum(v[other] and not v[method] for v in both)
+    return {"runs": len(both), f"only_{method}": b, f"only_{other}": c, "mcnemar_p": mcnemar(b, c)}
+
+
+def mcnemar(b: int, c: int) -> float:
+    """The exact (binomial) two-sided McNemar p-value of b and c discordant pairs: the
+    chance of a split at least this uneven if either method were as likely to be the one
+    that collided."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(b, c) + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)

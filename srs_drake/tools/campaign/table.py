@@ -11,11 +11,17 @@ from srs_drake.tools.campaign.config import CampaignError
 RESULT_KEYS = (
     "min_clearance_m",
     "collided",
+    "collided_with",
+    "min_floor_clearance_m",
+    "min_self_distance_m",
     "reaction_latency_s",
     "return_time_s",
     "max_tip_position_deviation_m",
+    "max_tip_orientation_deviation_rad",
     "max_arm_angle_excursion_rad",
     "max_joint_speed_ratio",
+    "max_commanded_acceleration_ratio",
+    "max_measured_acceleration_ratio",
     "joint_limit_violations",
     "ik_failures",
     "all_finite",
@@ -63,7 +69,7 @@ INT_KEYS = frozenset(
 
 
 def parse_cell(key: str, text: str):
-    if key in ("method", "q_start", "error"):
+    if key in ("method", "q_start", "error", "collided_with"):
         return text
     if text in ("true", "false"):
         return text == "true"

@@ -127,3 +127,39 @@ def test_the_tuning_file_and_its_objective(tmp_path):
     bad.write_text("campaign: tuning-draws\nmethods:\n  rvg: {reaction.rho: [0.1, 0.3]}\n")
     with pytest.raises(CampaignError, match="methods.rvg"):
         load_tuning(bad)
+
+
+def test_a_campaign_folder_takes_new_methods_but_keeps_each_methods_settings(tmp_path):
+    """Methods may be added to a folder; a method with rows keeps its method_settings."""
+    import dataclasses as dc
+    import json
+
+    from srs_drake.tools.campaign.runner import check_out_dir
+    from srs_drake.tools.campaign.table import COLUMNS, ResultsTable
+
+    base = load_campaign(resolve_campaign_path("tuning-draws"))
+    first = dc.replace(
+        base, methods=["rvg-plus"], method_settings={"rvg-plus": ["reaction.rho=0.3"]}
+    )
+    check_out_dir(first, tmp_path)
+    row = {k: math.nan for k in COLUMNS} | {"method": "rvg-plus", "run": 0, "seed": 4242}
+    row |= {"error": "", "q_start": "", "collided_with": ""}
+    ResultsTable(tmp_path / "results.csv").append(row)
+    more = dc.replace(
+        base,
+        methods=["rvg-plus", "qp-vel"],
+        method_settings={"rvg-plus": ["reaction.rho=0.3"], "qp-vel": ["qp.task_gain=1.5"]},
+    )
+    check_out_dir(more, tmp_path)  # a method added: accepted
+    stored = json.loads((tmp_path / "campaign.json").read_text())
+    assert stored["methods"] == ["rvg-plus", "qp-vel"]
+    assert stored["method_settings"]["qp-vel"] == ["qp.task_gain=1.5"]
+    # qp-vel has no rows yet: its settings may change; rvg-plus's may not.
+    check_out_dir(
+        dc.replace(more, method_settings={**more.method_settings, "qp-vel": []}), tmp_path
+    )
+    changed = dc.replace(more, method_settings={"rvg-plus": ["reaction.rho=0.2"]})
+    with pytest.raises(CampaignError, match="method_settings.rvg-plus"):
+        check_out_dir(changed, tmp_path)
+    with pytest.raises(CampaignError, match="seed"):
+        check_out_dir(dc.replace(more, seed=1), tmp_path)

@@ -16,7 +16,7 @@ from srs_drake.assembly.scenario import (
 )
 from srs_drake.tools.campaign.config import CampaignConfig, CampaignError
 from srs_drake.tools.campaign.sampling import SAMPLER_VERSION, sample_run
-from srs_drake.tools.campaign.table import COLUMNS, RESULT_KEYS, ResultsTable
+from srs_drake.tools.campaign.table import COLUMNS, RESULT_KEYS, ResultsTable, read_rows
 from srs_drake.tools.outputs import dumps, write_json
 
 
@@ -61,26 +61,43 @@ def fingerprint(config: CampaignConfig) -> dict:
     return d
 
 
+_PER_METHOD = ("methods", "method_settings")
+
+
 def check_out_dir(config: CampaignConfig, out_dir) -> None:
     """An output folder belongs to one campaign: its config (but `runs`) is kept in
     campaign.json (with the provenance of the run that started it), and resuming with
-    another config is refused (rows would mix)."""
+    another config is refused (rows would mix). Methods may be added to a folder: a
+    method's rows depend on the shared config and its own method_settings only, so only a
+    method that already has rows must keep its settings; campaign.json then lists every
+    method and the settings of each."""
     import json
 
     path = Path(out_dir) / "campaign.json"
     mine = json.loads(dumps(fingerprint(config)))
-    if path.is_file():
-        theirs = json.loads(path.read_text())
-        theirs.pop("provenance", None)
-        if theirs != mine:
-            keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-            raise CampaignError(
-                f"{out_dir} holds a campaign with another configuration (differs in "
-                f"{', '.join(keys)}); use another --out or remove it"
-            )
-    else:
+    if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         write_json(path, mine, config)
+        return
+    theirs = json.loads(path.read_text())
+    theirs.pop("provenance", None)
+    keys = sorted(
+        k for k in set(mine) | set(theirs) if k not in _PER_METHOD and mine.get(k) != theirs.get(k)
+    )
+    done = {r["method"] for r in read_rows(Path(out_dir) / "results.csv")}
+    old, new = theirs.get("method_settings", {}), mine["method_settings"]
+    keys += [f"method_settings.{m}" for m in sorted(done) if old.get(m, []) != new.get(m, [])]
+    if keys:
+        raise CampaignError(
+            f"{out_dir} holds a campaign with another configuration (differs in "
+            f"{', '.join(keys)}); use another --out or remove it"
+        )
+    methods = list(theirs.get("methods", [])) + [
+        m for m in mine["methods"] if m not in theirs.get("methods", [])
+    ]
+    merged = dict(mine, methods=methods, method_settings={**old, **new})
+    if merged != theirs:
+        write_json(path, merged, config)
 
 
 def _bar(total: int):

@@ -180,3 +180,24 @@ def assert_only_known_contacts(name: str, m) -> None:
     allowed = {"floor"} if name in FLOOR_CONTACT else set()
     assert contacts(m) <= allowed, (name, m["collided_with"], m["min_floor_clearance_m"])
     assert m["min_clearance_m"] > 0.0, (name, m["min_clearance_m"])
+
+
+def run_in_processes(runs) -> None:
+    """`srs-drake run` once per (scenario file, output folder, names) in runs, each in a
+    process of its own, all at once; asserts every one exits 0."""
+    import subprocess
+    import sys
+
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "srs_drake.tools.cli", "run", "--scenarios", str(scenarios)]
+            + ["--no-replay", "--out", str(out), *names],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for scenarios, out, names in runs
+    ]
+    for proc in procs:
+        _, err = proc.communicate(timeout=1800)
+        assert proc.returncode == 0, err[-2000:]

@@ -5,8 +5,6 @@ package is the one the rtb-data package ships, unchanged."""
 import json
 import logging
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +20,7 @@ from srs_drake.tools.cli import main
 from .arm_files import (
     TIP,
     assert_only_known_contacts,
+    run_in_processes,
     write_arm_package,
     write_gripper_arm,
     write_mjcf_arm,
@@ -361,28 +360,7 @@ def test_the_paper_experiments_on_the_ros_industrial_iiwa_urdf_and_xacro(tmp_pat
     names = list(load_scenarios(resolve_scenarios_path(files[0])))
     assert names == ["tip", "wrist", "elbow", "minor-risk"]
     assert list(load_scenarios(resolve_scenarios_path(files[1]))) == names
-    procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "srs_drake.tools.cli",
-                "run",
-                "--scenarios",
-                f,
-                "--no-replay",
-                "--out",
-                str(tmp_path / f),
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for f in files
-    ]
-    for proc in procs:
-        _, err = proc.communicate(timeout=1800)
-        assert proc.returncode == 0, err[-2000:]
+    run_in_processes([(f, tmp_path / f, []) for f in files])
     for f in files:
         for name in names:
             m = json.loads((tmp_path / f / name / "metrics.json").read_text())

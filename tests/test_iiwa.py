@@ -3,8 +3,6 @@ ships (STL collision meshes, OBJ visuals, a massless base, no transmissions), re
 run as a user would, through srs_drake/scenarios/iiwa.yaml."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
 from srs_drake.kinematics import srs_arm_from_model_file
 from srs_drake.plant.models import model_path
 
-from .arm_files import assert_only_known_contacts
+from .arm_files import assert_only_known_contacts, run_in_processes
 
 IIWA = "package://pybullet_data/kuka_iiwa/model.urdf"
 
@@ -42,29 +40,9 @@ def test_the_paper_experiments_on_the_iiwa_meshes(tmp_path):
     two experiments each."""
     names = list(load_scenarios(resolve_scenarios_path("iiwa")))
     assert names == ["tip", "wrist", "elbow", "minor-risk"]
-    procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "srs_drake.tools.cli",
-                "run",
-                "--scenarios",
-                "iiwa",
-                "--no-replay",
-                "--out",
-                str(tmp_path / f"p{k}"),
-                *pair,
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for k, pair in enumerate((names[:2], names[2:]))
-    ]
-    for proc in procs:
-        out, err = proc.communicate(timeout=1800)
-        assert proc.returncode == 0, err[-2000:]
+    run_in_processes(
+        [("iiwa", tmp_path / f"p{k}", pair) for k, pair in enumerate((names[:2], names[2:]))]
+    )
     for k, name in enumerate(names):
         m = json.loads((tmp_path / f"p{k // 2}" / name / "metrics.json").read_text())
         assert_only_known_contacts(name, m)

@@ -129,7 +129,7 @@ def check_arm(scenario: Scenario) -> None:
     q_task within the limits) so that a run can refuse a bad model before it writes
     anything; ScenarioError naming the scenario, the key and the file."""
     try:
-        _Assembly(scenario, "none", 1e-3).add_plant()
+        DiagramAssembly(scenario, "none", 1e-3).add_plant()
     except ModelError as e:
         where = f"{scenario.source}: scenario '{scenario.name}'"
         raise ScenarioError(f"{where}: {e}") from None
@@ -147,7 +147,7 @@ def build_diagram(
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
     plan = PLANS[method]
-    a = _Assembly(scenario, method, log_period)
+    a = DiagramAssembly(scenario, method, log_period)
     a.add_plant()
     a.add_obstacles()
     a.add_joint_control(plan.qp, plan.scales_speed)
@@ -167,7 +167,7 @@ def build_diagram(
     return a.build()
 
 
-class _Assembly:
+class DiagramAssembly:
     """The builder of one diagram, step by step (the steps of build_diagram)."""
 
     def __init__(self, s: Scenario, method: str, log_period: float):
@@ -186,11 +186,18 @@ class _Assembly:
         logger.set_name(f"log_{name}")
         self.loggers[name] = logger
 
-    def add_plant(self):
+    def add_plant(self, builder=None):
+        """The arm's plant (with the floor) in this diagram, or, given another builder, in
+        that one (a process that only reads the arm's state from a robot needs the
+        plant's kinematics and geometry, not its dynamics)."""
         s = self.s
         self.model = prepare_arm(s.arm)
         self.plant, self.scene_graph, self.instance = add_arm_plant(
-            self.builder, time_step=s.arm.time_step, model=self.model, q0=None, floor=True
+            builder or self.builder,
+            time_step=s.arm.time_step,
+            model=self.model,
+            q0=None,
+            floor=True,
         )
         self.plant.set_name("plant")
         self.scene_graph.set_name("scene_graph")
@@ -209,12 +216,18 @@ class _Assembly:
                 f"{self.model.source}: {list(self.q_task)} is outside the joint limits [{limits}]",
             )
         self.plant.SetDefaultPositions(self.instance, self.q_task)
-        self.state = self.plant.get_state_output_port(self.instance)
+        self.state = self.plant.get_state_output_port(self.instance) if builder is None else None
         self.geometry = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm, tip)
 
-    def add_obstacles(self):
+    def add_obstacles(self, clock=None):
+        """The scripted obstacles, on the simulator's time or on a clock port."""
         specs = self.s.obstacles or [self.s.obstacle]
-        self.obstacle = self.add("scripted_obstacle", ScriptedObstacle(self.scene_graph, specs))
+        self.obstacle = self.add(
+            "scripted_obstacle",
+            ScriptedObstacle(self.scene_graph, specs, clock_input=clock is not None),
+        )
+        if clock is not None:
+            self.builder.Connect(clock, self.obstacle.GetInputPort("clock"))
         self.builder.Connect(
             self.obstacle.GetOutputPort("geometry_pose"),
             self.scene_graph.get_source_pose_port(self.obstacle.source_id),
@@ -222,13 +235,12 @@ class _Assembly:
 
     def add_joint_control(self, qp: bool = False, scales_speed: bool = False):
         """The controller and, unless the QP commands it, the CommandStream driving it."""
-        s, arm, q = self.s, self.arm, self.q_task
-        controller_plant = make_controller_plant(self.model)
-        self.controller_plant = controller_plant
+        s = self.s
+        self.controller_plant = make_controller_plant(self.model)
         self.controller = self.add(
             "impedance_controller",
             ImpedanceController(
-                controller_plant,
+                self.controller_plant,
                 s.arm.stiffness,
                 s.arm.damping_ratio,
                 plant_time_step=s.arm.time_step,
@@ -241,23 +253,37 @@ class _Assembly:
         self.builder.Connect(
             self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
         )
-        self.task = self.add("task_pose", TaskPoseSource(arm, q, self.s.task.waypoints))
-        if qp:
-            return
-        votg = s.votg
-        plus = plus_params(s, self.method)
+        self.add_task()
+        if not qp:
+            self.add_stream(scales_speed)
+            self.drive(self.stream)
+
+    def add_task(self, clock=None):
+        """TaskPoseSource (on the simulator's time, or on a clock port)."""
+        self.task = self.add(
+            "task_pose",
+            TaskPoseSource(self.arm, self.q_task, self.s.task.waypoints, clock is not None),
+        )
+        if clock is not None:
+            self.builder.Connect(clock, self.task.GetInputPort("clock"))
+
+    def add_stream(self, scales_speed: bool = False):
+        """The CommandStream (vOTG + IK) whose pose target the method sets."""
+        votg = self.s.votg
+        plus = plus_params(self.s, self.method)
         if plus is not None and plus.never_freeze:
             # The path the feasibility step checks is the straight one: the groups must
             # arrive together to take it.
             votg = dc.replace(votg, synchronized=True)
         self.stream = self.add(
-            "command_stream", CommandStream(arm, q, votg, speed_scale_input=scales_speed)
+            "command_stream",
+            CommandStream(self.arm, self.q_task, votg, speed_scale_input=scales_speed),
         )
         self.command = self.stream.GetOutputPort("pose_command")
         self.desired_acceleration = self.stream.GetOutputPort("desired_acceleration")
-        self.drive(self.stream)
 
     def add_perception(self):
+        """The rendered camera, DepthSensor and the front end."""
         s, b = self.s, self.builder
         camera, intr, R_WC, p_WC = add_depth_camera(
             b, self.scene_graph, s.camera, name="rgbd_sensor"
@@ -265,6 +291,20 @@ class _Assembly:
         self.systems["rgbd_sensor"] = camera
         sensor = self.add("depth_sensor", DepthSensor(s.camera))
         b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+        self.add_front_end(
+            sensor.GetOutputPort("depth_image"),
+            sensor.GetOutputPort("capture_time"),
+            intr,
+            R_WC,
+            p_WC,
+        )
+
+    def add_front_end(self, depth_image, capture_time, intr, R_WC, p_WC, poll: float = 0.0):
+        """The extractor (and the tracker, if the method's plan says so) on a depth image
+        port and its capture time; obstacle_ports are what the method reads. poll > 0:
+        frames arrive when they arrive (over LCM); extractor and tracker check every poll
+        seconds for a new one."""
+        s, b = self.s, self.builder
         g = self.geometry
         # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
         # forearm, hand) of the largest primitive radius. The near filter of rvg-plus:
@@ -292,9 +332,13 @@ class _Assembly:
                 g.capsule_radii(),
                 links,
                 g.surface_distance if near else None,
+                poll=poll,
             ),
         )
-        b.Connect(sensor.GetOutputPort("depth_image"), self.extractor.GetInputPort("depth_image"))
+        if poll > 0.0:
+            b.Connect(capture_time, self.extractor.GetInputPort("capture_time"))
+            capture_time = self.extractor.GetOutputPort("frame_time")
+        b.Connect(depth_image, self.extractor.GetInputPort("depth_image"))
         b.Connect(self.state, self.extractor.GetInputPort("arm_state"))
         # What the method reads: the extractor's points, or the tracker's.
         self.obstacle_ports = {
@@ -303,11 +347,11 @@ class _Assembly:
         if plan.tracked:
             tracker = self.add(
                 "obstacle_tracker",
-                ObstacleTracker(s.front_end, s.reaction.num_points, s.camera.period),
+                ObstacleTracker(s.front_end, s.reaction.num_points, s.camera.period, poll),
             )
             for name in ("obstacle_points", "obstacle_found"):
                 b.Connect(self.extractor.GetOutputPort(name), tracker.GetInputPort(name))
-            b.Connect(sensor.GetOutputPort("capture_time"), tracker.GetInputPort("capture_time"))
+            b.Connect(capture_time, tracker.GetInputPort("capture_time"))
             self.obstacle_ports = {
                 "obstacle_points": tracker.GetOutputPort("points"),
                 "obstacle_found": tracker.GetOutputPort("used"),
@@ -335,10 +379,13 @@ class _Assembly:
         b.Connect(self.state, rvg.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), rvg.GetInputPort("task_pose"))
         b.Connect(self.command, rvg.GetInputPort("pose_command"))
-        b.Connect(rvg.GetOutputPort("pose_target"), self.stream.GetInputPort("pose_target"))
+        if getattr(self, "stream", None) is not None:
+            b.Connect(rvg.GetOutputPort("pose_target"), self.stream.GetInputPort("pose_target"))
+        return rvg
 
-    def add_qp(self, obstacle_velocity: bool):
-        """The QP peer between the perception and the controller."""
+    def add_qp(self, obstacle_velocity: bool, drive: bool = True):
+        """The QP peer between the perception and the controller (drive=False: its
+        desired state goes elsewhere, e.g. to a robot)."""
         s, b = self.s, self.builder
         plant = self.controller_plant
         tip = plant.GetFrameByName(self.model.tip_frame_name)
@@ -363,7 +410,9 @@ class _Assembly:
         b.Connect(self.state, qp.GetInputPort("arm_state"))
         b.Connect(self.task.get_output_port(), qp.GetInputPort("task_pose"))
         self.connect_obstacle(qp)
-        self.drive(qp)
+        if drive:
+            self.drive(qp)
+        self.qp = qp
         self.command = qp.GetOutputPort("pose_command")
         self.desired_acceleration = qp.GetOutputPort("desired_acceleration")
 

@@ -101,12 +101,15 @@ def contact_metrics(built: BuiltDiagram, logs, obstacle_clearance) -> dict:
     }
 
 
-def command_failures(logs) -> int:
+def command_failures(logs) -> int | None:
     """Failures of what turns the task into joint commands: the IK's (vOTG methods), or
-    the QP's infeasible solves, after which it braked (qp, qp-vel)."""
-    if "ik_status" in logs:
-        return int(logs["ik_status"][1][AnalyticIkStatus._fields.index("failures")].max())
-    return int(logs["qp_status"][1][QpStatus._fields.index("infeasible")].max())
+    the QP's infeasible solves, after which it braked (qp, qp-vel); None where the
+    commands came from elsewhere (the robot side of a real arm) or nothing was logged."""
+    for name, field in (("ik_status", AnalyticIkStatus), ("qp_status", QpStatus)):
+        if name in logs and logs[name][1].size:
+            column = "failures" if name == "ik_status" else "infeasible"
+            return int(logs[name][1][field._fields.index(column)].max())
+    return None
 
 
 def tip_deviation(arm, q: np.ndarray, task: np.ndarray, tips=None):

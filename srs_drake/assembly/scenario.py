@@ -12,6 +12,7 @@ import typing
 from pathlib import Path
 
 from srs_drake.core.checks import ParameterError
+from srs_drake.core.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.core.peer_settings import QpParams, StopOnlyConfig
@@ -103,6 +104,9 @@ class Scenario:
     # The perception front end every method but the paper's rvg shares (and the numbers
     # of rvg-plus's memory and near-filter fixes).
     front_end: FrontEndParams = dc.field(default_factory=FrontEndParams)
+    # On a real arm (srs-drake robot-sim / control): the LCM bus and the arm's driver.
+    lcm_url: str = DEFAULT_LCM_URL
+    driver: DriverConfig = dc.field(default_factory=DriverConfig)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
@@ -119,6 +123,7 @@ _SECTIONS = (
     "qp",
     "rvg_plus",
     "front_end",
+    "driver",
 )
 
 

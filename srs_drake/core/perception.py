@@ -55,6 +55,9 @@ class CameraConfig(Parameters):
     # Blind windows [[start, end], ...] (s): a frame captured in one reads no return at
     # every pixel (the obstacle hidden from the camera; a fault for tests and scenarios).
     blind: list[list[float]] = field(default_factory=list)
+    # On a real arm: the LCM channel of the camera's lcmt_image_array messages (depth as
+    # float metres or uint16 millimetres; intrinsics and pose are the fields above).
+    channel: str = "DRAKE_RGBD_CAMERA_IMAGES"
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""

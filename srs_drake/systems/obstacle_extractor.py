@@ -63,6 +63,11 @@ class ObstacleExtractor(LeafSystem):
     mesh arm) replaces those four capsules; surface_distance (a function of q and points
     giving their distances to the arm's collision geometry, ArmGeometry.surface_distance)
     is the exact test of the near self-filter (ExtractorParams.near_margin > 0).
+
+    With poll > 0 (frames that arrive when they arrive, over LCM from a camera of its
+    own) the extractor checks every poll seconds instead and processes each new frame
+    once, when its `capture_time` input changes; the `frame_time` output is the capture
+    time of the frame it processed last (for the tracker).
     """
 
     def __init__(
@@ -77,6 +82,7 @@ class ObstacleExtractor(LeafSystem):
         capsule_radii=None,
         link_capsules=None,
         surface_distance=None,
+        poll: float = 0.0,
     ):
         super().__init__()
         self._arm = arm
@@ -106,9 +112,15 @@ class ObstacleExtractor(LeafSystem):
             "depth_image", AbstractValue.Make(ImageDepth32F(intrinsics.width, intrinsics.height))
         )
         self._arm_state = self.DeclareVectorInputPort("arm_state", 14)
-        self.DeclarePeriodicDiscreteUpdateEvent(
-            float(self._camera.period), EXTRACTION_OFFSET, self._update
-        )
+        if poll > 0.0:
+            self._capture = self.DeclareVectorInputPort("capture_time", 1)
+            self._frame = self.DeclareDiscreteState(BasicVector([-np.inf]))
+            self.DeclarePeriodicDiscreteUpdateEvent(float(poll), 0.0, self._on_poll)
+            self.DeclareStateOutputPort("frame_time", self._frame)
+        else:
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                float(self._camera.period), EXTRACTION_OFFSET, self._update
+            )
         for port, group in (
             ("obstacle_points", "points"),
             ("obstacle_found", "found"),
@@ -165,6 +177,13 @@ class ObstacleExtractor(LeafSystem):
             self._k,
             exact,
         )
+
+    def _on_poll(self, context, discrete_state):
+        t = float(self._capture.Eval(context)[0])
+        if not np.isfinite(t) or t == context.get_discrete_state(self._frame)[0]:
+            return
+        discrete_state.get_mutable_vector(self._frame).SetFromVector([t])
+        self._update(context, discrete_state)
 
     @timed
     def _update(self, context, discrete_state):

@@ -37,9 +37,13 @@ class ObstacleTracker(LeafSystem):
 
     points (3 k): perceived or remembered; used (k): 1 where a point is perceived or
     remembered; remembered (k): 1 where it is remembered only; velocity (3 k, m/s).
+    It runs once per new capture_time: at the frame period after the extractor, or with
+    poll > 0 every poll seconds (a polling extractor's frame_time as capture_time).
     """
 
-    def __init__(self, params: FrontEndParams, num_points: int, frame_period: float):
+    def __init__(
+        self, params: FrontEndParams, num_points: int, frame_period: float, poll: float = 0.0
+    ):
         super().__init__()
         params.validate()
         self._p, self._k = params, int(num_points)
@@ -56,9 +60,11 @@ class ObstacleTracker(LeafSystem):
         self._points = self.DeclareVectorInputPort("obstacle_points", 3 * k)
         self._found = self.DeclareVectorInputPort("obstacle_found", k)
         self._time = self.DeclareVectorInputPort("capture_time", 1)
-        # After the extractor's update, before the event-triggered RVG's.
-        offset = 1.5 * EXTRACTION_OFFSET
-        self.DeclarePeriodicDiscreteUpdateEvent(float(frame_period), offset, self._update)
+        if poll > 0.0:  # half a poll after a polling extractor's (its frame_time in)
+            self.DeclarePeriodicDiscreteUpdateEvent(float(poll), 0.5 * poll, self._update)
+        else:  # after the extractor's update, before the event-triggered RVG's
+            offset = 1.5 * EXTRACTION_OFFSET
+            self.DeclarePeriodicDiscreteUpdateEvent(float(frame_period), offset, self._update)
         for name in ("points", "used", "remembered", "velocity"):
             self.DeclareStateOutputPort(name, self._groups[name])
 

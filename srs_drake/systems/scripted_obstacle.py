@@ -30,15 +30,21 @@ class ScriptedObstacle(LeafSystem):
     .. pydrake_system::
 
         name: ScriptedObstacle
+        input_ports:
+        - clock (with clock_input)
         output_ports:
         - geometry_pose
         - p_WO
 
-    p_WO is the centre of every obstacle (3 n), for logging and metrics.
+    p_WO is the centre of every obstacle (3 n), for logging and metrics. With
+    clock_input=True the paths follow an input port `clock` (1: the experiment's time,
+    e.g. ExperimentClock's) instead of the simulator's time.
     """
 
-    def __init__(self, scene_graph, obstacles, color=(0.9, 0.25, 0.2, 1.0)):
+    def __init__(self, scene_graph, obstacles, color=(0.9, 0.25, 0.2, 1.0), clock_input=False):
         super().__init__()
+        self._clock = self.DeclareVectorInputPort("clock", 1) if clock_input else None
+        time_ticket = self._clock.ticket() if clock_input else self.time_ticket()
         self._specs = tuple(obstacles)
         if not self._specs:
             raise ValueError("ScriptedObstacle needs at least one obstacle")
@@ -69,10 +75,10 @@ class ScriptedObstacle(LeafSystem):
             "geometry_pose",
             lambda: AbstractValue.Make(FramePoseVector()),
             self._calc_poses,
-            {self.time_ticket()},
+            {time_ticket},
         )
         self.DeclareVectorOutputPort(
-            "p_WO", 3 * len(self._specs), self._calc_centres, {self.time_ticket()}
+            "p_WO", 3 * len(self._specs), self._calc_centres, {time_ticket}
         )
 
     @property
@@ -87,12 +93,15 @@ class ScriptedObstacle(LeafSystem):
     def specs(self):
         return self._specs
 
+    def _time(self, context) -> float:
+        return context.get_time() if self._clock is None else float(self._clock.Eval(context)[0])
+
     def _calc_poses(self, context, output):
-        t = context.get_time()
+        t = self._time(context)
         poses = output.get_mutable_value()
         for spec, R, frame_id in zip(self._specs, self._rotations, self._frame_ids):
             poses.set_value(frame_id, RigidTransform(R, spec.position(t)))
 
     def _calc_centres(self, context, output):
-        t = context.get_time()
+        t = self._time(context)
         output.SetFromVector(np.concatenate([s.position(t) for s in self._specs]))

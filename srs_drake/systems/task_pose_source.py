@@ -11,20 +11,25 @@ from srs_drake.core.task_motion import TaskMotion
 class TaskPoseSource(LeafSystem):
     """The task pose of `q_task` moved by piecewise-linear offsets (core.task_motion: rows
     [t, dx, dy, dz, dpsi] shift the tip position and the arm angle), computed from the
-    time alone.
+    time alone: the simulator's, or with clock_input=True the input port `clock` (the
+    experiment's time on the robot side, ExperimentClock).
 
     .. pydrake_system::
 
         name: TaskPoseSource
+        input_ports:
+        - clock (with clock_input)
         output_ports:
         - task_pose
     """
 
-    def __init__(self, arm, q_task, waypoints=()):
+    def __init__(self, arm, q_task, waypoints=(), clock_input=False):
         super().__init__()
         self._motion = TaskMotion.from_configuration(arm, q_task, waypoints)
+        self._clock = self.DeclareVectorInputPort("clock", 1) if clock_input else None
+        ticket = self._clock.ticket() if clock_input else self.time_ticket()
         self.DeclareVectorOutputPort(
-            "task_pose", POSE_SIZE, self._calc, prerequisites_of_calc={self.time_ticket()}
+            "task_pose", POSE_SIZE, self._calc, prerequisites_of_calc={ticket}
         )
 
     @property
@@ -36,4 +41,5 @@ class TaskPoseSource(LeafSystem):
         return self._motion.pose(t)
 
     def _calc(self, context, output):
-        output.SetFromVector(pack_pose(*self._motion.pose(context.get_time())))
+        t = context.get_time() if self._clock is None else float(self._clock.Eval(context)[0])
+        output.SetFromVector(pack_pose(*self._motion.pose(t)))

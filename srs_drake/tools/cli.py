@@ -389,6 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     ).set_defaults(func=_cmd_analyze)
     _add_sweep(sub, overrides)
     _add_tune(sub)
+    _add_real_arm(sub, scenarios, overrides)
     diagram = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     _options(
         diagram, (("--out",), {"default": "diagrams", "metavar": "DIR", "help": "output folder"})
@@ -421,6 +422,77 @@ def _add_sweep(sub, overrides) -> None:
         (("--report-only",), {"action": "store_true", "help": "only rewrite the report"}),
         *overrides,
     ).set_defaults(func=_cmd_sweep)
+
+
+def _add_real_arm(sub, scenarios, overrides) -> None:
+    lcm = (("--lcm",), {"metavar": "URL", "help": "the LCM URL (default: the scenario's lcm_url)"})
+    duration = (
+        ("--duration",),
+        {"type": float, "metavar": "S", "help": "override the duration (s)"},
+    )
+    part = (("--part",), {"choices": ["camera", "perception"], "help": argparse.SUPPRESS})
+    robot = sub.add_parser(
+        "robot-sim",
+        help="play the robot over LCM: the arm, Drake's simulated iiwa driver, the camera",
+        description="Simulates the robot side of a real arm in real time: the arm's plant "
+        "behind Drake's SimIiwaDriver (IIWA_STATUS out, IIWA_COMMAND in), the depth camera's "
+        "compressed images, the scripted obstacle, which starts with the first command; "
+        "--duration counts from then. Writes OUT/NAME/metrics.json and log.npz (ground "
+        "truth, like run).",
+        epilog=f"{EXIT_CODES}, 3 no command arrived",
+    )
+    _options(
+        robot,
+        (("name",), {"metavar": "NAME", "help": "the scenario"}),
+        scenarios,
+        lcm,
+        (("--out",), {"default": "results", "metavar": "DIR", "help": "output folder"}),
+        duration,
+        (("--start-q",), {"metavar": "Q", "help": "start here (7 angles, rad; default q_task)"}),
+        (
+            ("--camera-outage",),
+            {"action": "append", "metavar": "START,LENGTH", "help": "stop the images (s)"},
+        ),
+        part,
+        *overrides,
+    ).set_defaults(func=_cmd_robot_sim)
+    control = sub.add_parser(
+        "control",
+        help="drive an arm over LCM (Drake's iiwa messages) with a depth camera",
+        description="The controller a user points at a real arm: IIWA_STATUS and the "
+        "camera's images in, IIWA_COMMAND out, in real time, with the scenario's method, "
+        "vOTG and IK and a safety layer (limits, per-step budget, status and camera "
+        "watchdogs). Perception runs in a process of its own. Prints its timing at the end.",
+        epilog=f"{EXIT_CODES}, 3 stopped by a watchdog (no status)",
+    )
+    _options(
+        control,
+        (("name",), {"metavar": "NAME", "help": "the scenario"}),
+        scenarios,
+        lcm,
+        duration,
+        (("--method",), {"metavar": "M", "help": "the method (default: the scenario's)"}),
+        (
+            ("--move-to-task",),
+            {"action": "store_true", "help": "move slowly to q_task first if far from it"},
+        ),
+        (("--out",), {"metavar": "DIR", "help": "also write OUT/NAME/control.json"}),
+        (("--json",), {"action": "store_true", "help": "print the metrics as JSON"}),
+        part,
+        *overrides,
+    ).set_defaults(func=_cmd_control)
+
+
+def _cmd_robot_sim(args) -> int:
+    from srs_drake.tools.real_arm import cmd_robot_sim
+
+    return cmd_robot_sim(args, args.argv)
+
+
+def _cmd_control(args) -> int:
+    from srs_drake.tools.real_arm import cmd_control
+
+    return cmd_control(args, args.argv)
 
 
 def _add_tune(sub) -> None:
@@ -461,7 +533,9 @@ def main(argv=None) -> int:
     from srs_drake.plant.arm_description import ModelError
     from srs_drake.tools.campaign.config import CampaignError
 
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except (ScenarioError, CampaignError, ParameterError, ModelError, MissingExtra) as e:

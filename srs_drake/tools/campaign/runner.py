@@ -51,12 +51,14 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
 
 
 def fingerprint(config: CampaignConfig) -> dict:
-    """What the rows depend on: the whole config but the number of runs, and the
-    sampler's version (a folder of rows drawn by another sampler is refused)."""
+    """What the rows depend on: the whole config but the number of runs and the keys only
+    a real arm reads (the LCM bus, the driver, the camera's channel), and the sampler's
+    version (a folder of rows drawn by another sampler is refused)."""
     d = dc.asdict(config)
     d.pop("runs")
-    d["scenario"].pop("source", None)
-    d["scenario"].pop("name", None)
+    for key in ("source", "name", "lcm_url", "driver"):
+        d["scenario"].pop(key, None)
+    d["scenario"]["camera"].pop("channel", None)
     d["sampler_version"] = SAMPLER_VERSION
     return d
 

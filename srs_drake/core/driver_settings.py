@@ -1,0 +1,42 @@
+"""The robot's side of a real arm: how the controller talks to its driver (the scenario's
+`driver` section and `lcm_url`). Drake's iiwa driver (and SimIiwaDriver, which plays it
+in `srs-drake robot-sim`) publishes IIWA_STATUS every status_period and takes
+IIWA_COMMAND: joint positions, and in position_and_torque mode a feed-forward torque
+added to its own gravity compensation and joint control."""
+
+from dataclasses import dataclass
+
+from srs_drake.core.checks import Parameters
+
+CONTROL_MODES = ("position", "position_and_torque")
+# LCM's default multicast group, on the loopback only (ttl=0).
+DEFAULT_LCM_URL = "udpm://239.241.129.92:20185?ttl=0"
+
+
+@dataclass
+class DriverConfig(Parameters):
+    """The arm's driver and the controller's safety margins."""
+
+    control_mode: str = "position"  # one of CONTROL_MODES
+    status_period: float = 0.005  # IIWA_STATUS period (s); commands go out at the same rate
+    # The controller refuses to start when a joint is farther than this from arm.q_task
+    # (rad), unless told to move there slowly first.
+    start_tolerance: float = 0.05
+    # How long the controller waits for the first IIWA_STATUS, and robot-sim for the first
+    # IIWA_COMMAND (s).
+    wait: float = 20.0
+    status_channel: str = "IIWA_STATUS"
+    command_channel: str = "IIWA_COMMAND"
+
+    def validate(self) -> None:
+        """ParameterError naming the field out of range."""
+        self.require(
+            self.control_mode in CONTROL_MODES,
+            "control_mode",
+            f"must be one of {', '.join(CONTROL_MODES)}, got {self.control_mode!r}",
+        )
+        for name in ("status_period", "start_tolerance", "wait"):
+            value = getattr(self, name)
+            self.require(value > 0.0, name, f"must be > 0, got {value}")
+        for name in ("status_channel", "command_channel"):
+            self.require(bool(getattr(self, name)), name, "must not be empty")

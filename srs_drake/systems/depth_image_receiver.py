@@ -1,0 +1,162 @@
+"""DepthImageReceiver: depth frames from LCM for the extractor, with a camera watchdog."""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import NamedTuple
+
+import numpy as np
+from drake import lcmt_image_array
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.sensors import ImageDepth32F
+
+from srs_drake.core.perception import CameraConfig
+from srs_drake.plant.lcm_messages import MessageError, decode_depth
+
+_log = logging.getLogger("srs_drake")
+
+# The camera watchdog: no frame for this many camera periods is an outage.
+STALE_PERIODS = 3
+
+
+class ReceiverStatus(NamedTuple):
+    """The fields of the receiver's status port, in port order."""
+
+    frames: float  # frames received and decoded
+    bad_frames: float  # frames that could not be used (one warning each kind)
+    stale: float  # 1 while the stream is out (no frame for STALE_PERIODS periods)
+    outages: float  # outages so far
+
+
+class DepthImageReceiver(LeafSystem):
+    """Takes the newest lcmt_image_array (from an LcmSubscriberSystem, Python messages)
+    every `poll` seconds and, for each new frame (a new header.utime), decodes its depth
+    image (lcm_messages.decode_depth: float metres or uint16 millimetres, zlib or raw) and
+    holds it with its capture time. The capture time is header.utime mapped onto this
+    process's clock by the smallest (arrival - utime) seen so far, so ages and velocities
+    downstream are right whatever clock the camera stamps with.
+
+    The camera watchdog: when no frame has arrived for STALE_PERIODS camera periods the
+    output becomes a blank frame (every pixel "no return": nothing to react to), `stale`
+    is 1 and one warning line names the outage; the next frame ends it (one line).
+
+    .. pydrake_system::
+
+        name: DepthImageReceiver
+        input_ports:
+        - lcmt_image_array
+        output_ports:
+        - depth_image
+        - capture_time
+        - status
+    """
+
+    def __init__(self, camera: CameraConfig, poll: float = 1e-3, channel: str = ""):
+        super().__init__()
+        self._cfg = camera
+        self._w, self._h = int(camera.width), int(camera.height)
+        self._channel = channel
+        self._msg = self.DeclareAbstractInputPort(
+            "lcmt_image_array", AbstractValue.Make(lcmt_image_array())
+        )
+        # Small discrete state only: an abstract state holding the image would be copied
+        # at every poll. The decoded image of the frame in `utime` is a memo (it can be
+        # decoded again from the input at any time).
+        self._s = self.DeclareDiscreteState(BasicVector(_initial()))
+        self._memo: tuple[float, np.ndarray] | None = None
+        self._warned: set[str] = set()
+        self.DeclarePeriodicDiscreteUpdateEvent(poll, 0.0, self._update)
+        deps = {self.discrete_state_ticket(self._s)}
+        self.DeclareAbstractOutputPort(
+            "depth_image",
+            lambda: AbstractValue.Make(ImageDepth32F(self._w, self._h)),
+            self._calc_image,
+            deps | {self._msg.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "capture_time", 1, lambda c, o: o.SetFromVector([self._get(c)["time"]]), deps
+        )
+        self.DeclareVectorOutputPort(
+            "status",
+            len(ReceiverStatus._fields),
+            lambda c, o: o.SetFromVector([self._get(c)[f] for f in ReceiverStatus._fields]),
+            deps,
+        )
+
+    def _get(self, context) -> dict:
+        return dict(zip(_STATE, context.get_discrete_state(self._s).value()))
+
+    def _decode(self, msg) -> np.ndarray:
+        if self._memo is None or self._memo[0] != msg.header.utime:
+            self._memo = (msg.header.utime, decode_depth(msg, self._w, self._h))
+        return self._memo[1]
+
+    def _update(self, context, discrete_state):
+        x = self._get(context)
+        old = dict(x)
+        t = context.get_time()
+        msg = self._msg.Eval(context)
+        utime = float(msg.header.utime)
+        if msg.num_images > 0 and utime != x["utime"]:
+            x["utime"], x["arrival"] = utime, t
+            try:
+                self._decode(msg)
+            except MessageError as e:
+                kind = " ".join(str(e).split(" ", 3)[:3])
+                if kind not in self._warned:
+                    self._warned.add(kind)
+                    _log.warning("camera %s: %s; frame not used", self._channel, e)
+                x["bad_frames"] += 1
+                x["good"] = 0.0
+            else:
+                x["offset"] = min(x["offset"], t - utime * 1e-6)
+                x["time"] = utime * 1e-6 + x["offset"]
+                x["frames"] += 1
+                x["good"] = 1.0
+                if x["stale"]:
+                    _log.warning(
+                        "camera %s: depth frames again at t=%.3f s; reacting", self._channel, t
+                    )
+                    x["stale"] = 0.0
+        silent = t - x["arrival"]
+        if not x["stale"] and silent > STALE_PERIODS * self._cfg.period + 1e-9:
+            since = "since the start" if x["frames"] == 0 else f"for {silent:.3f} s"
+            _log.warning(
+                "camera %s: no depth frame %s (%d camera periods): holding the task pose, "
+                "not reacting",
+                self._channel,
+                since,
+                STALE_PERIODS,
+            )
+            x["stale"], x["outages"] = 1.0, x["outages"] + 1
+        if x != old:
+            discrete_state.get_mutable_vector(self._s).SetFromVector([x[k] for k in _STATE])
+
+    def _calc_image(self, context, output):
+        x = self._get(context)
+        data = np.asarray(output.get_mutable_value().mutable_data)[:, :, 0]
+        data[:] = 0.0
+        if x["stale"] or not x["good"]:
+            return
+        msg = self._msg.Eval(context)
+        if float(msg.header.utime) == x["utime"]:
+            try:
+                data[:] = self._decode(msg)
+            except MessageError:
+                pass
+        elif self._memo is not None and self._memo[0] == x["utime"]:
+            data[:] = self._memo[1]
+
+
+# The discrete state, in order: the frame held (its utime, arrival time and capture time on
+# this clock, whether it decoded), the clock offset, and ReceiverStatus' counts.
+_STATE = ("utime", "arrival", "time", "good", "offset", *ReceiverStatus._fields)
+
+
+def _initial() -> list[float]:
+    x = dict.fromkeys(_STATE, 0.0)
+    # No frame yet (utime -1); the start counts as an arrival for the watchdog.
+    x.update(utime=-1.0, time=-math.inf, offset=math.inf)
+    return [x[k] for k in _STATE]

@@ -1,0 +1,227 @@
+"""`srs-drake robot-sim` and `srs-drake control`: the two commands of a real arm.
+
+Each starts its second process itself (robot-sim its camera, control its perception; see
+assembly.hardware) as `python -m srs_drake.tools.cli COMMAND ... --part NAME`, a child
+that dies with its parent (Linux PR_SET_PDEATHSIG) and is ended when the parent ends.
+The parent starts its real-time loop only once the child has built and warmed up its
+diagram (it says "ready" on its stdout), so that no one-time cost competes with the loop.
+The 1 kHz loops run in the SCHED_FIFO class where permitted (assembly.hardware
+.realtime_priority); the children in the normal class (a FIFO camera rendering for 15 ms
+at a time starves the kernel's network work, and status messages are lost).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import math
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from srs_drake.tools.outputs import write_json
+
+EXIT_REFUSED, EXIT_STOPPED = 2, 3
+READY = "ready"
+
+
+def _die_with_parent() -> None:
+    """The child ends when its parent does, however the parent ends (Linux)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _start_child(argv: list[str], part: str, timeout: float) -> subprocess.Popen:
+    """The child process, once it is ready (RealArmError if it is not within timeout)."""
+    from srs_drake.assembly.hardware import RealArmError
+
+    cmd = [sys.executable, "-m", "srs_drake.tools.cli", *argv, "--part", part]
+    child = subprocess.Popen(cmd, preexec_fn=_die_with_parent, stdout=subprocess.PIPE, text=True)
+    ready, _, _ = select.select([child.stdout], [], [], timeout)
+    if not ready or child.stdout.readline().strip() != READY:
+        _end_child(child)
+        raise RealArmError(f"the {part} process did not start within {timeout:g} s", 3)
+    return child
+
+
+def _say_ready() -> None:
+    print(READY, flush=True)
+
+
+_ENDED = []
+
+
+def _end_on_sigterm():
+    """A stop function for realtime_simulator: "ended" once SIGTERM came (the parent
+    ends its child this way), so that the simulation stops between steps."""
+    signal.signal(signal.SIGTERM, lambda *_: _ENDED.append(True))
+    return lambda root: "ended" if _ENDED else ""
+
+
+def _end_child(child: subprocess.Popen | None) -> None:
+    if child is None or child.poll() is not None:
+        return
+    child.terminate()
+    try:
+        child.wait(5.0)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+
+
+def _quiet_logging() -> None:
+    """Warnings as one line each on stderr, no logger names or tracebacks."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    log = logging.getLogger("srs_drake")
+    log.handlers[:] = [handler]
+    log.propagate = False
+    log.setLevel(logging.INFO)
+
+
+def _scenario(args):
+    from srs_drake.assembly.diagram import check_arm
+    from srs_drake.assembly.scenario import (
+        Overrides,
+        ScenarioError,
+        load_scenarios,
+        resolve_scenarios_path,
+    )
+
+    path = resolve_scenarios_path(args.scenarios)
+    scenarios = load_scenarios(path, Overrides(list(args.set or []), args.scenario_text))
+    if args.name not in scenarios:
+        raise ScenarioError(f"{path}: no scenario named {args.name!r}; it has {sorted(scenarios)}")
+    s = scenarios[args.name]
+    if args.lcm is not None:
+        s.lcm_url = args.lcm
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ScenarioError(f"--duration must be > 0, got {args.duration}")
+        s.duration = args.duration
+    check_arm(s)
+    return s
+
+
+def _floats(text: str, n: int | None, what: str) -> list[float]:
+    from srs_drake.assembly.scenario import ScenarioError
+
+    try:
+        values = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        values = []
+    if not values or (n is not None and len(values) != n) or not all(map(math.isfinite, values)):
+        count = f"{n} " if n else ""
+        raise ScenarioError(f"{what} must be {count}finite numbers, got {text!r}")
+    return values
+
+
+def cmd_robot_sim(args, argv: list[str]) -> int:
+    from srs_drake.assembly import hardware
+
+    _quiet_logging()
+    s = _scenario(args)
+    q_start = _floats(args.start_q, 7, "--start-q") if args.start_q else None
+    outages = []
+    for text in args.camera_outage or []:
+        a, b = _floats(text, 2, "--camera-outage")
+        outages.append((a, a + b))
+    if args.part == "camera":
+        hardware.warm_up(lambda lcm: hardware.build_camera(s, lcm, outages))
+        built = hardware.build_camera(s, hardware.make_lcm(s.lcm_url), outages)
+        sim = hardware.realtime_simulator(built, _end_on_sigterm())
+        _say_ready()
+        sim.ResetStatistics()  # real time from now
+        t0 = time.perf_counter()
+        try:
+            sim.AdvanceTo(s.driver.wait + s.duration + 5.0)
+        finally:
+            status = (
+                built.systems["depth_image_publisher"]
+                .GetOutputPort("status")
+                .Eval(
+                    built.systems["depth_image_publisher"].GetMyContextFromRoot(sim.get_context())
+                )
+            )
+            wall = time.perf_counter() - t0
+            print(
+                f"robot-sim camera: {int(status[0])} frames published, {int(status[1])} "
+                f"withheld; real-time rate {sim.get_context().get_time() / wall:.3f}",
+                file=sys.stderr,
+            )
+        return 0
+    child = None
+    try:
+        child = _start_child(argv, "camera", s.driver.wait)
+        built, logs, metrics = hardware.run_robot_sim(s, s.duration, q_start)
+    except hardware.RealArmError as e:
+        print(str(e), file=sys.stderr)
+        return e.exit_code
+    finally:
+        _end_child(child)
+    folder = Path(args.out) / s.name
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / "metrics.json", metrics, s)
+    arrays = {}
+    for name, (t, data) in logs.items():
+        arrays[f"{name}_t"], arrays[name] = t, data
+    np.savez_compressed(folder / "log.npz", **arrays)
+    print(
+        f"robot-sim {s.name}: min clearance {metrics['min_clearance_m'] * 100:+.1f} cm"
+        f"{' (collided with ' + metrics['collided_with'] + ')' if metrics['collided'] else ''}"
+        f", tip deviation {metrics['max_tip_position_deviation_m'] * 1e3:.1f} mm, "
+        f"commands {metrics['command_rate']:.1%} of nominal; wrote {folder}"
+    )
+    return 0
+
+
+def cmd_control(args, argv: list[str]) -> int:
+    from srs_drake.assembly import hardware
+    from srs_drake.assembly.diagram import PLANS
+
+    _quiet_logging()
+    s = _scenario(args)
+    method = args.method or s.method
+    hardware.check_control_method(method)
+    if args.part == "perception":
+        try:
+            hardware.run_perception(
+                s, method, s.driver.wait + s.duration + 5.0, _say_ready, _end_on_sigterm()
+            )
+        except hardware.RealArmError as e:
+            print(str(e), file=sys.stderr)
+            return e.exit_code
+        return 0
+    child, code, logs = None, 0, None
+    try:
+        if PLANS[method].perceives:
+            child = _start_child(argv, "perception", s.driver.wait)
+        metrics, _, logs = hardware.run_control(s, method, s.duration, args.move_to_task)
+    except hardware.RealArmError as e:
+        print(str(e), file=sys.stderr)
+        metrics, code = getattr(e, "metrics", None), e.exit_code
+    finally:
+        _end_child(child)
+    if metrics is not None:
+        print(hardware.format_timing(metrics["timing"]))
+        metrics = dict(metrics, scenario=s.name, exit_code=code)
+        if args.out:
+            folder = Path(args.out) / s.name
+            folder.mkdir(parents=True, exist_ok=True)
+            write_json(folder / "control.json", metrics, s)
+            if logs:
+                arrays = {}
+                for name, (t, data) in logs.items():
+                    arrays[f"{name}_t"], arrays[name] = t, data
+                np.savez_compressed(folder / "control_log.npz", **arrays)
+        if args.json:
+            print(json.dumps(metrics, default=str))
+    return code

@@ -1,0 +1,251 @@
+"""`srs-drake robot-sim` and `srs-drake control` as separate processes over UDP multicast
+(each test on its own port), in real time: the elbow experiment against `run`, the
+faults, and the paper's four experiments. Marked `realtime`: they need the machine's
+cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from drake import lcmt_iiwa_command
+from pydrake.lcm import DrakeLcm
+
+pytestmark = pytest.mark.realtime
+
+PERIOD = 0.005  # the driver's status period (the scenarios' default)
+_PORTS = iter(range(20420, 20500))
+
+
+def _cli(*args) -> list[str]:
+    return [sys.executable, "-m", "srs_drake.tools.cli", *map(str, args)]
+
+
+class Wire:
+    """A third process's view of the wire: every IIWA_COMMAND as it is published."""
+
+    def __init__(self, url: str):
+        self.commands: list[lcmt_iiwa_command] = []
+        self._lcm = DrakeLcm(url)
+        self._lcm.Subscribe(
+            "IIWA_COMMAND", lambda d: self.commands.append(lcmt_iiwa_command.decode(d))
+        )
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop:
+            self._lcm.HandleSubscriptions(10)
+
+    def close(self):
+        self._stop = True
+        self._thread.join(2.0)
+
+
+class Pair:
+    """robot-sim and control on one scenario; their exit codes, output and metrics."""
+
+    def __init__(self, tmp: Path, name: str, robot=(), control=(), kill_robot_after=None):
+        self.url = f"udpm://239.241.129.92:{next(_PORTS)}?ttl=0"
+        self.tmp = tmp
+        wire = Wire(self.url)
+        common = ["--lcm", self.url]
+        robot_p = subprocess.Popen(
+            _cli("robot-sim", name, *common, "--out", tmp / "robot", *robot),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        control_p = subprocess.Popen(
+            _cli("control", name, *common, "--out", tmp / "control", *control),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            if kill_robot_after is not None:
+                end = time.monotonic() + 90
+                while not wire.commands and time.monotonic() < end:
+                    time.sleep(0.05)
+                time.sleep(kill_robot_after)
+                robot_p.kill()
+            self.control_out, self.control_err = control_p.communicate(timeout=150)
+            self.robot_out, self.robot_err = robot_p.communicate(timeout=60)
+        finally:
+            for p in (control_p, robot_p):
+                if p.poll() is None:
+                    p.kill()
+            wire.close()
+        self.control_code, self.robot_code = control_p.returncode, robot_p.returncode
+        self.commands = wire.commands
+        self.name = name
+
+    def control_metrics(self) -> dict:
+        return json.loads((self.tmp / "control" / self.name / "control.json").read_text())
+
+    def robot_metrics(self) -> dict:
+        return json.loads((self.tmp / "robot" / self.name / "metrics.json").read_text())
+
+    def control_log(self):
+        return np.load(self.tmp / "control" / self.name / "control_log.npz")
+
+    def robot_log(self):
+        return np.load(self.tmp / "robot" / self.name / "log.npz")
+
+    def explain(self) -> str:
+        return f"control stderr:\n{self.control_err}\nrobot stderr:\n{self.robot_err}"
+
+
+def _simulated(name: str, method: str) -> dict:
+    from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
+    from srs_drake.assembly.simulate import run_method
+
+    s = load_scenarios(resolve_scenarios_path(None))[name]
+    return run_method(s, method)[2]
+
+
+def _check_wire(commands, arm_limits):
+    lo, hi, vmax, amax = arm_limits
+    q = np.array([c.joint_position for c in commands])
+    t = np.array([c.utime for c in commands]) * 1e-6
+    assert np.all(np.isfinite(q))
+    assert np.all((q >= lo) & (q <= hi))
+    dt = np.diff(t)
+    assert np.all(dt > 0)
+    v = np.diff(q, axis=0) / dt[:, None]
+    assert np.all(np.abs(v) <= vmax * (1 + 1e-6))
+    regular = np.isclose(dt[1:], PERIOD) & np.isclose(dt[:-1], PERIOD)
+    a = np.diff(v, axis=0)[regular] / PERIOD
+    assert np.all(np.abs(a) <= amax * (1 + 1e-6))
+
+
+def _arm_limits():
+    from pydrake.systems.framework import DiagramBuilder
+
+    from srs_drake.assembly.diagram import DiagramAssembly
+    from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
+
+    s = load_scenarios(resolve_scenarios_path(None))["elbow"]
+    a = DiagramAssembly(s, "none", 1e-3)
+    b = DiagramBuilder()
+    a.add_plant(b)
+    b.Build()
+    arm = a.arm
+    return s, (arm.q_lower, arm.q_upper, arm.velocity_limits, arm.acceleration_limits)
+
+
+def test_elbow_through_two_processes_matches_run(tmp_path):
+    """The must-show run: no collision, clearance within 3 cm of `run elbow`, status and
+    command rates >= 95 % of nominal, the control loop's p99 lateness <= 1 ms, and every
+    command on the wire within the limits and the budget."""
+    pair = Pair(tmp_path, "elbow")
+    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+    robot, control = pair.robot_metrics(), pair.control_metrics()
+    reference = _simulated("elbow", "rvg")
+    assert not robot["collided"], robot
+    assert abs(robot["min_clearance_m"] - reference["min_clearance_m"]) <= 0.03, (
+        robot["min_clearance_m"],
+        reference["min_clearance_m"],
+    )
+    timing = control["timing"]
+    assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing
+    assert robot["command_rate"] >= 0.95, robot
+    assert timing["tick_lateness_p99_ms"] <= 1.0, timing
+    assert "control timing: tick lateness" in pair.control_out
+    _check_wire(pair.commands, _arm_limits()[1])
+
+
+def test_robot_killed_mid_run_stops_control_with_code_3(tmp_path):
+    pair = Pair(tmp_path, "elbow", kill_robot_after=2.0)
+    assert pair.control_code == 3, pair.explain()
+    assert "Traceback" not in pair.control_err
+    mine = [line for line in pair.control_err.splitlines() if line.startswith("control:")]
+    assert len(mine) == 1 and "no IIWA_STATUS for" in mine[0], pair.control_err
+    m = pair.control_metrics()
+    assert m["stage"] == "stopped"
+    # Stopped within 3 status periods of the last status (and the 1 ms tick that saw it).
+    assert m["silence_s"] <= 3 * PERIOD + 0.002, m
+
+
+def test_camera_outage_holds_the_task_and_reacting_resumes(tmp_path):
+    """No depth frame from 1.0 to 2.0 s (the obstacle approaching): while the stream is out
+    the pose target is the task pose and the arm does not react; after it, it reacts."""
+    pair = Pair(tmp_path, "elbow", robot=["--camera-outage", "1.0,1.0"])
+    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+    assert "no depth frame for" in pair.control_err and "depth frames again" in pair.control_err
+    log = pair.control_log()
+    t, reacting = log["reacting_t"], log["reacting"][0]
+    during = (t > 1.0 + 0.2) & (t < 2.0)  # 3 camera periods to notice, the link
+    assert during.any() and not reacting[during].any()
+    assert reacting[t > 2.3].all()
+    tp, target = log["pose_target_t"], log["pose_target"]
+    robot = pair.robot_log()
+    tr, task = robot["task_pose_t"], robot["task_pose"]
+    inside = (tp > 1.0 + 0.2) & (tp < 2.0)
+    task_at = np.stack([np.interp(tp[inside], tr, row) for row in task])
+    assert np.allclose(target[:, inside], task_at, atol=1e-6)
+    # No motion beyond the task during the outage: the arm only goes back to it (its
+    # distance from q_task never grows) and is there before the frames return.
+    tq, x = robot["arm_state_t"], robot["arm_state"]
+    q_task = np.asarray(_arm_limits()[0].arm.q_task)
+    still = (tq > 1.2) & (tq < 2.0)
+    away = np.abs(x[:7, still] - q_task[:, None]).max(axis=0)
+    assert np.all(away <= away[0] + 1e-3) and away[-1] < 0.01, away
+    # And it reacts after: the arm moves away from its task again.
+    assert np.abs(x[:7, tq > 2.8] - q_task[:, None]).max() > 0.1
+
+
+def test_start_far_from_the_task_is_refused_and_nothing_is_sent(tmp_path):
+    s, _ = _arm_limits()
+    q = np.asarray(s.arm.q_task, float)
+    q[1] += 0.3
+    start = ",".join(f"{x:.4f}" for x in q)
+    pair = Pair(tmp_path, "elbow", robot=["--start-q", start, "--set", "driver.wait=8"], control=[])
+    assert pair.control_code == 2, pair.explain()
+    assert "Traceback" not in pair.control_err
+    lines = [line for line in pair.control_err.splitlines() if line.startswith("control:")]
+    assert len(lines) == 1 and "0.300 rad from arm.q_task at joint 2" in lines[0], lines
+    assert not pair.commands
+    assert pair.robot_code == 3 and "no IIWA_COMMAND" in pair.robot_err
+
+
+def test_moving_to_the_task_first_keeps_every_command_within_the_budget(tmp_path):
+    """Told to move there first, control approaches q_task at a quarter of the budget;
+    a third listener checks every published command against the limits."""
+    s, limits = _arm_limits()
+    q = np.asarray(s.arm.q_task, float)
+    q[1] += 0.3
+    q[3] -= 0.2
+    start = ",".join(f"{x:.4f}" for x in q)
+    pair = Pair(
+        tmp_path,
+        "elbow",
+        robot=["--start-q", start, "--duration", "4"],
+        control=["--move-to-task", "--duration", "4", "--method", "none"],
+    )
+    assert pair.control_code == 0, pair.explain()
+    assert len(pair.commands) > 500
+    _check_wire(pair.commands, limits)
+    assert pair.control_metrics()["limited_steps"] > 100
+    final = pair.robot_log()["arm_state"][:7, -1]
+    assert np.abs(final - np.asarray(s.arm.q_task)).max() < 0.01
+
+
+@pytest.mark.parametrize("name", ["tip", "wrist", "elbow", "minor-risk"])
+def test_paper_experiments_through_two_processes(tmp_path, name):
+    """Each avoids the obstacle and gains at least 3 cm over its baseline (no avoidance),
+    both through the two processes."""
+    avoid = Pair(tmp_path / "avoid", name)
+    assert avoid.control_code == 0 and avoid.robot_code == 0, avoid.explain()
+    base = Pair(tmp_path / "base", name, control=["--method", "none"])
+    assert base.control_code == 0 and base.robot_code == 0, base.explain()
+    a, b = avoid.robot_metrics(), base.robot_metrics()
+    assert "obstacle" not in a["collided_with"], a
+    assert a["min_clearance_m"] - b["min_clearance_m"] >= 0.03, (a, b)

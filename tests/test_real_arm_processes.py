@@ -207,7 +207,9 @@ def test_start_far_from_the_task_is_refused_and_nothing_is_sent(tmp_path):
     q = np.asarray(s.arm.q_task, float)
     q[1] += 0.3
     start = ",".join(f"{x:.4f}" for x in q)
-    pair = Pair(tmp_path, "elbow", robot=["--start-q", start, "--set", "driver.wait=8"], control=[])
+    pair = Pair(
+        tmp_path, "elbow", robot=["--start-q", start, "--set", "driver.wait=25"], control=[]
+    )
     assert pair.control_code == 2, pair.explain()
     assert "Traceback" not in pair.control_err
     lines = [line for line in pair.control_err.splitlines() if line.startswith("control:")]
@@ -249,3 +251,19 @@ def test_paper_experiments_through_two_processes(tmp_path, name):
     a, b = avoid.robot_metrics(), base.robot_metrics()
     assert "obstacle" not in a["collided_with"], a
     assert a["min_clearance_m"] - b["min_clearance_m"] >= 0.03, (a, b)
+
+
+@pytest.mark.parametrize("method", ["rvg-plus", "qp-vel"])
+def test_the_other_methods_through_two_processes(tmp_path, method):
+    """rvg-plus and the QP peer (its solves in the perception process) run the same way,
+    with the command loop on time and every command within the budget; rvg-plus avoids
+    the elbow experiment. (The QP peer's clearance through the processes, -3 to +2 cm
+    against +5.4 cm simulated, is reported in the README, not asserted.)"""
+    pair = Pair(tmp_path, "elbow", control=["--method", method])
+    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+    robot, timing = pair.robot_metrics(), pair.control_metrics()["timing"]
+    if method == "rvg-plus":
+        assert not robot["collided"], robot
+    assert timing["tick_lateness_p99_ms"] <= 1.0, timing
+    assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing
+    _check_wire(pair.commands, _arm_limits()[1])

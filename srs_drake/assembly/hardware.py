@@ -15,18 +15,21 @@ Robot side (`srs-drake robot-sim`; on hardware, Drake's iiwa driver and the came
 Controller side (`srs-drake control`; the same code on a simulated and a real robot):
   command     CommandSafety (IIWA_STATUS in, the limited IIWA_COMMAND out, the status
               watchdog), the task, and the method's 1 kHz part: the CommandStream (vOTG +
-              IK) following ReactionGate's pose target, or the QP peer on the obstacle
-              points; optionally the impedance law's torque (less gravity, which the
-              driver compensates) as the feed-forward. It publishes its pose command.
+              IK) following ReactionGate's pose target, or the QP peer's joint command
+              (solved in the perception process: a solve takes 1-50 ms); optionally the
+              impedance law's torque (less gravity, which the driver compensates) as the
+              feed-forward. It publishes its pose command.
   perception  DepthImageReceiver (the camera watchdog), the front end (extractor, and
-              the tracker where the method uses it) and the RVG, on the status' arm state
-              and the command process's pose command; it publishes the reaction (pose
-              target, obstacle points) for ReactionGate. A process of its own so that the
-              command loop never waits for an image (the paper's split).
+              the tracker where the method uses it) and the RVG (or the QP peer), on the
+              status' arm state and the command process's pose command; it publishes
+              the reaction (pose target, obstacle points, the QP's joint command) for
+              ReactionGate. A process of its own so that the command loop never waits
+              for an image (the paper's split).
 Every process runs in real time (Simulator target rate 1) and with periodic events, so
 the diagram never skips ahead. The perception process's extractor and tracker look for a
 new frame every FRAME_POLL and process each once, as it arrives. The 1 kHz loops run in
-the SCHED_FIFO class where the system permits (realtime_priority), the camera below them.
+the SCHED_FIFO class where the system permits (realtime_priority); the camera and
+perception in the normal class.
 """
 
 from __future__ import annotations
@@ -116,9 +119,10 @@ class RealArmError(RuntimeError):
         self.exit_code = exit_code
 
 
-def reaction_fields(k: int) -> dict[str, int]:
-    """The vector the perception process sends (k obstacle points)."""
-    return {
+def reaction_fields(k: int, qp: bool = False) -> dict[str, int]:
+    """The vector the perception process sends (k obstacle points; the QP peer's joint
+    command too)."""
+    fields = {
         "pose_target": POSE_SIZE,
         "camera_stale": 1,
         "obstacle_points": 3 * k,
@@ -126,6 +130,9 @@ def reaction_fields(k: int) -> dict[str, int]:
         "obstacle_remembered": k,
         "obstacle_velocity": 3 * k,
     }
+    if qp:
+        fields.update(desired_state=14, desired_acceleration=7)
+    return fields
 
 
 def check_control_method(method: str) -> None:
@@ -314,7 +321,9 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     _status_state(a, lcm)
     c = s.camera
     images = _subscribe(a, "image_subscriber", c.channel, lcmt_image_array, lcm)
-    receiver = a.add("depth_image_receiver", DepthImageReceiver(c, FRAME_POLL, c.channel))
+    receiver = a.add(
+        "depth_image_receiver", DepthImageReceiver(c, FRAME_POLL, c.channel, wall_clock=True)
+    )
     b.Connect(images.get_output_port(), receiver.GetInputPort("lcmt_image_array"))
     intr = CameraIntrinsics.from_fov_y(c.width, c.height, c.fov_y)
     p_WC = np.asarray(c.position, float)
@@ -336,10 +345,17 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     b.Connect(pose_sub.get_output_port(), link.GetInputPort("lcmt_scope"))
     a.command = link.GetOutputPort("pose_command")
     k = s.reaction.num_points
-    fields = reaction_fields(k)
+    plan = PLANS[method]
+    fields = reaction_fields(k, plan.qp)
     sender = a.add("reaction_sender", VectorMessageSender(fields))
     ports = dict(a.obstacle_ports)
-    if PLANS[method].reacts:
+    if plan.qp:  # its solves take 1-50 ms: here, not in the 1 kHz loop
+        a.controller_plant = make_controller_plant(a.model)
+        a.add_qp(plan.obstacle_velocity, drive=False)
+        for name in ("desired_state", "desired_acceleration"):
+            ports[name] = a.qp.GetOutputPort(name)
+        ports["pose_target"] = a.task.get_output_port()
+    elif plan.reacts:
         rvg = a.add_reaction()
         ports["pose_target"] = rvg.GetOutputPort("pose_target")
         a.log("reaction", rvg.GetOutputPort("reaction"))
@@ -397,16 +413,21 @@ def build_command(
     a.controller_plant = make_controller_plant(a.model)
     if plan.perceives:
         k = s.reaction.num_points
-        fields = reaction_fields(k)
+        fields = reaction_fields(k, plan.qp)
         initial = np.zeros(sum(fields.values()))
         initial[:POSE_SIZE] = pack_pose(*a.task.pose(0.0))
         sub = _subscribe(a, "reaction_subscriber", REACTION_CHANNEL, lcmt_scope, lcm)
         poll = min(REACTION_PERIOD, d.status_period)
         link = a.add("reaction_link", VectorMessageReceiver(fields, initial, poll))
         b.Connect(sub.get_output_port(), link.GetInputPort("lcmt_scope"))
-        gate = a.add("reaction_gate", ReactionGate(k, LINK_TIMEOUT_PERIODS * s.camera.period, poll))
+        hold = np.concatenate([a.q_task, np.zeros(7)]) if plan.qp else None
+        timeout = LINK_TIMEOUT_PERIODS * s.camera.period
+        gate = a.add("reaction_gate", ReactionGate(k, timeout, poll, hold))
         b.Connect(a.task.get_output_port(), gate.GetInputPort("task_pose"))
-        for name in ("pose_target", "obstacle_found", "camera_stale", "age"):
+        names = ["pose_target", "obstacle_found", "camera_stale", "age"]
+        if plan.qp:
+            names += ["desired_state", "desired_acceleration"]
+        for name in names:
             b.Connect(link.GetOutputPort(name), gate.GetInputPort(name))
         a.obstacle_ports = {
             "obstacle_points": link.GetOutputPort("obstacle_points"),
@@ -422,10 +443,10 @@ def build_command(
         a.log("obstacle_found", gate.GetOutputPort("obstacle_found"), d.status_period)
     else:
         target = a.task.get_output_port()
-    if plan.qp:
-        a.add_qp(plan.obstacle_velocity, drive=False)
-        source = a.qp
-        a.log("qp_status", source.GetOutputPort("status"))
+    if plan.qp:  # the QP runs in the perception process; its joint command comes here
+        source = gate
+        a.command = gate.GetOutputPort("pose_target")
+        a.desired_acceleration = gate.GetOutputPort("desired_acceleration")
     else:
         a.add_stream()
         b.Connect(target, a.stream.GetInputPort("pose_target"))

@@ -24,7 +24,7 @@ class DriverConfig(Parameters):
     start_tolerance: float = 0.05
     # How long the controller waits for the first IIWA_STATUS, and robot-sim for the first
     # IIWA_COMMAND (s).
-    wait: float = 20.0
+    wait: float = 60.0
     status_channel: str = "IIWA_STATUS"
     command_channel: str = "IIWA_COMMAND"
 

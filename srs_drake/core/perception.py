@@ -267,15 +267,27 @@ def self_filter(
     frontier = p_W[keep]
     r2 = params.link_distance**2
     while candidate.size and frontier.shape[0]:
-        c = p_W[candidate]
-        near = np.zeros(candidate.size, bool)
-        for start in range(0, frontier.shape[0], 512):  # bounded memory
-            f = frontier[start : start + 512]
-            d2 = ((c[:, None, :] - f[None, :, :]) ** 2).sum(axis=2)
-            near |= (d2 <= r2).any(axis=1)
+        c = np.ascontiguousarray(p_W[candidate])
+        near = _near_any(c, np.ascontiguousarray(frontier), r2)
         keep[candidate[near]] = True
         frontier, candidate = c[near], candidate[~near]
     return keep
+
+
+@njit(cache=True)
+def _near_any(c, f, r2):
+    """For each point of c (M, 3), whether some point of f (F, 3) is within sqrt(r2) (the
+    squared distance summed x, y, z, as numpy would); stops at the first one found."""
+    near = np.zeros(c.shape[0], np.bool_)
+    for i in range(c.shape[0]):
+        for j in range(f.shape[0]):
+            dx = c[i, 0] - f[j, 0]
+            dy = c[i, 1] - f[j, 1]
+            dz = c[i, 2] - f[j, 2]
+            if dx * dx + dy * dy + dz * dz <= r2:
+                near[i] = True
+                break
+    return near
 
 
 def extract_obstacles(

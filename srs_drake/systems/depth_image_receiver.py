@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -38,7 +39,10 @@ class DepthImageReceiver(LeafSystem):
     process's clock by the smallest (arrival - utime) seen so far, so ages and velocities
     downstream are right whatever clock the camera stamps with.
 
-    The camera watchdog: when no frame has arrived for STALE_PERIODS camera periods the
+    The camera watchdog: when no frame has arrived for STALE_PERIODS camera periods (of
+    simulated time, or with wall_clock=True of wall-clock time: frames arrive in real time,
+    and a process that falls behind and catches up must not take its own lag for an
+    outage) the
     output becomes a blank frame (every pixel "no return": nothing to react to), `stale`
     is 1 and one warning line names the outage; the next frame ends it (one line).
 
@@ -53,8 +57,16 @@ class DepthImageReceiver(LeafSystem):
         - status
     """
 
-    def __init__(self, camera: CameraConfig, poll: float = 1e-3, channel: str = ""):
+    def __init__(
+        self,
+        camera: CameraConfig,
+        poll: float = 1e-3,
+        channel: str = "",
+        wall_clock: bool = False,
+    ):
         super().__init__()
+        self._wall = bool(wall_clock)
+        self._wall_arrival = None
         self._cfg = camera
         self._w, self._h = int(camera.width), int(camera.height)
         self._channel = channel
@@ -99,8 +111,12 @@ class DepthImageReceiver(LeafSystem):
         t = context.get_time()
         msg = self._msg.Eval(context)
         utime = float(msg.header.utime)
+        now = time.perf_counter()
+        if self._wall_arrival is None:
+            self._wall_arrival = now  # the start counts as an arrival
         if msg.num_images > 0 and utime != x["utime"]:
             x["utime"], x["arrival"] = utime, t
+            self._wall_arrival = now
             try:
                 self._decode(msg)
             except MessageError as e:
@@ -120,7 +136,7 @@ class DepthImageReceiver(LeafSystem):
                         "camera %s: depth frames again at t=%.3f s; reacting", self._channel, t
                     )
                     x["stale"] = 0.0
-        silent = t - x["arrival"]
+        silent = now - self._wall_arrival if self._wall else t - x["arrival"]
         if not x["stale"] and silent > STALE_PERIODS * self._cfg.period + 1e-9:
             since = "since the start" if x["frames"] == 0 else f"for {silent:.3f} s"
             _log.warning(

@@ -28,6 +28,9 @@ import numpy as np
 from srs_drake.tools.outputs import write_json
 
 EXIT_REFUSED, EXIT_STOPPED = 2, 3
+# How long a child may take to build and warm up: the first run on a machine compiles the
+# numerical kernels (a minute or more).
+CHILD_START_TIMEOUT = 300.0
 READY = "ready"
 
 
@@ -160,7 +163,7 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         return 0
     child = None
     try:
-        child = _start_child(argv, "camera", s.driver.wait)
+        child = _start_child(argv, "camera", CHILD_START_TIMEOUT)
         built, logs, metrics = hardware.run_robot_sim(s, s.duration, q_start)
     except hardware.RealArmError as e:
         print(str(e), file=sys.stderr)
@@ -203,7 +206,7 @@ def cmd_control(args, argv: list[str]) -> int:
     child, code, logs = None, 0, None
     try:
         if PLANS[method].perceives:
-            child = _start_child(argv, "perception", s.driver.wait)
+            child = _start_child(argv, "perception", CHILD_START_TIMEOUT)
         metrics, _, logs = hardware.run_control(s, method, s.duration, args.move_to_task)
     except hardware.RealArmError as e:
         print(str(e), file=sys.stderr)

@@ -52,7 +52,7 @@ from pydrake.manipulation import (
     IiwaStatusSender,
     SimIiwaDriver,
 )
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
@@ -404,6 +404,7 @@ def build_command(
             move_to_task=move_to_task,
             feedforward=feedforward,
             channel=d.command_channel,
+            status_channel=d.status_channel,
         ),
     )
     b.Connect(status.get_output_port(), safety.GetInputPort("lcmt_iiwa_status"))
@@ -552,7 +553,19 @@ def realtime_simulator(built: BuiltDiagram, stop) -> Simulator:
     """A Simulator paced at real time whose monitor ends the run when stop(context)
     returns a reason (a string)."""
     sim = Simulator(built.diagram)
-    sim.set_target_realtime_rate(1.0)
+    # A fixed 1 ms step: SimIiwaDriver's filters are continuous states, and the default
+    # error-controlled integrator now and then takes 15-20 ms of wall time for one 1 ms
+    # step (every 0.7 s here), longer than the status watchdog allows the robot to fall
+    # silent. (Its filters' time constant is 10 ms: explicit RK2 at 1 ms is accurate.)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme="runge_kutta2",
+            max_step_size=1e-3,
+            use_error_control=False,
+            target_realtime_rate=1.0,
+        ),
+        sim,
+    )
 
     def monitor(root):
         reason = stop(root)

@@ -53,8 +53,9 @@ class CommandSafety(LeafSystem):
     the measured position), approaching (with move_to_task, the budget scaled by
     APPROACH_SCALE until the command reaches the desired position), running, and stopped:
     no status for STATUS_TIMEOUT_PERIODS periods of wall-clock time (the status arrives in
-    real time; a late tick of this loop finds the status that came meanwhile, so it cannot
-    trip the watchdog) publishes the last command once more
+    real time and is timed when LCM handles it, at the start of a step: a late tick of
+    this loop finds the status that came meanwhile, so it cannot trip the watchdog)
+    publishes the last command once more
     (hold) and stops for good; the runner ends the simulation and exits with code 3.
     Nothing non-finite is ever published. Wall-clock times of the ticks are kept in
     `ticks` for the timing report.
@@ -84,6 +85,7 @@ class CommandSafety(LeafSystem):
         move_to_task: bool = False,
         feedforward: bool = False,
         channel: str = "IIWA_COMMAND",
+        status_channel: str = "IIWA_STATUS",
     ):
         super().__init__()
         self._arm, self._lcm, self._channel = arm, lcm, channel
@@ -113,7 +115,14 @@ class CommandSafety(LeafSystem):
         self.DeclareVectorOutputPort("measured_state", 14, self._calc_measured, deps)
         self.DeclareVectorOutputPort("status", len(SafetyStatus._fields), self._calc_status, deps)
         self.ticks: list[tuple[float, float]] = []  # (simulator time, wall time)
+        # When each status was handled (LCM's handling at the start of a step, before
+        # this step's computations): the watchdog's clock.
+        self._handled = math.inf
+        lcm.Subscribe(status_channel, self._on_status)
         self.arrivals: list[tuple[int, float]] = []  # (status utime, wall time it was seen)
+
+    def _on_status(self, data) -> None:
+        self._handled = time.perf_counter()
 
     @property
     def period(self) -> float:
@@ -134,15 +143,16 @@ class CommandSafety(LeafSystem):
                     gap = round((msg.utime - x["status_utime"]) * 1e-6 / self._period) - 1
                     s = s._replace(status_gaps=s.status_gaps + max(0, gap))
                 x["status_utime"], x["x"] = msg.utime, np.concatenate([q, v])
-                x["status_wall"] = wall
-                self.arrivals.append((msg.utime, wall))
+                x["status_wall"] = min(wall, self._handled)
+                self.arrivals.append((msg.utime, x["status_wall"]))
                 s = s._replace(status_messages=s.status_messages + 1, last_status_time=t)
                 if x["stage"] == WAITING:
                     x["stage"] = APPROACHING if self._move else RUNNING
                     x["q"], x["v"] = q.copy(), np.zeros(7)
         stage = x["stage"]
         if stage in (APPROACHING, RUNNING):
-            # Wall-clock: a late tick of this loop finds the status that came meanwhile,
+            # Wall-clock, from when LCM handled the status: a late tick of this loop (a
+            # long computation earlier in the step) finds the status that came meanwhile,
             # so only a robot that stopped reporting trips it.
             silence = wall - x["status_wall"]
             if silence > STATUS_TIMEOUT_PERIODS * self._period:

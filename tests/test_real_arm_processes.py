@@ -295,3 +295,17 @@ def test_the_other_methods_through_two_processes(tmp_path, method):
     assert timing["tick_lateness_p99_ms"] <= 1.0, timing
     assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing
     _check_wire(pair.commands, _arm_limits()[1])
+
+
+def test_position_and_torque_mode(tmp_path):
+    """The driver's position + torque mode: the impedance law's torque (less gravity) goes
+    as the feed-forward; the elbow experiment is avoided and the loop on time."""
+    mode = ["--set", "driver.control_mode=position_and_torque"]
+    pair = run_pair(tmp_path, "elbow", robot=mode, control=mode)
+    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+    robot, timing = pair.robot_metrics(), pair.control_metrics()["timing"]
+    assert not robot["collided"], robot
+    assert timing["tick_lateness_p99_ms"] <= 1.0, timing
+    torques = [c.joint_torque for c in pair.commands]
+    assert all(len(t) == 7 for t in torques) and np.all(np.isfinite(torques))
+    assert np.abs(torques).max() > 0.1  # a feed-forward was sent

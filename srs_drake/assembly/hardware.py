@@ -761,6 +761,10 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     lcm = make_lcm(s.lcm_url)
     warm_up(lambda lcm: build_robot(s, lcm, q_start))
     built = build_robot(s, lcm, q_start)
+    # Every command as LCM hands it over (the command rate; the receiver keeps only the
+    # newest, so counting what it holds would miss two that arrive within one step).
+    arrivals = []
+    lcm.Subscribe(s.driver.command_channel, lambda data: arrivals.append(time.perf_counter()))
     clock = built.systems["experiment_clock"]
     wait = s.driver.wait
 
@@ -791,13 +795,10 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
         )
     logs = logs_of(built, ctx, start, start + duration)
     metrics = robot_metrics(built, logs, duration)
-    status = (
-        built.systems["experiment_clock"]
-        .GetOutputPort("status")
-        .Eval(clock.GetMyContextFromRoot(ctx))
-    )
-    metrics["commands_received"] = int(status[2])
-    metrics["command_rate"] = float(status[2] * s.driver.status_period / duration)
+    arrived = np.asarray(arrivals)
+    within = int(np.count_nonzero(arrived < arrived[0] + duration)) if arrived.size else 0
+    metrics["commands_received"] = within
+    metrics["command_rate"] = float(within * s.driver.status_period / duration)
     metrics["realtime_factor"] = float(ctx.get_time() / wall)
     metrics["scheduling"] = scheduling
     metrics["max_lag_behind_real_time_s"] = lag[1]

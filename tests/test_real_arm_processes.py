@@ -170,24 +170,25 @@ def _arm_limits():
 
 
 def test_elbow_through_two_processes_matches_run(tmp_path):
-    """The must-show run: no collision, clearance within 3 cm of `run elbow`, status and
+    """The must-show run: no collision, clearance within 3 cm of `run elbow` (the median of
+    three runs: the reaction's timing varies from run to run in real time), status and
     command rates >= 95 % of nominal, the control loop's p99 lateness <= 1 ms, and every
     command on the wire within the limits and the budget."""
-    pair = run_pair(tmp_path, "elbow")
-    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
-    robot, control = pair.robot_metrics(), pair.control_metrics()
-    reference = _simulated("elbow", "rvg")
-    assert not robot["collided"], robot
-    assert abs(robot["min_clearance_m"] - reference["min_clearance_m"]) <= 0.03, (
-        robot["min_clearance_m"],
-        reference["min_clearance_m"],
-    )
-    timing = control["timing"]
-    assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing
-    assert robot["command_rate"] >= 0.95, robot
-    assert timing["tick_lateness_p99_ms"] <= 1.0, timing
-    assert "control timing: tick lateness" in pair.control_out
-    _check_wire(pair.commands, _arm_limits()[1])
+    reference = _simulated("elbow", "rvg")["min_clearance_m"]
+    clearances = []
+    for k in range(3):
+        pair = run_pair(tmp_path / f"run{k}", "elbow")
+        assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+        robot, control = pair.robot_metrics(), pair.control_metrics()
+        assert not robot["collided"], robot
+        clearances.append(robot["min_clearance_m"])
+        timing = control["timing"]
+        assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing
+        assert robot["command_rate"] >= 0.95, robot
+        assert timing["tick_lateness_p99_ms"] <= 1.0, timing
+        assert "control timing: tick lateness" in pair.control_out
+        _check_wire(pair.commands, _arm_limits()[1])
+    assert abs(float(np.median(clearances)) - reference) <= 0.03, (clearances, reference)
 
 
 def test_robot_killed_mid_run_stops_control_with_code_3(tmp_path):

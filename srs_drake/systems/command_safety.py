@@ -151,10 +151,13 @@ class CommandSafety(LeafSystem):
                     x["q"], x["v"] = q.copy(), np.zeros(7)
         stage = x["stage"]
         if stage in (APPROACHING, RUNNING):
+            # A status that came while this step computed is handled now (its time
+            # taken), so that a stall of this process cannot look like the robot's.
+            self._lcm.HandleSubscriptions(0)
             # Wall-clock, from when LCM handled the status: a late tick of this loop (a
             # long computation earlier in the step) finds the status that came meanwhile,
             # so only a robot that stopped reporting trips it.
-            silence = wall - x["status_wall"]
+            silence = time.perf_counter() - max(x["status_wall"], self._handled)
             if silence > STATUS_TIMEOUT_PERIODS * self._period:
                 self._publish(t, x["q"], None)  # hold the last command
                 s = s._replace(commands=s.commands + 1, stop_time=t, silence=silence)

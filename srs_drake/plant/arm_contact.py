@@ -22,8 +22,16 @@ import numpy as np
 
 def floor_clearance(geometry, q: np.ndarray) -> np.ndarray:
     """Per configuration of q (N, 7): the lowest point's height above z = 0 (m)."""
-    T = geometry.joint_transforms(np.atleast_2d(q))
-    low = np.full(T.shape[0], np.inf)
+    heights = shape_heights(geometry, q)
+    return heights.min(axis=1) if heights.shape[1] else np.full(heights.shape[0], np.inf)
+
+
+def shape_heights(geometry, q, T=None) -> np.ndarray:
+    """(N, shapes moved by a joint beyond the first): each shape's lowest point above
+    z = 0, in the order of geometry.shapes (the oracle's floor constraints). T:
+    geometry.joint_transforms(q) if already computed."""
+    T = geometry.joint_transforms(np.atleast_2d(q)) if T is None else T
+    out = []
     for moved_by, shape, X0 in geometry.shapes:
         if moved_by < 2:
             continue
@@ -40,8 +48,8 @@ def floor_clearance(geometry, q: np.ndarray) -> np.ndarray:
             z = c - 0.5 * L * a - r * np.sqrt(np.maximum(0.0, 1.0 - a * a))
         else:
             z = c + (shape.polytope.vertices @ Rz.T).min(axis=0)
-        low = np.minimum(low, z)
-    return low
+        out.append(z)
+    return np.stack(out, axis=1) if out else np.zeros((T.shape[0], 0))
 
 
 class SelfContact:

@@ -196,6 +196,20 @@ class ArmGeometry:
             return np.zeros(0)
         return self.clearance(np.asarray(q, float)[None, :], points, 0.0)
 
+    def shape_clearances(self, q, centers: np.ndarray, radius: float, T=None) -> np.ndarray:
+        """Signed clearance of a sphere obstacle to each collision shape, (N, shapes):
+        configuration q[n] (N, 7) against centre centers[n] (N, 3), every shape exact
+        (hulls too). For the oracle's constraints, one per shape (the least over shapes
+        is not smooth). T: joint_transforms(q) if already computed."""
+        T = self.joint_transforms(q) if T is None else T
+        centers = np.atleast_2d(centers)
+        out = np.empty((centers.shape[0], len(self.shapes)))
+        for j, (moved_by, shape, X0) in enumerate(self.shapes):
+            X = T[:, moved_by] @ X0
+            p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
+            out[:, j] = shape.local_signed_distance(p)
+        return out - radius
+
     def clearance(self, q: np.ndarray, centers: np.ndarray, radius: float) -> np.ndarray:
         """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,); one
         configuration q (1, 7) serves every centre."""

@@ -16,7 +16,6 @@ class ClockStatus(NamedTuple):
 
     started: float  # 1 once a command has arrived
     start_time: float  # the simulator time of the first command (s; inf before)
-    commands: float  # distinct commands received (by their utime)
 
 
 class ExperimentClock(LeafSystem):
@@ -24,7 +23,7 @@ class ExperimentClock(LeafSystem):
     with the simulator's: the robot side publishes its status from the start, but the
     obstacle's path (and the task's) begin when the controller does, so that two
     processes started a second apart run the same experiment. Polls the command input
-    every `period` and counts distinct commands (by utime), for the command rate.
+    every `period` for a command with a new utime.
 
     With wall_clock=True the experiment's time is the wall-clock time since the first
     command was seen (the camera's process: a camera sees the world at the present
@@ -48,7 +47,7 @@ class ExperimentClock(LeafSystem):
         self._msg = self.DeclareAbstractInputPort(
             "lcmt_iiwa_command", AbstractValue.Make(lcmt_iiwa_command())
         )
-        self._status = self.DeclareDiscreteState(BasicVector([0.0, np.inf, 0.0]))
+        self._status = self.DeclareDiscreteState(BasicVector([0.0, np.inf]))
         self._last_utime = self.DeclareDiscreteState(BasicVector([-1.0]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort(
@@ -64,12 +63,12 @@ class ExperimentClock(LeafSystem):
         last = context.get_discrete_state(self._last_utime).value()[0]
         if msg.num_joints == 0 or msg.utime == last:
             return
-        started, start, count = context.get_discrete_state(self._status).value()
+        started, start = context.get_discrete_state(self._status).value()
         if not started:
             started, start = 1.0, context.get_time()
             if self._wall and self._wall_start is None:
                 self._wall_start = time.monotonic()
-        discrete_state.get_mutable_vector(self._status).SetFromVector([started, start, count + 1])
+        discrete_state.get_mutable_vector(self._status).SetFromVector([started, start])
         discrete_state.get_mutable_vector(self._last_utime).SetFromVector([msg.utime])
 
     def _calc_time(self, context, output):

@@ -389,12 +389,20 @@ def build_parser() -> argparse.ArgumentParser:
     ).set_defaults(func=_cmd_analyze)
     _add_sweep(sub, overrides)
     _add_tune(sub)
+    _add_oracle(sub)
     _add_real_arm(sub, scenarios, overrides)
     diagram = sub.add_parser("diagram", help="export the full diagram as .dot, .svg and .png")
     _options(
         diagram, (("--out",), {"default": "diagrams", "metavar": "DIR", "help": "output folder"})
     ).set_defaults(func=_cmd_diagram)
     return parser
+
+
+# Where a campaign's rows are computed (sweep, tune, oracle).
+DASK_OPTIONS = (
+    (("--workers",), {"type": int, "default": 2, "help": "local worker processes (default 2)"}),
+    (("--scheduler",), {"metavar": "ADDRESS", "help": "an existing Dask scheduler"}),
+)
 
 
 def _add_sweep(sub, overrides) -> None:
@@ -412,8 +420,7 @@ def _add_sweep(sub, overrides) -> None:
     _options(
         sweep,
         (("config",), {"metavar": "CONFIG", "help": "campaign file or shipped campaign name"}),
-        (("--workers",), {"type": int, "default": 2, "help": "local worker processes (default 2)"}),
-        (("--scheduler",), {"metavar": "ADDRESS", "help": "an existing Dask scheduler"}),
+        *DASK_OPTIONS,
         (("--out",), {"default": "results/sweep", "metavar": "DIR", "help": "output folder"}),
         (("--runs",), {**n, "help": "override the runs per method"}),
         (("--limit",), {**n, "help": "compute at most N new rows"}),
@@ -507,10 +514,59 @@ def _add_tune(sub) -> None:
     _options(
         tune,
         (("file",), {"metavar": "FILE", "nargs": "?", "default": "tuning"}),
-        (("--workers",), {"type": int, "default": 2, "help": "local worker processes (default 2)"}),
-        (("--scheduler",), {"metavar": "ADDRESS", "help": "an existing Dask scheduler"}),
+        *DASK_OPTIONS,
         (("--out",), {"default": "diagrams/tuning", "metavar": "DIR", "help": "output folder"}),
     ).set_defaults(func=_cmd_tune)
+
+
+def _add_oracle(sub) -> None:
+    oracle = sub.add_parser(
+        "oracle",
+        help="what each draw of a campaign allows at all: a certified trajectory per draw",
+        description="For each draw of the campaign in FOLDER (a sweep's output folder, of a "
+        "shipped campaign named like it or of --config), searches a joint trajectory within "
+        "the arm's budget that keeps clear of the obstacle, the floor and the arm itself "
+        "from one camera frame after the obstacle's first sight, certifies it by "
+        "re-simulation and bisects the extra reaction delay it tolerates. Writes "
+        "FOLDER/oracle.csv (resumable, on Dask like sweep), then the campaign's report "
+        "with every method's collisions split by it.",
+    )
+    _options(
+        oracle,
+        (("folder",), {"metavar": "FOLDER", "help": "a campaign's output folder"}),
+        (("--config",), {"metavar": "FILE", "help": "the campaign file (default: FOLDER's name)"}),
+        (("--run",), {"type": int, "metavar": "I", "help": "only draw I: print its verdict"}),
+        *DASK_OPTIONS,
+        (("--limit",), {"type": int, "metavar": "N", "help": "compute at most N new draws"}),
+        (("--report-only",), {"action": "store_true", "help": "only rewrite the report"}),
+    ).set_defaults(func=_cmd_oracle)
+
+
+def _cmd_oracle(args) -> int:
+    from srs_drake.tools.campaign import CampaignError, write_report
+    from srs_drake.tools.campaign.oracle import folder_campaign, oracle_row, run_oracle
+
+    config = folder_campaign(args.folder, args.config)
+    if args.run is not None:
+        if not 0 <= args.run < config.runs:
+            raise CampaignError(f"--run must be in 0..{config.runs - 1}, got {args.run}")
+        row = dict(oracle_row(config, args.run), provenance=provenance(config))
+        print(dumps(row, indent=2))
+        return 0
+    if args.workers < 1:
+        raise CampaignError(f"--workers must be >= 1, got {args.workers}")
+    if not args.report_only:
+        _require_extra("distributed", "sweep")
+        counts = run_oracle(
+            config, args.folder, args.workers, args.scheduler, args.limit, progress=_stderr
+        )
+        _stderr(
+            f"oracle: {counts['computed']} draws computed ({counts['failed']} failed), "
+            f"{counts['skipped']} already in {args.folder}/oracle.csv"
+        )
+    write_report(config, args.folder)
+    print(f"report: {args.folder}/report.md")
+    return 0
 
 
 def _cmd_tune(args) -> int:

@@ -27,7 +27,6 @@ import numpy as np
 
 from srs_drake.tools.outputs import write_json
 
-EXIT_REFUSED, EXIT_STOPPED = 2, 3
 # How long a child may take to build and warm up: the first run on a machine compiles the
 # numerical kernels (a minute or more).
 CHILD_START_TIMEOUT = 300.0

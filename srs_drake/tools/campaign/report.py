@@ -369,6 +369,14 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     seen, share = visibility_breakdown(config, rows, methods)
     text.append("\nCollisions by what the camera saw of the approach (0.45-0.15 m out)\n")
     text.append(seen)
+    oracle_summary = None
+    if (out_dir / "oracle.csv").is_file():
+        from srs_drake.tools.campaign.oracle import read_oracle
+        from srs_drake.tools.campaign.oracle_report import oracle_section
+
+        part, oracle_summary = oracle_section(config, rows, methods, read_oracle(out_dir), _LABELS)
+        text.append("\n## What was avoidable at all (srs-drake oracle, oracle.csv)\n")
+        text.append(part)
     if errors:
         text.append(f"\n{len(errors)} run(s) failed:\n")
         text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]
@@ -383,6 +391,7 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
             "paired_vs_rvg": pairs,
             "paired_vs_rvg_plus": plus_pairs,
             "visible_share": {str(k): v for k, v in share.items()},
+            **({"oracle": oracle_summary} if oracle_summary is not None else {}),
         },
         config,
     )

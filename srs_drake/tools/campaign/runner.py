@@ -102,13 +102,13 @@ def check_out_dir(config: CampaignConfig, out_dir) -> None:
         write_json(path, merged, config)
 
 
-def _bar(total: int):
+def _bar(total: int, label: str = "sweep"):
     """Rows done, rate and time left on a terminal (tqdm); disabled otherwise."""
     import sys
 
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="row", desc="sweep", disable=not sys.stderr.isatty())
+    return tqdm(total=total, unit="row", desc=label, disable=not sys.stderr.isatty())
 
 
 def make_client(workers: int = 2, scheduler: str | None = None):
@@ -147,52 +147,72 @@ def run_campaign(
     """Runs every (run, method) not yet in out_dir/results.csv on Dask, appending rows as
     they finish. limit: stop after that many new rows. Returns {"computed": n, "skipped":
     n, "failed": n}."""
-    from distributed import as_completed
-
     check_out_dir(config, out_dir)
     table = ResultsTable(Path(out_dir) / "results.csv")
     todo = [(i, m) for i in range(config.runs) for m in config.methods if (i, m) not in table.done]
     skipped = config.runs * len(config.methods) - len(todo)
     if limit is not None:
         todo = todo[: max(0, int(limit))]
-    counts = {"computed": 0, "skipped": skipped, "failed": 0}
-    if not todo:
+
+    def failed(task, error):
+        i, m = task
+        row = {k: math.nan for k in COLUMNS}
+        row.update(method=m, run=i, seed=config.seed, error=error)
+        return row
+
+    def describe(task, row):
+        i, m = task
+        if row["error"]:
+            return f"run {i} {m}: error {row['error']}"
+        return f"run {i} {m}: clearance {row['min_clearance_m'] * 100:+.1f} cm"
+
+    counts = run_tasks(
+        {(i, m): (run_one, (config, i, m), f"srs-drake-run-{i}-{m}") for i, m in todo},
+        table,
+        workers,
+        scheduler,
+        progress,
+        failed,
+        describe,
+        label="sweep",
+    )
+    counts["skipped"] = skipped
+    return counts
+
+
+def run_tasks(tasks, table, workers, scheduler, progress, failed, describe, label) -> dict:
+    """Computes every task {task: (function, args, Dask key)} on Dask, appending each
+    row to `table` as it finishes (a task whose worker was lost: failed(task, error)).
+    Returns {"computed": n, "failed": n} (rows with an error)."""
+    from distributed import as_completed
+
+    counts = {"computed": 0, "failed": 0}
+    if not tasks:
         return counts
     client = make_client(workers, scheduler)
     if progress and getattr(client, "dashboard_link", None):
-        progress(f"sweep: Dask dashboard at {client.dashboard_link}")
-    bar = _bar(len(todo))
+        progress(f"{label}: Dask dashboard at {client.dashboard_link}")
+    bar = _bar(len(tasks), label)
     try:
         futures = {
-            client.submit(run_one, config, i, m, pure=False, key=f"srs-drake-run-{i}-{m}"): (i, m)
-            for i, m in todo
+            client.submit(fn, *args, pure=False, key=key): task
+            for task, (fn, args, key) in tasks.items()
         }
         t0 = time.perf_counter()
         for future in as_completed(futures):
-            i, m = futures[future]
+            task = futures[future]
             try:
                 row = future.result()
             except Exception as e:  # noqa: BLE001 (a worker lost, say: recorded)
-                row = {k: math.nan for k in COLUMNS}
-                row.update(
-                    method=m, run=i, seed=config.seed, error=f"{type(e).__name__}: {one_line(e)}"
-                )
+                row = failed(task, f"{type(e).__name__}: {one_line(e)}")
             table.append(row)
             counts["computed"] += 1
             counts["failed"] += bool(row["error"])
             bar.update(1)
             if bar.disable and progress:
                 done = counts["computed"]
-                eta = (time.perf_counter() - t0) / done * (len(todo) - done)
-                progress(
-                    f"[{done}/{len(todo)}] run {i} {m}: "
-                    + (
-                        f"error {row['error']}"
-                        if row["error"]
-                        else f"clearance {row['min_clearance_m'] * 100:+.1f} cm"
-                    )
-                    + f"  (eta {eta / 60:.1f} min)"
-                )
+                eta = (time.perf_counter() - t0) / done * (len(tasks) - done)
+                progress(f"[{done}/{len(tasks)}] {describe(task, row)}  (eta {eta / 60:.1f} min)")
     finally:
         bar.close()
         cluster = getattr(client, "cluster", None)

@@ -68,8 +68,11 @@ INT_KEYS = frozenset(
 )
 
 
-def parse_cell(key: str, text: str):
-    if key in ("method", "q_start", "error", "collided_with"):
+TEXT_KEYS = frozenset(("method", "q_start", "error", "collided_with"))
+
+
+def parse_cell(key: str, text: str, text_keys=TEXT_KEYS):
+    if key in text_keys:
         return text
     if text in ("true", "false"):
         return text == "true"
@@ -81,9 +84,10 @@ def parse_cell(key: str, text: str):
     return float(text) if text else math.nan
 
 
-def read_rows(path) -> list[dict]:
-    """The complete rows of a results table; a line cut short by an interruption (the
-    wrong number of cells) is skipped."""
+def read_rows(path, columns=COLUMNS, text_keys=TEXT_KEYS) -> list[dict]:
+    """The complete rows of a results table (or of another table of `columns`, whose
+    `text_keys` are strings); a line cut short by an interruption (the wrong number of
+    cells) is skipped."""
     path = Path(path)
     if not path.is_file():
         return []
@@ -93,47 +97,51 @@ def read_rows(path) -> list[dict]:
         header = next(reader, None)
         if header is None:
             return []
-        if tuple(header) != COLUMNS:
-            raise CampaignError(
-                f"{path}: not a results table of this version (columns {header[:4]}...)"
-            )
+        if tuple(header) != tuple(columns):
+            raise CampaignError(f"{path}: not a table of this version (columns {header[:4]}...)")
         for cells in reader:
-            if len(cells) != len(COLUMNS):
+            if len(cells) != len(columns):
                 continue
             try:
-                rows.append({k: parse_cell(k, c) for k, c in zip(COLUMNS, cells)})
+                rows.append({k: parse_cell(k, c, text_keys) for k, c in zip(columns, cells)})
             except ValueError:
                 continue
     return rows
 
 
 class ResultsTable:
-    """results.csv, appended one row at a time (flushed and synced, so an interrupted
-    campaign loses at most the row being written)."""
+    """results.csv (or another table of `columns`, one row per `key`), appended one row
+    at a time (flushed and synced, so an interrupted campaign loses at most the row being
+    written)."""
 
-    def __init__(self, path):
+    def __init__(self, path, columns=COLUMNS, key=("run", "method"), text_keys=TEXT_KEYS):
         self.path = Path(path)
+        self.columns, self.key = tuple(columns), tuple(key)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        rows = read_rows(self.path)
-        self.done = {(r["run"], r["method"]) for r in rows}
+        rows = read_rows(self.path, self.columns, text_keys)
+        self.done = {self._key(r) for r in rows}
         if not self.path.is_file() or not rows:
             with self.path.open("w", newline="") as f:
-                csv.writer(f).writerow(COLUMNS)
+                csv.writer(f).writerow(self.columns)
         else:
             self._rewrite_if_torn(rows)
+
+    def _key(self, row):
+        k = tuple(row[c] for c in self.key)
+        return k if len(k) > 1 else k[0]
 
     def _rewrite_if_torn(self, rows):
         text = self.path.read_text()
         if text.count("\n") != len(rows) + 1 or not text.endswith("\n"):
             with self.path.open("w", newline="") as f:  # drop the torn line
                 w = csv.writer(f)
-                w.writerow(COLUMNS)
+                w.writerow(self.columns)
                 for r in rows:
-                    w.writerow([format_cell(r[k]) for k in COLUMNS])
+                    w.writerow([format_cell(r[k]) for k in self.columns])
 
     def append(self, row: dict) -> None:
         with self.path.open("a", newline="") as f:
-            csv.writer(f).writerow([format_cell(row[k]) for k in COLUMNS])
+            csv.writer(f).writerow([format_cell(row[k]) for k in self.columns])
             f.flush()
             os.fsync(f.fileno())
-        self.done.add((row["run"], row["method"]))
+        self.done.add(self._key(row))

@@ -258,7 +258,9 @@ def _safety_run(desired, statuses, until):
     def build(b, lcm):
         lcm.Subscribe("IIWA_COMMAND", lambda data: sent.append(lcmt_iiwa_command.decode(data)))
         sub = b.AddSystem(LcmSubscriberSystem.Make("IIWA_STATUS", lcmt_iiwa_status, lcm))
-        safety = b.AddSystem(CommandSafety(a.arm, lcm, s.arm.q_task))
+        # Statuses come in simulated time, as fast as the machine runs: the wall-clock
+        # watchdog (its own test below) must not judge a loaded machine's pace here.
+        safety = b.AddSystem(CommandSafety(a.arm, lcm, s.arm.q_task, status_timeout=60.0))
         b.Connect(sub.get_output_port(), safety.GetInputPort("lcmt_iiwa_status"))
         x_d = b.AddSystem(ConstantVectorSource(np.concatenate([desired, np.zeros(7)])))
         b.Connect(x_d.get_output_port(), safety.GetInputPort("desired_state"))

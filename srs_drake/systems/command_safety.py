@@ -52,10 +52,10 @@ class CommandSafety(LeafSystem):
     Stages: waiting (nothing is published before the first status; the first command is
     the measured position), approaching (with move_to_task, the budget scaled by
     APPROACH_SCALE until the command reaches the desired position), running, and stopped:
-    no status for STATUS_TIMEOUT_PERIODS periods of wall-clock time (the status arrives in
-    real time and is timed when LCM handles it, at the start of a step: a late tick of
-    this loop finds the status that came meanwhile, so it cannot trip the watchdog)
-    publishes the last command once more
+    no status for STATUS_TIMEOUT_PERIODS periods (or status_timeout s) of wall-clock
+    time (the status arrives in real time and is timed when LCM handles it, at the start
+    of a step: a late tick of this loop finds the status that came meanwhile, so it
+    cannot trip the watchdog) publishes the last command once more
     (hold) and stops for good; the runner ends the simulation and exits with code 3.
     Nothing non-finite is ever published. Wall-clock times of the ticks are kept in
     `ticks` for the timing report.
@@ -86,8 +86,14 @@ class CommandSafety(LeafSystem):
         feedforward: bool = False,
         channel: str = "IIWA_COMMAND",
         status_channel: str = "IIWA_STATUS",
+        status_timeout: float | None = None,
     ):
         super().__init__()
+        # The watchdog's silence (s): STATUS_TIMEOUT_PERIODS status periods unless given
+        # (a test that feeds statuses in simulated time, not real time, gives a long one).
+        self._timeout = (
+            STATUS_TIMEOUT_PERIODS * float(period) if status_timeout is None else status_timeout
+        )
         self._arm, self._lcm, self._channel = arm, lcm, channel
         self._period, self._tick = float(period), float(tick)
         self._every = max(1, round(self._period / self._tick))
@@ -158,7 +164,7 @@ class CommandSafety(LeafSystem):
             # long computation earlier in the step) finds the status that came meanwhile,
             # so only a robot that stopped reporting trips it.
             silence = time.perf_counter() - max(x["status_wall"], self._handled)
-            if silence > STATUS_TIMEOUT_PERIODS * self._period:
+            if silence > self._timeout:
                 self._publish(t, x["q"], None)  # hold the last command
                 s = s._replace(commands=s.commands + 1, stop_time=t, silence=silence)
                 x["stage"] = STOPPED

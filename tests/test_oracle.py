@@ -23,7 +23,7 @@ from srs_drake.tools.campaign.oracle import (
     folder_campaign,
 )
 from srs_drake.tools.campaign.oracle_report import cause, oracle_section
-from srs_drake.tools.campaign.sampling import _skeleton_point, campaign_arm
+from srs_drake.tools.campaign.sampling import campaign_arm, skeleton_point
 
 REPO = Path(__file__).resolve().parent.parent
 FRACTION = 0.45  # the forearm, near the elbow
@@ -37,7 +37,7 @@ def hand_made_draw(speed: float, gap: float, hold: float) -> Draw:
     s = copy.deepcopy(config.scenario)
     arm = campaign_arm(s.arm)
     q = np.asarray(s.arm.q_task, float)
-    target = _skeleton_point(arm.points(q), FRACTION)
+    target = skeleton_point(arm.points(q), FRACTION)
     u = np.asarray(s.camera.position, float) - target
     u /= np.linalg.norm(u)
     radius = 0.05

@@ -261,7 +261,7 @@ class Planner:
     # --- first guesses ---------------------------------------------------------------
     def goal(self, guess: str, q0: np.ndarray, t0: float):
         """The configuration a guess moves to (None if it does not exist)."""
-        from srs_drake.tools.campaign.sampling import _skeleton_point
+        from srs_drake.tools.campaign.sampling import skeleton_point
 
         d, arm = self.d, self.d.arm
         fraction = d.fraction
@@ -278,7 +278,7 @@ class Planner:
             except ValueError:
                 return None
             return None if q is None else np.clip(np.asarray(q, float), self.lo, self.hi)
-        point = _skeleton_point(arm.points(q0), fraction)
+        point = skeleton_point(arm.points(q0), fraction)
         if guess == "normal":
             w = point - d.target
             w -= (w @ u) * u
@@ -291,17 +291,17 @@ class Planner:
 
     def move_point(self, q0, fraction, goal):
         """Damped least squares moving the skeleton point at `fraction` to `goal`."""
-        from srs_drake.tools.campaign.sampling import _skeleton_point
+        from srs_drake.tools.campaign.sampling import skeleton_point
 
         arm = self.d.arm
         q = q0.copy()
         for _ in range(8):
-            p = _skeleton_point(arm.points(q), fraction)
+            p = skeleton_point(arm.points(q), fraction)
             J = np.empty((3, 7))
             for i in range(7):
                 dq = np.zeros(7)
                 dq[i] = 1e-6
-                J[:, i] = (_skeleton_point(arm.points(q + dq), fraction) - p) / 1e-6
+                J[:, i] = (skeleton_point(arm.points(q + dq), fraction) - p) / 1e-6
             e = goal - p
             q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(3), e), self.lo, self.hi)
         return q

@@ -36,7 +36,7 @@ def _task_waypoints(direction_xy, amplitude, speed, duration):
     return rows
 
 
-def _skeleton_point(pts, fraction):
+def skeleton_point(pts, fraction):
     """The point at an arc-length fraction of the polyline S-E-W-T."""
     chain = [np.asarray(pts[k], float) for k in ("S", "E", "W", "T")]
     lengths = [float(np.linalg.norm(b - a)) for a, b in zip(chain, chain[1:])]
@@ -136,7 +136,7 @@ def sample_run(config: CampaignConfig, index: int):
             (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
         )
         pts = arm.points(_arm_at_arrival(arm, q0, task, duration, t_arrive, index))
-        target = _skeleton_point(pts, fraction)
+        target = skeleton_point(pts, fraction)
         start = target + config.approach_distance * u
         if start[2] < config.min_start_height:
             continue

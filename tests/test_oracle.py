@@ -14,6 +14,7 @@ import pytest
 from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.tools.campaign import load_campaign, resolve_campaign_path
 from srs_drake.tools.campaign.oracle import (
+    GUESSES,
     ORACLE_COLUMNS,
     Draw,
     OracleSettings,
@@ -108,7 +109,7 @@ def test_a_certificate_whose_re_simulation_touches_the_obstacle_is_rejected():
     draw = hand_made_draw(speed=0.12, gap=0.25, hold=0.1)
     row = draw_verdict(lambda: draw, QUICK, planner=StayStill)
     assert row["error"] == ""
-    assert row["solves"] == len(("clear", "normal", "psi+", "psi-", "retreat"))
+    assert row["solves"] == len(GUESSES)
     assert row["avoidable"] is False
     # And the re-simulation itself says why: the held arm meets the obstacle.
     t0 = row["oracle_start_s"]

@@ -28,8 +28,9 @@ violates a pair left out is solved again with it (an active set). SNOPT solves i
 several first guesses, each a smooth move within the budget to a configuration: the
 nearest one that stays `goal_clearance` from the obstacle's remaining path ("clear"),
 the threatened point moved along the obstacle's normal ("normal"), the arm angle swung
-either way at the same tip pose ("psi+", "psi-"), and the threatened point moved along
-the obstacle's motion ("retreat").
+by 1 rad either way at the same tip pose ("psi+", "psi-"), the threatened point moved
+along the obstacle's motion ("retreat"), and the arm angle swung by 2 rad ("psi+2",
+"psi-2").
 
 A trajectory found is a certificate only after re-simulation: the plant started from the
 state at t0, the impedance controller tracking the spline (desired state and
@@ -87,7 +88,10 @@ ORACLE_COLUMNS = (
 )
 ORACLE_TEXT = frozenset(("baseline_collided_with", "guess", "error"))
 ORACLE_TIMING = ("solve_s", "wall_s")
-GUESSES = ("clear", "normal", "psi+", "psi-", "retreat")
+# Tried in this order; the wide arm-angle swings last (they matter where the others fail).
+GUESSES = ("clear", "normal", "psi+", "psi-", "retreat", "psi+2", "psi-2")
+# The arm-angle swing of each psi guess (rad).
+PSI_SWINGS = {"psi+": 1.0, "psi-": -1.0, "psi+2": 2.0, "psi-2": -2.0}
 
 
 @dc.dataclass(frozen=True)
@@ -269,10 +273,10 @@ class Planner:
         u /= np.linalg.norm(u)
         if guess == "clear":
             return self.nearest_clear(q0, t0)
-        if guess in ("psi+", "psi-"):
+        if guess in PSI_SWINGS:
             fk = arm.fk_batch(q0[None, :])
             R, p = arm.tip_pose_matrix(q0)
-            psi = float(fk["psi"][0]) + (1.0 if guess == "psi+" else -1.0)
+            psi = float(fk["psi"][0]) + PSI_SWINGS[guess]
             try:
                 q = arm.ik_on_branch(R, p, psi, arm.branch(q0), q0)
             except ValueError:

@@ -101,7 +101,7 @@ class StayStill(Planner):
 
         basis = BsplineBasis(4, 6, initial_parameter_value=t0, final_parameter_value=t0 + 0.5)
         traj = BsplineTrajectory(basis, [q0.reshape(7, 1)] * 6)
-        return traj, 0.0, 0.0
+        return traj
 
 
 @pytest.mark.slow
@@ -114,7 +114,7 @@ def test_a_certificate_whose_re_simulation_touches_the_obstacle_is_rejected():
     # And the re-simulation itself says why: the held arm meets the obstacle.
     t0 = row["oracle_start_s"]
     _, q0, v0 = draw.state_at(t0)
-    traj, _, _ = StayStill(draw, QUICK).solve(t0, q0, v0, q0)
+    traj = StayStill(draw, QUICK).solve(t0, q0, v0, q0)
     series, _ = certify(draw, t0, np.r_[q0, v0], traj)
     assert series[0].min() < 0.0
 

@@ -364,8 +364,8 @@ class Planner:
 
     # --- the trajectory optimisation --------------------------------------------------
     def solve(self, t0: float, q0, v0, q_goal):
-        """A trajectory (BsplineTrajectory on absolute time) from (q0, v0) at t0, or None;
-        (trajectory, planned speed ratio, acceleration ratio)."""
+        """A trajectory (BsplineTrajectory on absolute time) from (q0, v0) at t0, or None
+        (the certificate's speed and acceleration are measured in its re-simulation)."""
         from pydrake.planning import KinematicTrajectoryOptimization
         from pydrake.solvers import SnoptSolver, SolverOptions
 
@@ -431,23 +431,13 @@ class Planner:
         )
 
     def _absolute(self, traj, t0):
-        """The spline on the draw's time (knots shifted by t0), and its peak speed and
-        acceleration over the limits."""
+        """The spline on the draw's time (knots shifted by t0)."""
         from pydrake.math import BsplineBasis
         from pydrake.trajectories import BsplineTrajectory
 
         basis = traj.basis()
         knots = np.asarray(basis.knots()) + t0
-        shifted = BsplineTrajectory(BsplineBasis(basis.order(), list(knots)), traj.control_points())
-        ts = np.linspace(shifted.start_time(), shifted.end_time(), 400)
-        v = np.array([shifted.EvalDerivative(t, 1).reshape(-1) for t in ts])
-        a = np.array([shifted.EvalDerivative(t, 2).reshape(-1) for t in ts])
-        arm = self.d.arm
-        return (
-            shifted,
-            float((np.abs(v) / arm.velocity_limits).max()),
-            float((np.abs(a) / arm.acceleration_limits).max()),
-        )
+        return BsplineTrajectory(BsplineBasis(basis.order(), list(knots)), traj.control_points())
 
 
 class _SampleConstraint:
@@ -596,7 +586,7 @@ def draw_verdict(make_draw, settings: OracleSettings | None = None, planner=None
                 row["solves"] += 1
                 if found is None:
                     continue
-                traj, _, _ = found
+                traj = found
                 series, measured = certify(d, t_s, np.r_[q0, v0], traj)
                 c = float(series.min())
                 if c > 0.0:

@@ -516,3 +516,130 @@ def test_the_acceleration_budget_holds_and_the_joints_catch_up_without_overshoot
     free = _budget_run(IIWA, ramp)
     for (qb, _, _), (qf, _, _) in zip(slow, free):
         np.testing.assert_array_equal(qb, qf)
+
+
+def _budget_loop(reference_period: float, psi_step: float = 0.1, seconds: float = 0.6):
+    """AnalyticIk on BUDGET fed one stepped arm-angle command (far beyond the budget:
+    its joints run bang-bang at their acceleration limits) -> ImpedanceController ->
+    the 1 ms plant. Returns the plant's velocities and the commanded accelerations
+    (one column per millisecond)."""
+    builder = DiagramBuilder()
+    plant, _, inst = add_arm_plant(builder, q0=Q_TASK)
+    R, p = BUDGET.tip_pose_matrix(Q_TASK)
+    command = pack_pose(p, R, BUDGET.arm_angle(Q_TASK) + psi_step)
+    source = builder.AddSystem(ConstantVectorSource(command))
+    ik = builder.AddSystem(AnalyticIk(BUDGET, Q_TASK))
+    ctrl = builder.AddSystem(
+        ImpedanceController(
+            make_controller_plant(),
+            STIFFNESS,
+            ZETA,
+            plant_time_step=1e-3,
+            reference_period=reference_period,
+        )
+    )
+    builder.Connect(source.get_output_port(), ik.GetInputPort("pose_command"))
+    for name in ("desired_state", "desired_acceleration"):
+        builder.Connect(ik.GetOutputPort(name), ctrl.GetInputPort(name))
+    builder.Connect(plant.get_state_output_port(inst), ctrl.GetInputPort("estimated_state"))
+    builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(inst))
+    x_log = LogVectorOutput(plant.get_state_output_port(inst), builder, publish_period=1e-3)
+    a_log = LogVectorOutput(ik.GetOutputPort("desired_acceleration"), builder, 1e-3)
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.AdvanceTo(seconds)
+    ctx = sim.get_context()
+    x = x_log.FindLog(ctx).data()
+    a = a_log.FindLog(ctx).data()
+    return x[7:], a
+
+
+def test_the_plant_accelerates_as_commanded_when_the_reference_is_the_ticks_start():
+    """With reference_period = the stream's tick, the plant's measured acceleration (its
+    velocity differenced over each 1 ms step) equals the commanded one, including the
+    switches of a bang-bang command at the budget; paired with the tick's own state, the
+    stale feed-forward overshoots at every switch (the damping D times T |delta a|)."""
+    a_lim = BUDGET.acceleration_limits[:, None]
+    for psi_step in (0.1, -0.12):
+        v, a = _budget_loop(1e-3, psi_step)
+        measured = np.diff(v, axis=1) / 1e-3
+        assert np.abs(a).max(axis=1).min() > 0.0 and np.any(np.abs(a) >= a_lim * 0.999)
+        switches = np.count_nonzero(np.diff(np.sign(a), axis=1))
+        assert switches > 0  # bang-bang: the test exercises a switch
+        assert np.abs(measured - a[:, :-1]).max() <= 1e-6 * a_lim.max()
+        assert np.all(np.abs(measured) <= a_lim * (1 + 1e-6))
+    v, a = _budget_loop(0.0)
+    stale = np.diff(v, axis=1) / 1e-3
+    assert (np.abs(stale) / a_lim).max() > 1.03
+
+
+def test_a_held_command_brakes_to_rest_within_the_budget():
+    """Random ramps of the arm angle (fixed seed, 200 cases) then a run of bad commands
+    (NaN), then the ramp's last command again: through the hold every joint slows within
+    its acceleration budget to rest (no abrupt stop) and stays there, the position limits
+    kept; on the way back the command catches up within the budget too."""
+    rng = np.random.default_rng(71)
+    R0, p0 = BUDGET.tip_pose_matrix(Q_TASK)
+    psi0 = BUDGET.arm_angle(Q_TASK)
+    a_lim, v_lim = BUDGET.acceleration_limits, BUDGET.velocity_limits
+    lo, hi = BUDGET.q_lower, BUDGET.q_upper
+    moving_at_hold = 0
+    for _ in range(200):
+        rate = rng.uniform(-1.2, 1.2)  # rad/s of arm angle
+        ramp_ticks, hold_ticks = int(rng.integers(20, 200)), int(rng.integers(1, 300))
+        ramp = [pack_pose(p0, R0, psi0 + rate * 1e-3 * k) for k in range(ramp_ticks)]
+        commands = ramp + [np.full(13, np.nan)] * hold_ticks + [ramp[-1]] * 300
+        run = _budget_run(BUDGET, commands)
+        q = np.array([r[0] for r in run])
+        v = np.array([r[1] for r in run])
+        a = np.array([r[2] for r in run])
+        assert np.all(np.abs(a) <= a_lim * (1 + 1e-9) + 1e-9)
+        assert np.all(np.abs(v) <= v_lim * (1 + 1e-9))
+        assert np.all((q >= lo) & (q <= hi))
+        held = v[ramp_ticks : ramp_ticks + hold_ticks]
+        speed = np.abs(held)
+        assert np.all(np.diff(speed, axis=0) <= 1e-9)  # slowing down, never speeding up
+        ticks_to_stop = np.ceil(np.abs(v[ramp_ticks - 1]) / (a_lim * 1e-3) - 1e-9).max()
+        if hold_ticks > ticks_to_stop:  # long enough to stop: at rest, where it stopped
+            assert not held[-1].any()
+            assert np.all(q[ramp_ticks + hold_ticks - 1] == q[ramp_ticks + int(ticks_to_stop)])
+        moving_at_hold += bool(np.abs(v[ramp_ticks - 1]).max() > 0.05)
+    assert moving_at_hold > 100  # most holds begin in motion
+
+
+def test_no_joint_runs_into_its_limit_faster_than_it_can_stop():
+    """Commands that sweep joint 1 across its upper limit at random speeds (fixed seed,
+    40 cases): the emitted joint never passes the stream's limit (the arm's, 0.01 rad
+    inside), brakes toward it within the acceleration budget, and the IK holds beyond it
+    with no abrupt stop."""
+    from srs_drake.core.ik_stream import LIMIT_MARGIN
+
+    rng = np.random.default_rng(72)
+    a_lim = BUDGET.acceleration_limits
+    upper = BUDGET.q_upper[0] - LIMIT_MARGIN
+    for _ in range(40):
+        speed = rng.uniform(0.2, 1.2)  # rad/s of joint 1
+        start = upper - rng.uniform(0.05, 0.3)
+        ticks = int((upper - start) / (speed * 1e-3)) + 200  # past the limit, then beyond
+        qs = [Q_TASK.copy() for _ in range(ticks)]
+        for k, q in enumerate(qs):
+            q[0] = start + speed * 1e-3 * k
+        commands = []
+        for q in qs:
+            R, p = BUDGET.tip_pose_matrix(q)
+            commands.append(pack_pose(p, R, BUDGET.arm_angle(q)))
+        q0 = Q_TASK.copy()
+        q0[0] = start
+        ik, ctx = ik_context(BUDGET, q0, commands[0])
+        out = []
+        for c in commands:
+            ik.GetInputPort("pose_command").FixValue(ctx, c)
+            x = ik.GetOutputPort("desired_state").Eval(ctx)
+            out.append((x[0], ik.GetOutputPort("desired_acceleration").Eval(ctx).copy()))
+            step(ik, ctx)
+        q1 = np.array([o[0] for o in out])
+        a = np.array([o[1] for o in out])
+        assert q1.max() <= upper + 1e-12
+        assert np.all(np.abs(a) <= a_lim * (1 + 1e-9) + 1e-9)
+        # It got as near as braking from the sweep's speed allows.
+        assert upper - q1[-1] <= speed**2 / (2 * a_lim[0]) + 1e-3

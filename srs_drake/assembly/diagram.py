@@ -244,6 +244,9 @@ class DiagramAssembly:
                 s.arm.stiffness,
                 s.arm.damping_ratio,
                 plant_time_step=s.arm.time_step,
+                # Both command sources emit backward differences: the QP's integrator
+                # every plant step, the IK every vOTG period.
+                reference_period=s.arm.time_step if qp else s.votg.period,
             ),
         )
         self.monitor = self.add(

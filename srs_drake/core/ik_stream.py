@@ -7,9 +7,10 @@ tick, `ik_tick` writes the step to emit now:
   overflows) or its rotation is off orthonormal by more than 1e-6;
 - q is the IK of the command on the branch of the initial configuration, nearest to the
   last solution (srs_ik.solve_pose with the hint); no solution, a joint beyond its limits
-  or a joint step from the last solution beyond max_joint_step hold: q stays, v = a = 0
-  (an abrupt stop, outside the acceleration budget below), speed scale 0, the failure
-  counted with its reason;
+  or a joint step from the last solution beyond max_joint_step hold: every joint brakes
+  to rest within its acceleration budget (q moves on by what it takes to stop, then
+  stays), speed scale 0, the failure counted with its reason; the tick after a hold
+  catches up with the IK again through the budget below;
 - otherwise v and a are the exact first and second differences of q, r = max_i |dq_i| /
   (v_limit_i dt) and g the growth of r on the last unscaled step; the speed scale is
   (margin - g) / r when r + g > 1 (clamped into [0, 1]), else 1;
@@ -17,7 +18,9 @@ tick, `ik_tick` writes the step to emit now:
   joint's acceleration beyond its limit, every joint instead takes the corrected vOTG's
   tick (core.votg.tick1) toward x in the frame that moves with x (its last step u = x -
   x_last as the feed-forward): |a_i| stays within a_limit_i, the joint speed within its
-  limit, and the joint catches up with x without overshoot once x slows down. q_d then
+  limit, and the joint catches up with x without overshoot once x slows down. No joint
+  runs toward a position limit faster than it could stop before it within the budget
+  (a step that would counts as beyond the budget and is cut to that speed). q_d then
   lags the command (the tip deviates: the budget is physical), and the tick is counted.
   While nothing binds, q = x exactly.
 
@@ -95,12 +98,23 @@ def step_port_sizes() -> list[int]:
     return [sum(size[n] for n in names) for _, names in STEP_PORTS]
 
 
+# The stream's position limits lie this far inside the arm's (rad), as a robot's software
+# limits lie inside its hardware stops: a command that brakes to rest at a limit then never
+# reaches the plant's own joint-limit constraint, whose force would kick every joint
+# through the mass matrix (seen at 1e-4 rad from the limit: 40 % over the acceleration
+# budget on other joints for a step).
+LIMIT_MARGIN = 0.01
+
+
 def settings(arm, q0, period: float, max_joint_step: float, margin: float, branch: int):
-    """The settings array of ik_tick (branch: an index into ik_common.BRANCHES)."""
+    """The settings array of ik_tick (branch: an index into ik_common.BRANCHES). The
+    position limits are the arm's, LIMIT_MARGIN inside, but never so far in as to exclude
+    q0."""
     s = np.empty(SETTINGS_SIZE)
+    q0 = np.asarray(q0, float)
     s[S_Q0 : S_Q0 + 7] = q0
-    s[S_LOWER : S_LOWER + 7] = arm.q_lower
-    s[S_UPPER : S_UPPER + 7] = arm.q_upper
+    s[S_LOWER : S_LOWER + 7] = np.minimum(np.asarray(arm.q_lower) + LIMIT_MARGIN, q0)
+    s[S_UPPER : S_UPPER + 7] = np.maximum(np.asarray(arm.q_upper) - LIMIT_MARGIN, q0)
     s[S_VLIM_DT : S_VLIM_DT + 7] = arm.velocity_limits * period
     s[S_ALIM_DT2 : S_ALIM_DT2 + 7] = arm.acceleration_limits * period * period
     s[S_MAX_STEP], s[S_MARGIN], s[S_INV_PERIOD] = max_joint_step, margin, 1.0 / period
@@ -152,12 +166,8 @@ def ik_tick(c, s, command, last, out, work):
                 if not -jump <= x - h <= jump:
                     code = HOLD_JUMP
                     break
-    if code != OK:  # hold q_d with v_d = a_d = 0, and stop the vOTG
-        for i in range(7):
-            out[Q + i] = prev[Q + i]
-            out[V + i] = 0.0
-            out[A + i] = 0.0
-            out[X + i] = prev[Q + i]
+    if code != OK:  # brake q_d to rest within the budget, and stop the vOTG
+        _brake(s, prev, out)
         out[SCALE] = 0.0
         out[LIMITED] = prev[LIMITED]
         out[FAILURES] = prev[FAILURES] + 1.0
@@ -180,7 +190,7 @@ def ik_tick(c, s, command, last, out, work):
             out[V + i] = v
             out[X + i] = x
         out[LIMITED] = prev[LIMITED]
-        if _lagging(prev) or _beyond_budget(s, out):
+        if _lagging(prev) or _beyond_budget(s, prev, out):
             _limit_acceleration(s, prev, out)
         # The vOTG adds up to one acceleration step on top of the scaled velocity: its
         # size in joint-speed ratio is the growth measured on the last unscaled step (a
@@ -201,14 +211,51 @@ def ik_tick(c, s, command, last, out, work):
 
 
 @njit(cache=True)
-def _beyond_budget(s, out) -> bool:
-    """Whether a joint's acceleration in out exceeds its budget (to 1e-9, round-off)."""
+def _beyond_budget(s, prev, out) -> bool:
+    """Whether a joint's acceleration in out exceeds its budget, or its step runs toward a
+    joint limit faster than it could still stop before it (to 1e-9, round-off)."""
     inv = s[S_INV_PERIOD]
     for i in range(7):
         limit = s[S_ALIM_DT2 + i] * inv * inv
         if abs(out[A + i]) > limit * (1.0 + 1e-9):
             return True
+        lo, hi = _stop_steps(s, i, prev[Q + i])
+        step = out[Q + i] - prev[Q + i]
+        if step > hi * (1.0 + 1e-9) + 1e-15 or step < lo * (1.0 + 1e-9) - 1e-15:
+            return True
     return False
+
+
+@njit(cache=True)
+def _stop_steps(s, i, q):
+    """The least and greatest step of joint i from q after which it can still stop within
+    its limits at its acceleration budget a: the step toward a limit at room r is at most
+    sqrt(a^2 + 2 a r) - a (a in rad per step^2; the next step's deceleration counted)."""
+    a = s[S_ALIM_DT2 + i]
+    if not a < np.inf:  # no budget: any step within the limits can stop
+        return s[S_LOWER + i] - q, s[S_UPPER + i] - q
+    up = max(s[S_UPPER + i] - q, 0.0)
+    down = max(q - s[S_LOWER + i], 0.0)
+    return -(np.sqrt(a * a + 2.0 * a * down) - a), np.sqrt(a * a + 2.0 * a * up) - a
+
+
+@njit(cache=True)
+def _brake(s, prev, out) -> None:
+    """A held tick: every joint slows toward rest by at most its acceleration budget (an
+    instant stop where it has none), within the position limits; the last IK solution
+    stays the hint, so the tick after the hold resumes through the budget."""
+    inv = s[S_INV_PERIOD]
+    for i in range(7):
+        h = prev[Q + i]
+        step_prev = prev[V + i] / inv
+        a = s[S_ALIM_DT2 + i]
+        step = step_prev - min(max(step_prev, -a), a)
+        q = min(max(h + step, s[S_LOWER + i]), s[S_UPPER + i])
+        v = (q - h) * inv
+        out[A + i] = (v - prev[V + i]) * inv
+        out[Q + i] = q
+        out[V + i] = v
+        out[X + i] = prev[X + i]
 
 
 @njit(cache=True)
@@ -224,7 +271,7 @@ def _lagging(prev) -> bool:
 def _limit_acceleration(s, prev, out) -> None:
     """Replaces the exact step toward x = out[X] by the vOTG tick of each joint in the
     frame moving with x: within the acceleration budget, the joint speed limit and the
-    position limits."""
+    position limits, never faster toward a limit than it can stop before it."""
     inv = s[S_INV_PERIOD]
     for i in range(7):
         h, x = prev[Q + i], out[X + i]
@@ -238,6 +285,8 @@ def _limit_acceleration(s, prev, out) -> None:
         status, rel = tick1((x - u) - h, step_prev - u, a, np.inf, 1e-15)
         step = u + rel
         step = min(max(step, -vmax), vmax)
+        lo, hi = _stop_steps(s, i, h)
+        step = min(max(step, lo), hi)
         q = min(max(h + step, s[S_LOWER + i]), s[S_UPPER + i])
         if status == ARRIVED and q == h + u + rel:  # on x: tracking it exactly again
             q = x

@@ -43,8 +43,9 @@ class AnalyticIk(Diagram):
     the periodic update (every `period`) stores the emitted command, so the next solve
     starts from it. Where no in-limits solution exists (out of reach, singular
     reference, beyond a joint limit, a joint jump of more than `max_joint_step` rad in
-    one tick), or the command is NaN or not a rotation, it holds the last safe q_d with
-    v_d = a_d = 0, outputs speed_scale 0 so that VectorOtg stops, and counts the event.
+    one tick), or the command is NaN or not a rotation, it brakes q_d to rest from the
+    last safe command within the acceleration budget, outputs speed_scale 0 so that
+    VectorOtg stops, and counts the event.
     Otherwise speed_scale is the joint-speed governor's (core.pose_otg): with
     r = max_i |dq_i| / (v_limit_i dt) of the step being emitted and g the growth of r on
     the last unscaled step (what the vOTG's next acceleration step will add), it is

@@ -4,14 +4,24 @@ The law is inverse dynamics with a linear desired acceleration, so the controlle
 small stateless diagram of Drake's own C++ systems and costs the simulation no Python call
 per step:
 
-    [x, x_d, a_d] -> MatrixGain: vdot = a_d + K (q_d - q) + D (v_d - v)
+    [x, x_d, a_d] -> MatrixGain: vdot = a_d + K (q_r - q) + D (v_r - v)
     (x, vdot) -> InverseDynamics (the plant's force elements, so gravity and joint
                  damping, then CalcInverseDynamics) -> tau
     tau (+ b h vdot) -> Saturation -> actuation;  tau -> SaturationFlags -> saturation
 
 Drake's InverseDynamicsController computes the same torque but carries a PID integral
 state (continuous, even with a zero integral gain), which would make plant + controller a
-hybrid system; this diagram keeps it a difference equation. The b h vdot branch exists
+hybrid system; this diagram keeps it a difference equation.
+
+The reference (q_r, v_r) is the desired state itself, or, for a command stream sampled
+every T whose v_d and a_d are backward differences of q_d (q_d[k] = q_d[k-1] + T v_d[k],
+v_d[k] = v_d[k-1] + T a_d[k]: the analytic IK's and the QP's streams), the state the
+tick's acceleration starts from: q_r = q_d - T v_d, v_r = v_d - T a_d. A discrete plant
+of step T then follows the stream exactly, one tick late, and its acceleration is a_d.
+Paired instead with the tick's own (q_d, v_d), a_d is one tick stale: each change of a_d
+leaves a velocity error T |delta a_d| that the damping turns into extra acceleration (a
+flip of a bang-bang command at 10 rad/s^2 with D = 40/s: 8 % over the command). The
+substitution only changes the matrix. The b h vdot branch exists
 only for a discrete plant with joint damping (see the class docstring); SaturationFlags is
 the one Python system and runs only when its port is read.
 """
@@ -37,7 +47,7 @@ def impedance_gains(stiffness, damping_ratio):
 
 
 class ImpedanceController(Diagram):
-    """tau = ID(q, v, a_d + K (q_d - q) + D (v_d - v)), gravity included, every step.
+    """tau = ID(q, v, a_d + K (q_r - q) + D (v_r - v)), gravity included, every step.
 
     The plant's own inverse dynamics (Drake's InverseDynamics system), per-joint
     stiffness K (1/s^2) and a damping ratio (D = 2 zeta sqrt(K)); the torque is clamped to
@@ -45,6 +55,8 @@ class ImpedanceController(Diagram):
     (the simulated plant is discrete), joint damping b is compensated at the end-of-step
     velocity, as Drake's discrete solver applies it implicitly: tau += b h vdot (nothing
     changes for joints without damping; on light distal links with damping it matters).
+    With `reference_period` T > 0 the reference is the state the command stream's tick
+    starts from, (q_d - T v_d, v_d - T a_d) (module docstring); with 0, (q_d, v_d).
     Built from scalar-convertible systems (float, AutoDiffXd) so that Drake's Linearize
     works on plant + controller.
 
@@ -74,6 +86,7 @@ class ImpedanceController(Diagram):
         clamp: bool = True,
         plant_time_step: float = 0.0,
         has_reference_acceleration: bool = True,
+        reference_period: float = 0.0,
     ):
         super().__init__()
         if not plant.is_finalized():
@@ -101,8 +114,16 @@ class ImpedanceController(Diagram):
         mux = builder.AddNamedSystem("stack", Multiplexer(sizes))
         for i, name in enumerate(names):
             builder.ExportInput(mux.get_input_port(i), name)
+        T = float(reference_period)
+        if not (np.isfinite(T) and T >= 0.0) or (T > 0.0 and not has_reference_acceleration):
+            raise ValueError(
+                "reference_period must be >= 0 s, and 0 without a reference acceleration"
+            )
         I = np.eye(n)
-        blocks = [-K * I, -D * I, K * I, D * I] + ([I] if has_reference_acceleration else [])
+        # q_r = q_d - T v_d, v_r = v_d - T a_d, substituted into the law.
+        blocks = [-K * I, -D * I, K * I, (D - K * T) * I]
+        if has_reference_acceleration:
+            blocks.append((1.0 - D * T) * I)
         law = builder.AddNamedSystem("impedance_law", MatrixGain(np.hstack(blocks)))
         builder.Connect(mux.get_output_port(), law.get_input_port())
         vdot = law.get_output_port()

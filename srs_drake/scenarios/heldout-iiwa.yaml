@@ -32,13 +32,13 @@ scenario:
 # The tuned parameters (diagrams/tuning/frozen.yaml, from srs-drake tune on the tuning
 # draws); rvg and none run as they are.
 method_settings:
-  rvg-plus:  # objective 2.2295
+  rvg-plus:  # objective 2.2300
     - "reaction.attraction=0.3372216480780631"
     - "reaction.k_psi=2.8296416399885618"
     - "reaction.k_theta=2.402568717128095"
     - "reaction.rho=0.21227859196980053"
     - "rvg_plus.contact_horizon=0.32809573268363523"
-  qp-vel:  # objective 0.2476
+  qp-vel:  # objective 0.2479
     - "qp.damper_gain=0.824230100118927"
     - "qp.influence_distance=0.5230975222462603"
     - "qp.null_gain=1.5996710023115677"

@@ -6,8 +6,10 @@ import numpy as np
 
 from srs_drake.assembly.metrics import tip_deviation
 from srs_drake.core.geometry import (
+    ConvexPolytope,
     closest_point_on_segment,
     closest_point_on_triangle,
+    point_triangle_distances,
     segment_distances,
     triangle_distances,
 )
@@ -69,3 +71,48 @@ def test_tip_deviation_equals_the_scalar_measures(arm):
         assert abs(dev_R[k] - rotation_angle_between(R, task[3:12, k].reshape(3, 3))) < 1e-7
         ref = abs(math.remainder(arm.arm_angle(q[k]) - task[12, k], 2 * math.pi))
         assert abs(dev_psi[k] - ref) < 1e-10
+
+
+def _hull_distance_by_definition(hull: ConvexPolytope, p) -> float:
+    """The signed distance of one point from its definition: inside, the largest facet
+    plane distance; outside, the least distance to any facet triangle (every one)."""
+    plane = hull.normals @ p - hull.offsets
+    if plane.max() <= 0.0:
+        return float(plane.max())
+    a, ab, bc = hull.starts[0], hull.edges[0], hull.edges[1]
+    d = point_triangle_distances(p[None, :], a, a + ab, a + ab + bc)
+    return float(d.min())
+
+
+def test_compiled_hull_distance_equals_its_definition():
+    """Random convex polytopes (affine images of icospheres, 80 to 1,280 facets; fixed
+    seed) and 6,000 points in and around them: the compiled signed distance equals the
+    definition (inside: the deepest facet plane; outside: the nearest triangle, all of
+    them measured) to 1e-12 m; with an `upper` cap, a point nearer than the cap gets its
+    exact distance and any other a value between the cap and its distance; bounds()
+    brackets the distance."""
+    import trimesh
+
+    rng = np.random.default_rng(81)
+    outside = capped = 0
+    for _ in range(20):
+        mesh = trimesh.creation.icosphere(subdivisions=int(rng.integers(1, 4)))
+        A = rng.normal(size=(3, 3)) * 0.1
+        mesh.vertices = mesh.vertices @ A.T + rng.normal(size=3) * 0.05
+        hull = ConvexPolytope(mesh.vertices, mesh.faces)
+        scale = np.abs(mesh.vertices).max()
+        points = rng.normal(size=(300, 3)) * scale
+        got = hull.signed_distance(points)
+        want = np.array([_hull_distance_by_definition(hull, p) for p in points])
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12)
+        outside += int((want > 0.0).sum())
+        lower, upper = hull.bounds(points)
+        assert np.all(lower <= want + 1e-12) and np.all(want <= upper + 1e-12)
+        cap = rng.uniform(0.0, 2.0 * scale, points.shape[0])
+        short = hull.signed_distance(points, upper=cap)
+        exact = want < cap
+        np.testing.assert_allclose(short[exact], want[exact], rtol=0.0, atol=1e-12)
+        assert np.all(short[~exact] <= want[~exact] + 1e-12)
+        assert np.all(short[~exact] >= cap[~exact] - 1e-12)
+        capped += int((~exact).sum())
+    assert outside > 2000 and capped > 500

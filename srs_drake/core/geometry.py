@@ -2,7 +2,8 @@
 
 Plain numpy: closest points for the reaction math (one point at a time), row-wise
 distances for whole logs and point clouds, and the signed distances of Drake's primitive
-shapes for the ground-truth clearance.
+shapes for the ground-truth clearance; the convex hulls' per-point loops are compiled
+(numba).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "closest_point_on_segment",
@@ -177,39 +179,94 @@ class ConvexPolytope:
     def bounds(self, points: np.ndarray):
         """(lower, upper) bounds of the signed distance of points (N, 3): the largest
         facet-plane distance (exact inside) and the distance to the nearest vertex."""
-        points = np.atleast_2d(np.asarray(points, float))
-        lower = (points @ self.normals.T - self.offsets).max(axis=1)
-        d2 = (
-            np.einsum("ij,ij->i", points, points)[:, None]
-            - 2.0 * points @ self.vertices.T
-            + np.einsum("ij,ij->i", self.vertices, self.vertices)[None, :]
-        )
-        upper = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
+        lower, upper = _polytope_bounds(points, self.normals, self.offsets, self.vertices)
         return lower, np.where(lower <= 0.0, lower, np.maximum(upper, lower))
 
     def signed_distance(self, points: np.ndarray, upper=None) -> np.ndarray:
         """Signed distance of points (N, 3) in the polytope's frame. With `upper` (N,), a
         point whose lower bound is already >= upper gets that bound instead: a minimum
         over shapes is then still exact, for less work."""
-        points = np.atleast_2d(np.asarray(points, float))
-        plane = points @ self.normals.T - self.offsets  # (N, M)
-        d = plane.max(axis=1)
-        todo = d > 0.0
-        if upper is not None:
-            todo &= d < np.asarray(upper, float)
-        for i in np.flatnonzero(todo):
-            d[i] = self._outside(points[i], plane[i])
-        return d
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
+        n = points.shape[0]
+        upper = np.full(n, np.inf) if upper is None else np.asarray(upper, float)
+        return _polytope_distance(
+            points,
+            np.ascontiguousarray(np.broadcast_to(upper, (n,))),
+            self.normals,
+            self.offsets,
+            self.starts,
+            self.edges,
+            self.lengths2,
+            self.inward,
+        )
 
-    def _outside(self, p, plane) -> float:
-        seen = plane > 0.0
-        w = p[None, None, :] - self.starts[:, seen]  # (3, k, 3)
-        inside = np.all(np.einsum("eki,eki->ek", w, self.inward[:, seen]) >= 0.0, axis=0)
-        best = float(plane[seen][inside].min()) if inside.any() else math.inf
-        e, L2 = self.edges[:, seen], self.lengths2[:, seen]
-        t = np.clip(np.einsum("eki,eki->ek", w, e) / L2, 0.0, 1.0)
-        r = w - t[..., None] * e
-        return min(best, math.sqrt(float(np.einsum("eki,eki->ek", r, r).min())))
+
+# The polytope's per-point loops, compiled (a mesh arm's near self-filter measures a
+# thousand points against every link's hull on every camera frame): the same arithmetic
+# as the numpy expressions they replace, without an (N, facets) temporary.
+@njit(cache=True)
+def _polytope_bounds(points, normals, offsets, vertices):
+    n, m, v = points.shape[0], normals.shape[0], vertices.shape[0]
+    lower = np.empty(n)
+    upper = np.empty(n)
+    for i in range(n):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        best = -np.inf
+        for j in range(m):
+            h = x * normals[j, 0] + y * normals[j, 1] + z * normals[j, 2] - offsets[j]
+            if h > best:
+                best = h
+        near = np.inf
+        for k in range(v):
+            dx, dy, dz = x - vertices[k, 0], y - vertices[k, 1], z - vertices[k, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 < near:
+                near = d2
+        lower[i] = best
+        upper[i] = np.sqrt(near)
+    return lower, upper
+
+
+@njit(cache=True)
+def _polytope_distance(points, upper, normals, offsets, starts, edges, lengths2, inward):
+    n, m = points.shape[0], normals.shape[0]
+    out = np.empty(n)
+    plane = np.empty(m)
+    for i in range(n):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        d = -np.inf
+        for j in range(m):
+            plane[j] = x * normals[j, 0] + y * normals[j, 1] + z * normals[j, 2] - offsets[j]
+            if plane[j] > d:
+                d = plane[j]
+        if d <= 0.0 or not d < upper[i]:  # inside (exact), or no nearer than `upper`
+            out[i] = d
+            continue
+        # Outside: the triangles whose plane has the point on its outer side.
+        face = np.inf
+        edge2 = np.inf
+        for j in range(m):
+            if plane[j] <= 0.0:
+                continue
+            inside = True
+            for e in range(3):
+                wx = x - starts[e, j, 0]
+                wy = y - starts[e, j, 1]
+                wz = z - starts[e, j, 2]
+                if wx * inward[e, j, 0] + wy * inward[e, j, 1] + wz * inward[e, j, 2] < 0.0:
+                    inside = False
+                ex, ey, ez = edges[e, j, 0], edges[e, j, 1], edges[e, j, 2]
+                t = (wx * ex + wy * ey + wz * ez) / lengths2[e, j]
+                t = min(max(t, 0.0), 1.0)
+                rx, ry, rz = wx - t * ex, wy - t * ey, wz - t * ez
+                r2 = rx * rx + ry * ry + rz * rz
+                if r2 < edge2:
+                    edge2 = r2
+            if inside and plane[j] < face:
+                face = plane[j]
+        out[i] = min(face, np.sqrt(edge2))
+    return out
 
 
 def cross3(a, b) -> np.ndarray:

@@ -466,17 +466,19 @@ def test_command_stream_with_the_stop_only_speed_scale_equals_the_separate_syste
     assert moved[t[1:] > 2.0].max() > 0.0  # released
 
 
-def _budget_run(arm, commands):
-    """AnalyticIk fed one command per tick: (q_d, v_d, a_d) emitted on each tick."""
-    ik, ctx = ik_context(arm, Q_TASK, commands[0])
+def _budget_run(arm, commands, q0=Q_TASK):
+    """AnalyticIk from q0 fed one command per tick: the (q_d, v_d, a_d) emitted on each
+    tick, as three (ticks, 7) arrays."""
+    ik, ctx = ik_context(arm, q0, commands[0])
     out = []
     for c in commands:  # the step emitted for this tick's command, then the tick
         ik.GetInputPort("pose_command").FixValue(ctx, c)
         x = ik.GetOutputPort("desired_state").Eval(ctx)
         a = ik.GetOutputPort("desired_acceleration").Eval(ctx)
-        out.append((x[:7].copy(), x[7:].copy(), a.copy()))
+        out.append(np.concatenate([x, a]))
         step(ik, ctx)
-    return out
+    out = np.array(out)
+    return out[:, :7], out[:, 7:14], out[:, 14:]
 
 
 def test_the_acceleration_budget_holds_and_the_joints_catch_up_without_overshoot():
@@ -494,10 +496,7 @@ def test_the_acceleration_budget_holds_and_the_joints_catch_up_without_overshoot
         p1 = p0 + rng.uniform(-0.01, 0.01, 3)
         psi1 = psi0 + rng.uniform(-0.12, 0.12)
         commands = [pack_pose(p1, R0, psi1)] * 1500  # a step: far beyond the budget
-        run = _budget_run(BUDGET, commands)
-        q = np.array([r[0] for r in run])
-        v = np.array([r[1] for r in run])
-        a = np.array([r[2] for r in run])
+        q, v, a = _budget_run(BUDGET, commands)
         assert np.all(np.abs(a) <= a_lim * (1 + 1e-6) + 1e-9)
         assert np.all(np.abs(v) <= v_lim * (1 + 1e-9))
         X1 = RigidTransform(RotationMatrix(R0), p1)
@@ -507,15 +506,12 @@ def test_the_acceleration_budget_holds_and_the_joints_catch_up_without_overshoot
         sign = np.sign(error[0])
         assert np.all(error * sign[None, :] >= -1e-9)  # never beyond the target
         limited += 1
-        exact = np.array([r[0] for r in _budget_run(IIWA, commands[:5])])
+        exact = _budget_run(IIWA, commands[:5])[0]
         assert np.allclose(exact[0], q_final, atol=1e-9)
     assert limited == 60
     # Within the budget: a slow ramp of the arm angle is followed exactly.
     ramp = [pack_pose(p0, R0, psi0 + 1e-6 * k * k) for k in range(200)]
-    slow = _budget_run(BUDGET, ramp)
-    free = _budget_run(IIWA, ramp)
-    for (qb, _, _), (qf, _, _) in zip(slow, free):
-        np.testing.assert_array_equal(qb, qf)
+    np.testing.assert_array_equal(_budget_run(BUDGET, ramp)[0], _budget_run(IIWA, ramp)[0])
 
 
 def _budget_loop(reference_period: float, psi_step: float = 0.1, seconds: float = 0.6):
@@ -589,10 +585,7 @@ def test_a_held_command_brakes_to_rest_within_the_budget():
         ramp_ticks, hold_ticks = int(rng.integers(20, 200)), int(rng.integers(1, 300))
         ramp = [pack_pose(p0, R0, psi0 + rate * 1e-3 * k) for k in range(ramp_ticks)]
         commands = ramp + [np.full(13, np.nan)] * hold_ticks + [ramp[-1]] * 300
-        run = _budget_run(BUDGET, commands)
-        q = np.array([r[0] for r in run])
-        v = np.array([r[1] for r in run])
-        a = np.array([r[2] for r in run])
+        q, v, a = _budget_run(BUDGET, commands)
         assert np.all(np.abs(a) <= a_lim * (1 + 1e-9) + 1e-9)
         assert np.all(np.abs(v) <= v_lim * (1 + 1e-9))
         assert np.all((q >= lo) & (q <= hi))
@@ -628,17 +621,8 @@ def test_no_joint_runs_into_its_limit_faster_than_it_can_stop():
         for q in qs:
             R, p = BUDGET.tip_pose_matrix(q)
             commands.append(pack_pose(p, R, BUDGET.arm_angle(q)))
-        q0 = Q_TASK.copy()
-        q0[0] = start
-        ik, ctx = ik_context(BUDGET, q0, commands[0])
-        out = []
-        for c in commands:
-            ik.GetInputPort("pose_command").FixValue(ctx, c)
-            x = ik.GetOutputPort("desired_state").Eval(ctx)
-            out.append((x[0], ik.GetOutputPort("desired_acceleration").Eval(ctx).copy()))
-            step(ik, ctx)
-        q1 = np.array([o[0] for o in out])
-        a = np.array([o[1] for o in out])
+        q, _, a = _budget_run(BUDGET, commands, q0=qs[0])
+        q1 = q[:, 0]
         assert q1.max() <= upper + 1e-12
         assert np.all(np.abs(a) <= a_lim * (1 + 1e-9) + 1e-9)
         # It got as near as braking from the sweep's speed allows.

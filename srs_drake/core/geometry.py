@@ -206,17 +206,25 @@ class ConvexPolytope:
 # thousand points against every link's hull on every camera frame): the same arithmetic
 # as the numpy expressions they replace, without an (N, facets) temporary.
 @njit(cache=True)
+def _planes(x, y, z, normals, offsets, plane) -> float:
+    """Writes the point's facet-plane distances into plane; returns the largest."""
+    best = -np.inf
+    for j in range(normals.shape[0]):
+        plane[j] = x * normals[j, 0] + y * normals[j, 1] + z * normals[j, 2] - offsets[j]
+        if plane[j] > best:
+            best = plane[j]
+    return best
+
+
+@njit(cache=True)
 def _polytope_bounds(points, normals, offsets, vertices):
-    n, m, v = points.shape[0], normals.shape[0], vertices.shape[0]
+    n, v = points.shape[0], vertices.shape[0]
     lower = np.empty(n)
     upper = np.empty(n)
+    plane = np.empty(normals.shape[0])
     for i in range(n):
         x, y, z = points[i, 0], points[i, 1], points[i, 2]
-        best = -np.inf
-        for j in range(m):
-            h = x * normals[j, 0] + y * normals[j, 1] + z * normals[j, 2] - offsets[j]
-            if h > best:
-                best = h
+        best = _planes(x, y, z, normals, offsets, plane)
         near = np.inf
         for k in range(v):
             dx, dy, dz = x - vertices[k, 0], y - vertices[k, 1], z - vertices[k, 2]
@@ -235,11 +243,7 @@ def _polytope_distance(points, upper, normals, offsets, starts, edges, lengths2,
     plane = np.empty(m)
     for i in range(n):
         x, y, z = points[i, 0], points[i, 1], points[i, 2]
-        d = -np.inf
-        for j in range(m):
-            plane[j] = x * normals[j, 0] + y * normals[j, 1] + z * normals[j, 2] - offsets[j]
-            if plane[j] > d:
-                d = plane[j]
+        d = _planes(x, y, z, normals, offsets, plane)
         if d <= 0.0 or not d < upper[i]:  # inside (exact), or no nearer than `upper`
             out[i] = d
             continue

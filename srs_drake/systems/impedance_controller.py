@@ -117,7 +117,8 @@ class ImpedanceController(Diagram):
         T = float(reference_period)
         if not (np.isfinite(T) and T >= 0.0) or (T > 0.0 and not has_reference_acceleration):
             raise ValueError(
-                "reference_period must be >= 0 s, and 0 without a reference acceleration"
+                "reference_period must be >= 0 s, and 0 without a reference acceleration;"
+                f" got {reference_period!r}"
             )
         I = np.eye(n)
         # q_r = q_d - T v_d, v_r = v_d - T a_d, substituted into the law.

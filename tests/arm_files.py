@@ -111,6 +111,23 @@ def write_mjcf_arm(root: Path) -> Path:
     return xml
 
 
+MOUNT_QUAT = (0.5, 0.5, 0.5, 0.5)  # w x y z: 120 degrees about (1, 1, 1), the mount's turn
+
+
+def write_mjcf_frame_arm(root: Path) -> Path:
+    """write_mjcf_arm with the flange as MuJoCo exports commonly have it: a body `mount`
+    with no joint, no inertial and no geom, only a site, 46 mm beyond l7's origin and
+    turned by MOUNT_QUAT (the point a gripper is attached at)."""
+    xml = write_mjcf_arm(root)
+    mount = (
+        f'<body name="mount" pos="0 0 0.046" quat="{" ".join(map(str, MOUNT_QUAT))}">'
+        '<site name="mount_site" size="0.01"/></body>'
+    )
+    site = '<site name="flange" pos="0 0 0.046" size="0.01"/>'
+    xml.write_text(xml.read_text().replace(site, mount))
+    return xml
+
+
 def write_gripper_arm(root: Path) -> Path:
     """The shipped srs_arm.sdf with a two-finger gripper on its tip: a palm welded to
     link_7 (STL box), two fingers on revolute joints (STL boxes, no inertial elements) and

@@ -18,12 +18,14 @@ from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.tools.cli import main
 
 from .arm_files import (
+    MOUNT_QUAT,
     TIP,
     assert_only_known_contacts,
     run_in_processes,
     write_arm_package,
     write_gripper_arm,
     write_mjcf_arm,
+    write_mjcf_frame_arm,
 )
 
 rtbdata = pytest.importorskip("rtbdata")
@@ -273,6 +275,89 @@ def test_an_mjcf_moving_body_with_zero_mass_is_estimated_or_refused(tmp_path, ca
     assert plant.GetBodyByName("l4", instance).default_mass() == pytest.approx(
         1000.0 * area * 0.2, rel=1e-6
     )
+
+
+def _mount_plant(model, caplog, **keys):
+    """(plant, instance, context at a seeded random q, mass-estimate warnings)."""
+    caplog.clear()
+    description = ArmDescription(model=str(model), tip_frame="mount", **keys)
+    with caplog.at_level(logging.WARNING, logger="srs_drake"):
+        plant, instance = plant_from_model_file(prepare_arm(description))
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, instance, np.random.default_rng(3).uniform(-1.5, 1.5, 7))
+    warned = [r.getMessage() for r in caplog.records if "no mass in links" in r.getMessage()]
+    return plant, instance, context, warned
+
+
+def test_an_mjcf_frame_body_is_a_frame_of_its_parent_and_the_tip(tmp_path, caplog):
+    """A body with no joint, no inertial and no geom (only a site: MuJoCo's mount point)
+    is a massless frame welded to l7 at its pos and quat, as a URDF frame link is: no
+    estimate, `inertia: from_file` accepts it, it is the tip. A zero-mass inertial on it
+    is dropped (Drake's parser would abort); with a geom it is estimated as before."""
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RigidTransform
+
+    model = write_mjcf_frame_arm(tmp_path)
+    X_LM = RigidTransform(Quaternion(*MOUNT_QUAT), [0.0, 0.0, 0.046])
+    text = model.read_text()
+    site = '<site name="mount_site"'
+    zero = '<inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/>'
+    for variant in (text, text.replace(site, zero + site)):
+        model.write_text(variant)
+        plant, instance, context, warned = _mount_plant(
+            model, caplog, velocity_limits=[1.5] * 7, inertia="from_file"
+        )
+        assert not warned
+        assert plant.GetBodyByName("mount", instance).default_mass() == 0.0
+        l7 = plant.GetFrameByName("l7", instance)
+        for name in ("mount", "srs_drake_tip"):  # the body's frame and the arm's tip
+            X_WM = plant.GetFrameByName(name, instance).CalcPoseInWorld(context)
+            X_WL = l7.CalcPoseInWorld(context)
+            assert X_WM.IsNearlyEqualTo(X_WL.multiply(X_LM), 1e-12), name
+    arm = srs_arm_from_model_file(
+        ArmDescription(model=str(model), tip_frame="mount", velocity_limits=[1.5] * 7)
+    )
+    assert arm.d_wt == pytest.approx(0.126, abs=1e-9)
+    # A mass-less body that carries geometry is no frame: its hull's inertia, with a warning.
+    geom = '<geom type="sphere" size="0.02"/>'
+    model.write_text(text.replace(site, zero + geom + site))
+    plant, instance, _, warned = _mount_plant(model, caplog, velocity_limits=[1.5] * 7)
+    assert len(warned) == 1 and "mount" in warned[0], warned
+    mass = plant.GetBodyByName("mount", instance).default_mass()
+    assert mass == pytest.approx(1000.0 * 4.0 / 3.0 * np.pi * 0.02**3, rel=1e-7)
+
+
+IIWA_VELOCITIES = [1.483529864, 1.483529864, 1.745329252, 1.308996939]
+IIWA_VELOCITIES += [2.268928028, 2.35619449, 2.35619449]  # rad/s: the shipped arm's
+
+
+@pytest.mark.slow
+def test_the_elbow_and_minor_risk_experiments_on_an_mjcf_arm_with_a_frame_tip(tmp_path, capsys):
+    """The paper's elbow and minor-risk experiments with the frame body as the tip: the
+    elbow gains >= 3 cm over `none`, minor-risk keeps the tip within 2 mm."""
+    from pydrake.common.yaml import yaml_dump, yaml_load_file
+
+    paper = yaml_load_file(str(resolve_scenarios_path("paper")))
+    arm = {
+        "model": str(write_mjcf_frame_arm(tmp_path)),
+        "tip_frame": "mount",
+        "velocity_limits": IIWA_VELOCITIES,
+        "acceleration_limits": [10.0] * 7,  # rad/s^2: the benchmark's budget
+    }
+    names = ("elbow", "minor-risk")
+    path = tmp_path / "scenarios.yaml"
+    path.write_text(yaml_dump({name: dict(paper[name], arm=arm) for name in names}))
+    out = tmp_path / "out"
+    rc = main(["run", "--scenarios", str(path), "--out", str(out), "--no-replay"])
+    assert rc == 0, capsys.readouterr().err
+    for name in names:
+        m = json.loads((out / name / "metrics.json").read_text())
+        assert_only_known_contacts(name, m)
+        assert m["joint_limit_violations"] == 0 and m["ik_failures"] == 0, (name, m)
+        if name == "elbow":
+            assert m["min_clearance_m"] - m["min_clearance_baseline_m"] >= 0.03, m
+        else:
+            assert m["max_tip_position_deviation_m"] <= 2e-3, m
 
 
 # ------------------------------------------------------------------ a gripper

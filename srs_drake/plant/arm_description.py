@@ -16,7 +16,9 @@ a probe's):
 - Links without an inertial element, or with zero mass, get the inertia of their collision
   geometry (convex hulls) at `density`, by Drake's CalcSpatialInertia, with one warning
   listing them; `inertia: from_file` refuses such a file instead. The base (the root link
-  and what is welded to it) is exempt: it never moves.
+  and what is welded to it) is exempt: it never moves. So are frames (no mass, no
+  geometry, welded: a URDF's tool0, an MJCF mount body; plant.description_formats), which
+  can be the tip.
 - Joint actuators: a URDF without transmissions has none; every joint of the arm gets one
   with the file's effort limit. A limit of 0 or none means the controller does not
   saturate that joint (one warning naming the joints).

@@ -37,6 +37,7 @@ from srs_drake.plant.description_formats import (
     expand_xacro,
     inline_mjcf_includes,
     mjcf_bodies,
+    mjcf_frame,
     mjcf_joint_efforts,
     mjcf_mesh_folder,
     mjcf_mesh_refs,
@@ -270,9 +271,12 @@ class _Preparation:
     def _massless_bodies(self, root) -> tuple[list[str], list[str]]:
         """_massless_links of an MJCF file: a body without an inertial element gets its
         geoms' mass from Drake's parser (MJCF's inertia from geometry); only a moving
-        body with neither, or with mass 0, has none."""
+        body with neither, or with mass 0, has none. A frame body (mjcf_frame) is none of
+        them: welded and massless, as a URDF frame link is."""
         out = []
         for body, own, moved in mjcf_bodies(root):
+            if mjcf_frame(body):
+                continue
             inertial = body.find("inertial")
             if inertial is not None:
                 massless = not _float(inertial.get("mass")) > 0.0
@@ -283,12 +287,13 @@ class _Preparation:
         return out, []
 
     def _drop_massless_welded(self, root) -> bool:
-        """Removes the zero-mass inertial of every body no joint moves (a base or a mount,
-        on which Drake's MuJoCo parser would abort). True if any was removed."""
+        """Removes the zero-mass inertial of every body no joint moves (a base or a mount)
+        and of every frame body (mjcf_frame), on which Drake's MuJoCo parser would abort.
+        True if any was removed."""
         removed = False
         for body, own, moved in mjcf_bodies(root):
             inertial = body.find("inertial")
-            if not (own or moved) and inertial is not None:
+            if (not (own or moved) or mjcf_frame(body)) and inertial is not None:
                 if not _float(inertial.get("mass")) > 0.0:
                     body.remove(inertial)
                     removed = True

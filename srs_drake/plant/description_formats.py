@@ -18,8 +18,11 @@ reads, and the helpers that differ by format.
   has no meaning for this controller. MJCF has no velocity limits; they must come from
   `arm.velocity_limits`.
 
-A body or link is a *frame* when it has no inertial element and no geometry and hangs on a
-fixed joint (or is the root): a massless body welded to another, which Drake accepts.
+A body or link is a *frame* when it has no mass (no inertial element, or one of mass 0)
+and no geometry and hangs on a fixed joint (an MJCF body: has no joint of its own), or is
+the root: a massless body welded to another, which Drake accepts. It needs no inertia
+estimate and can be the arm's tip, as ROS-Industrial's tool0 or the mount body MuJoCo
+exports hang a gripper on.
 """
 
 from __future__ import annotations
@@ -211,6 +214,25 @@ def mjcf_bodies(root) -> list:
     if worldbody is not None:
         walk(worldbody, False)
     return out
+
+
+def mjcf_frame(body) -> bool:
+    """Whether a body is only a frame of its parent (a gripper's mount point, a flange):
+    no joint of its own, no geom, no mass (no inertial, or one of mass 0; its sites
+    already stripped). Drake's MuJoCo parser welds it to its parent as a massless body,
+    as it takes a URDF frame link, so it needs no inertia estimate and its name is a
+    frame the arm's tip or base can be."""
+    if any(body.find(tag) is not None for tag in ("joint", "freejoint", "geom")):
+        return False
+    inertial = body.find("inertial")
+    return inertial is None or not _mass(inertial) > 0.0
+
+
+def _mass(inertial) -> float:
+    try:
+        return float(inertial.get("mass"))
+    except (TypeError, ValueError):
+        return 0.0
 
 
 def mjcf_joint_efforts(root) -> dict:

@@ -15,7 +15,7 @@ from srs_drake.core.feasibility import (
     path_is_feasible,
 )
 from srs_drake.core.obstacle_memory import FrontEndParams, Track, recall
-from srs_drake.core.perception import ArmCapsules, ExtractorParams, self_filter
+from srs_drake.core.perception import ArmCapsules, ExtractorParams, NearFilter, self_filter
 from srs_drake.core.reaction import (
     PLUS_FIXES,
     Closeness,
@@ -291,7 +291,8 @@ def test_near_filter_keeps_an_obstacle_close_to_the_arm_and_drops_isolated_noise
     rng = np.random.default_rng(9)
     caps = ArmCapsules(np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 0.5]]), np.array([0.07]))
     plain = ExtractorParams()
-    near = dc.replace(plain, near_margin=0.01, link_distance=0.015)
+    # The capsule is this arm's exact geometry here.
+    near = NearFilter(0.01, 0.015, caps.surface_distance)
     for _ in range(50):
         gap, radius = rng.uniform(0.012, 0.025), 0.05
         c = np.array([0.07 + gap + radius, 0.0, rng.uniform(0.1, 0.4)])
@@ -303,17 +304,15 @@ def test_near_filter_keeps_an_obstacle_close_to_the_arm_and_drops_isolated_noise
         noise = np.column_stack([rr * np.cos(phi), rr * np.sin(phi), rng.uniform(0, 0.5, 30)])
         p = np.vstack([sphere, noise])
         d = caps.surface_distance(p)
-        # The capsule is this arm's exact geometry here.
         kept_plain = self_filter(p, d, plain)
-        kept_near = self_filter(p, d, near, caps.surface_distance)
+        kept_near = self_filter(p, d, plain, near)
         s = slice(0, sphere.shape[0])
         assert not kept_plain[s][d[s] < 0.03].any()
         np.testing.assert_array_equal(kept_near[s], d[s] > 0.01)
         assert not kept_near[sphere.shape[0] :].any()
         # Off: exactly the margin rule.
-        np.testing.assert_array_equal(
-            self_filter(p, d, plain, caps.surface_distance), d > plain.self_margin
-        )
+        off = near._replace(margin=0.0)
+        np.testing.assert_array_equal(self_filter(p, d, plain, off), d > plain.self_margin)
 
 
 # ---------------------------------------------------------------- in the closed loop

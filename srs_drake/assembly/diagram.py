@@ -315,13 +315,6 @@ class DiagramAssembly:
         plan, plus = PLANS[self.method], plus_params(s, self.method)
         near = plan.shared_front_end or (plus is not None and plus.near_filter)
         links = g.link_capsules() if g.has_hulls or near else None
-        extractor = s.extractor
-        if near:
-            extractor = dc.replace(
-                extractor,
-                near_margin=s.front_end.near_margin,
-                link_distance=s.front_end.link_distance,
-            )
         self.extractor = self.add(
             "obstacle_extractor",
             ObstacleExtractor(
@@ -330,12 +323,13 @@ class DiagramAssembly:
                 R_WC,
                 p_WC,
                 s.camera,
-                extractor,
+                s.extractor,
                 s.reaction.num_points,
                 g.capsule_radii(),
                 links,
                 g.surface_distance if near else None,
                 poll=poll,
+                front_end=s.front_end,
             ),
         )
         if poll > 0.0:

@@ -112,6 +112,19 @@ class Scenario:
     source: str = ""
 
 
+# Keys that moved to the section that is their one home: a file or --set naming the old
+# key is refused, naming the new one (the old copies were overwritten or unread).
+MOVED_KEYS = {
+    "extractor.near_margin": "front_end.near_margin",
+    "extractor.link_distance": "front_end.link_distance",
+    "rvg_plus.near_margin": "front_end.near_margin",
+    "rvg_plus.link_distance": "front_end.link_distance",
+    "rvg_plus.memory_time": "front_end.memory_time",
+    "rvg_plus.extrapolation_time": "front_end.extrapolation_time",
+    "rvg_plus.velocity_filter": "front_end.velocity_filter",
+    "qp.velocity_filter": "front_end.velocity_filter",
+}
+
 # The sections that are parameter classes of the layers below, each validated by itself.
 _SECTIONS = (
     "arm",
@@ -154,6 +167,11 @@ def validate_scenario(s: Scenario, where: str) -> None:
             section.validate()
         except ParameterError as e:
             bad(f"{key}.{e.field}", e.reason)
+    near, margin = s.front_end.near_margin, s.extractor.self_margin
+    if not near <= margin:  # the near filter works inside the extractor's margin
+        bad(
+            "front_end.near_margin", f"must be at most extractor.self_margin ({margin}), got {near}"
+        )
     try:  # the RVG and the extractor work on the same number of points
         s.reaction.weights_for(s.reaction.num_points)
     except ParameterError as e:
@@ -180,6 +198,10 @@ def check_types(value, tp, key: str, where: str) -> None:
         fields = {f.name: f for f in dc.fields(tp) if f.name not in ("name", "source")}
         for k, v in value.items():
             sub = f"{key}.{k}" if key else str(k)
+            if k not in fields and sub in MOVED_KEYS:
+                raise ScenarioError(
+                    f"{where}: '{sub}' is now '{MOVED_KEYS[sub]}' (one home per setting)"
+                )
             if k not in fields:
                 raise ScenarioError(
                     f"{where}: unknown key '{sub}'; known: {', '.join(sorted(fields))}"

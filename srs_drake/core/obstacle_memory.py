@@ -10,8 +10,6 @@ the arm occludes or the self-filter hides is still where it was going). Pure num
 state in plain arrays (the RVG keeps them as discrete state).
 """
 
-from __future__ import annotations
-
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -26,6 +24,8 @@ MIN_DT = 0.02
 MAX_DT = 0.3
 
 
+# No `from __future__ import annotations` here: the YAML loader reads FrontEndParams'
+# field types, and postponed annotations would hand it strings.
 @dataclass
 class FrontEndParams(Parameters):
     """The perception front end every method but the paper's `rvg` shares (the scenario's
@@ -33,9 +33,9 @@ class FrontEndParams(Parameters):
     are the depth images' capture times, so a dropped (repeated) frame neither moves a
     track nor corrupts its velocity."""
 
-    # Near self-filter: a point between near_margin and the extractor's self_margin from
-    # the arm's per-link capsules is kept when it joins (link_distance, chained) obstacle
-    # points beyond self_margin.
+    # Near self-filter (perception.NearFilter; these are its only settings): a point
+    # between near_margin and the extractor's self_margin from the arm's per-link capsules
+    # is kept when it joins (link_distance, chained) obstacle points beyond self_margin.
     near_margin: float = 0.01  # m
     link_distance: float = 0.015  # m
     # Memory: a point no longer reported is held for memory_time after it was last seen,
@@ -54,7 +54,7 @@ class FrontEndParams(Parameters):
         self.require(0.0 < self.velocity_filter <= 1.0, "velocity_filter", "must be in (0, 1]")
 
 
-def empty_track(k: int) -> Track:
+def empty_track(k: int) -> "Track":
     """A track of k points, none seen yet."""
     return Track(np.zeros((k, 3)), np.zeros((k, 3)), np.full(k, -np.inf))
 

@@ -14,7 +14,9 @@ measured joint state. Unlike a label image this works on a real sensor too.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -26,6 +28,7 @@ __all__ = [
     "CameraConfig",
     "CameraIntrinsics",
     "ExtractorParams",
+    "NearFilter",
     "extract_obstacles",
     "kinect_axial_sigma",
     "look_at",
@@ -190,13 +193,9 @@ class ExtractorParams(Parameters):
     stride: int = 1  # use every stride-th pixel in both directions
     cluster_radius: float = 0.15  # points within this of a cluster's point belong to it
     min_points: int = 3  # fewer surviving points than this: no obstacle (noise, edges)
-    # [ext, rvg-plus "near filter"] 0: off. Else a point within self_margin of the
-    # capsules is measured against the arm's collision geometry itself and kept if it is
-    # beyond self_margin from it, or beyond near_margin and joined, through points
-    # link_distance apart, to the obstacle's other points (an obstacle close to the arm is
-    # not hidden; the arm's own noisy pixels, which join nothing, still are).
-    near_margin: float = 0.0
-    link_distance: float = 0.015
+    # The near self-filter's numbers are not here: they live in the front end's settings
+    # (obstacle_memory.FrontEndParams, the scenario's front_end section) and reach the
+    # extraction as a NearFilter.
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
@@ -213,12 +212,6 @@ class ExtractorParams(Parameters):
         )
         self.require(self.min_points >= 1, "min_points", "must be >= 1")
         self.require(self.self_margin >= 0.0, "self_margin", "must be >= 0")
-        self.require(
-            0.0 <= self.near_margin <= self.self_margin,
-            "near_margin",
-            f"must be in [0, self_margin], got {self.near_margin!r}",
-        )
-        self.require(self.link_distance > 0.0, "link_distance", "must be > 0")
         self.require(self.cluster_radius > 0.0, "cluster_radius", "must be > 0")
 
 
@@ -246,31 +239,45 @@ class _RayCache:
 _RAYS = _RayCache()
 
 
+class NearFilter(NamedTuple):
+    """[ext, the shared front end's "near filter"] The near self-filter of one frame: a
+    point within self_margin of the capsules is measured against the arm's collision
+    geometry itself and kept if it is beyond self_margin from it, or beyond `margin` and
+    joined, through points `link_distance` apart, to the obstacle's other points (an
+    obstacle close to the arm is not hidden; the arm's own noisy pixels, which join
+    nothing, still are). The numbers are the scenario's front_end.near_margin and
+    front_end.link_distance (their one home); margin 0 is off."""
+
+    margin: float  # m, in [0, self_margin]
+    link_distance: float  # m, > 0
+    # Distances of points (M, 3) to the arm's collision geometry at the frame's q.
+    exact_distance: Callable[[np.ndarray], np.ndarray]
+
+
 def self_filter(
-    p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams, exact_distance=None
+    p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams, near: NearFilter | None = None
 ) -> np.ndarray:
     """Which points (N, 3) at capsule surface distances `dist` (N,) are not the arm's:
-    those beyond self_margin; and with near_margin > 0 and exact_distance (a function of
-    points (M, 3) giving their distances to the arm's collision geometry), the points
+    those beyond self_margin; and with a near filter whose margin is > 0, the points
     within self_margin of the capsules whose exact distance exceeds self_margin, and those
-    whose exact distance exceeds near_margin and that join the others through a chain of
-    points link_distance apart."""
+    whose exact distance exceeds near.margin and that join the others through a chain of
+    points near.link_distance apart."""
     keep = dist > params.self_margin
-    if params.near_margin <= 0.0 or exact_distance is None:
+    if near is None or near.margin <= 0.0:
         return keep
     shell = np.flatnonzero(~keep)
-    exact = np.asarray(exact_distance(p_W[shell]), float)
+    exact = np.asarray(near.exact_distance(p_W[shell]), float)
     keep[shell[exact > params.self_margin]] = True
     if not keep.any():
         return keep
-    candidate = shell[(exact > params.near_margin) & (exact <= params.self_margin)]
+    candidate = shell[(exact > near.margin) & (exact <= params.self_margin)]
     frontier = p_W[keep]
-    r2 = params.link_distance**2
+    r2 = near.link_distance**2
     while candidate.size and frontier.shape[0]:
         c = np.ascontiguousarray(p_W[candidate])
-        near = _near_any(c, np.ascontiguousarray(frontier), r2)
-        keep[candidate[near]] = True
-        frontier, candidate = c[near], candidate[~near]
+        near_any = _near_any(c, np.ascontiguousarray(frontier), r2)
+        keep[candidate[near_any]] = True
+        frontier, candidate = c[near_any], candidate[~near_any]
     return keep
 
 
@@ -299,7 +306,7 @@ def extract_obstacles(
     params: ExtractorParams | None = None,
     camera: CameraConfig | None = None,
     num_clusters: int = 1,
-    exact_distance=None,
+    near: NearFilter | None = None,
 ):
     """Obstacle points closest to the arm from one depth image (h, w) in metres.
 
@@ -307,7 +314,8 @@ def extract_obstacles(
     the workspace box), and the arm's own pixels (within its capsules plus the margin);
     then reports the k nearest clusters: for each, its point nearest to the arm and that
     point's distance to the arm's surface. Returns (points (k', 3), distances (k',)),
-    nearest first; empty when nothing survives.
+    nearest first; empty when nothing survives. near: the near self-filter of this frame
+    (None: the margin rule alone).
     """
     params = params or ExtractorParams()
     camera = camera or CameraConfig()
@@ -328,7 +336,7 @@ def extract_obstacles(
     if valid < params.min_points or n < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)
     p_W, dist = p_W[:n], dist[:n]
-    keep = self_filter(p_W, dist, params, exact_distance)
+    keep = self_filter(p_W, dist, params, near)
     p_W, dist = p_W[keep], dist[keep]
     if p_W.shape[0] < params.min_points:
         return np.zeros((0, 3)), np.zeros(0)

@@ -10,11 +10,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
+from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.perception import (
     ArmCapsules,
     CameraConfig,
     CameraIntrinsics,
     ExtractorParams,
+    NearFilter,
     extract_obstacles,
 )
 from srs_drake.systems.callback_timing import timed
@@ -62,7 +64,8 @@ class ObstacleExtractor(LeafSystem):
     (a function of q giving perception.ArmCapsules, e.g. ArmGeometry.link_capsules() of a
     mesh arm) replaces those four capsules; surface_distance (a function of q and points
     giving their distances to the arm's collision geometry, ArmGeometry.surface_distance)
-    is the exact test of the near self-filter (ExtractorParams.near_margin > 0).
+    switches the near self-filter on, with the numbers of front_end (FrontEndParams, the
+    scenario's front_end section: their one home; its defaults if None).
 
     With poll > 0 (frames that arrive when they arrive, over LCM from a camera of its
     own) the extractor checks every poll seconds instead and processes each new frame
@@ -83,6 +86,7 @@ class ObstacleExtractor(LeafSystem):
         link_capsules=None,
         surface_distance=None,
         poll: float = 0.0,
+        front_end: FrontEndParams | None = None,
     ):
         super().__init__()
         self._arm = arm
@@ -97,6 +101,7 @@ class ObstacleExtractor(LeafSystem):
         self._radii = capsule_radii
         self._link_capsules = link_capsules
         self._surface = surface_distance
+        self._front_end = front_end or FrontEndParams()
         self._p_W_base = arm.p_WB.copy()
         self._warned = set()
         k = self._k
@@ -133,6 +138,14 @@ class ObstacleExtractor(LeafSystem):
     def params(self) -> ExtractorParams:
         return self._params
 
+    @property
+    def near_filter(self) -> tuple[float, float] | None:
+        """(near_margin, link_distance) of the near self-filter, None when it is off: what
+        a scenario's front_end section set, to check that it reached the extraction."""
+        if self._surface is None:
+            return None
+        return self._front_end.near_margin, self._front_end.link_distance
+
     def _warn_once(self, kind: str, message: str) -> None:
         if kind not in self._warned:
             self._warned.add(kind)
@@ -160,12 +173,14 @@ class ObstacleExtractor(LeafSystem):
             capsules = self._link_capsules(q)
         else:
             capsules = ArmCapsules.from_points(self._arm.points(q), self._p_W_base, self._radii)
-        exact = None
+        near = None
         if self._surface is not None:
 
             def exact(points):
                 return self._surface(q, points)
 
+            fe = self._front_end
+            near = NearFilter(fe.near_margin, fe.link_distance, exact)
         return extract_obstacles(
             depth,
             self._intr,
@@ -175,7 +190,7 @@ class ObstacleExtractor(LeafSystem):
             self._params,
             self._camera,
             self._k,
-            exact,
+            near,
         )
 
     def _on_poll(self, context, discrete_state):

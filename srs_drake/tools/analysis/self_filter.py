@@ -15,8 +15,6 @@ join the obstacle (core.perception.self_filter). With the scenario's camera nois
 depth gets the Kinect's axial noise as the DepthSensor adds it (seeded).
 """
 
-import dataclasses as dc
-
 import numpy as np
 
 FAR_CLEARANCE = 0.03  # m: an obstacle at least this far from the arm must be kept
@@ -125,12 +123,7 @@ class _LabelRig:
         self.radii = self.geometry.capsule_radii()
         self.links = self.geometry.link_capsules() if self.geometry.has_hulls or near else None
         self.params = s.extractor
-        if near:
-            self.params = dc.replace(
-                s.extractor,
-                near_margin=s.front_end.near_margin,
-                link_distance=s.front_end.link_distance,
-            )
+        self.near = s.front_end if near else None  # the near filter's numbers
         self.noise = np.random.default_rng([seed, 1]) if s.camera.noise else None
         # The sphere jumps to frame k's place at t = k (waypoints set per frame).
         spec = ObstacleSpec([[float(k), 0.0, 5.0, 0.0] for k in range(frames)], self.radius)
@@ -163,7 +156,12 @@ class _LabelRig:
     def frame(self, k: int, q, center):
         """(removed-or-not of the arm's pixels as kept flags, kept flags of the obstacle's
         pixels, the true clearance) of one frame."""
-        from srs_drake.core.perception import ArmCapsules, kinect_axial_sigma, self_filter
+        from srs_drake.core.perception import (
+            ArmCapsules,
+            NearFilter,
+            kinect_axial_sigma,
+            self_filter,
+        )
         from srs_drake.systems.scripted_obstacle import OBSTACLE_LABEL_BASE
 
         self.obstacle.specs[0].waypoints[k] = [float(k), *map(float, center)]
@@ -181,13 +179,14 @@ class _LabelRig:
             capsules = self.links(q)
         else:
             capsules = ArmCapsules.from_points(self.arm.points(q), self.arm.p_WB, self.radii)
-        exact = None
-        if self.params.near_margin > 0.0:
+        near = None
+        if self.near is not None:
 
             def exact(points):
                 return self.geometry.surface_distance(q, points)
 
-        kept = self_filter(p, capsules.surface_distance(p), self.params, exact)
+            near = NearFilter(self.near.near_margin, self.near.link_distance, exact)
+        kept = self_filter(p, capsules.surface_distance(p), self.params, near)
         is_arm = np.isin(lab, self.arm_labels)
         is_obstacle = lab == OBSTACLE_LABEL_BASE
         clearance = float(self.geometry.clearance(q[None, :], center[None, :], self.radius)[0])

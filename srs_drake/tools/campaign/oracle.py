@@ -641,7 +641,7 @@ def folder_campaign(folder, config_file=None) -> CampaignConfig:
         load_campaign,
         resolve_campaign_path,
     )
-    from srs_drake.tools.campaign.runner import fingerprint
+    from srs_drake.tools.campaign.runner import fingerprint, recorded_fingerprint
     from srs_drake.tools.campaign.table import read_rows
     from srs_drake.tools.outputs import dumps
 
@@ -656,7 +656,7 @@ def folder_campaign(folder, config_file=None) -> CampaignConfig:
         )
     config = load_campaign(path)
     ignored = ("provenance", "methods", "method_settings")
-    theirs = {k: v for k, v in json.loads(meta.read_text()).items() if k not in ignored}
+    theirs = {k: v for k, v in recorded_fingerprint(meta).items() if k not in ignored}
     mine = {k: v for k, v in json.loads(dumps(fingerprint(config))).items() if k not in ignored}
     keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
     if keys:

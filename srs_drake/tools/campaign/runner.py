@@ -65,6 +65,25 @@ def fingerprint(config: CampaignConfig) -> dict:
 
 _PER_METHOD = ("methods", "method_settings")
 
+# Scenario keys that campaign.json files written before they moved still hold and that no
+# row read (the shared front end's copies overwrote them, and with the near filter off
+# they were unused): left out of the recorded fingerprint, so those folders stay theirs.
+_UNREAD_KEYS = (("extractor", "near_margin"), ("extractor", "link_distance"))
+
+
+def recorded_fingerprint(path) -> dict:
+    """A folder's campaign.json as a fingerprint to compare with one of today's: without
+    its provenance and the keys that never changed a row."""
+    import json
+
+    theirs = json.loads(Path(path).read_text())
+    theirs.pop("provenance", None)
+    scenario = theirs.get("scenario", {})
+    for section, key in _UNREAD_KEYS:
+        if isinstance(scenario.get(section), dict):
+            scenario[section].pop(key, None)
+    return theirs
+
 
 def check_out_dir(config: CampaignConfig, out_dir) -> None:
     """An output folder belongs to one campaign: its config (but `runs`) is kept in
@@ -81,8 +100,7 @@ def check_out_dir(config: CampaignConfig, out_dir) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         write_json(path, mine, config)
         return
-    theirs = json.loads(path.read_text())
-    theirs.pop("provenance", None)
+    theirs = recorded_fingerprint(path)
     keys = sorted(
         k for k in set(mine) | set(theirs) if k not in _PER_METHOD and mine.get(k) != theirs.get(k)
     )

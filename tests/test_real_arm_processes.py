@@ -6,6 +6,7 @@ cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`)
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import threading
@@ -14,8 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from drake import lcmt_iiwa_command
+from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_scope
 from pydrake.lcm import DrakeLcm
+
+from srs_drake.plant.lcm_guard import MessageGuard
 
 pytestmark = pytest.mark.realtime
 
@@ -28,14 +31,20 @@ def _cli(*args) -> list[str]:
 
 
 class Wire:
-    """A third process's view of the wire: every IIWA_COMMAND as it is published."""
+    """A third process's view of the wire: every good IIWA_COMMAND as it is published
+    (what a Noise publishes on the channel is not a command)."""
 
     def __init__(self, url: str):
         self.commands: list[lcmt_iiwa_command] = []
         self._lcm = DrakeLcm(url)
-        self._lcm.Subscribe(
-            "IIWA_COMMAND", lambda d: self.commands.append(lcmt_iiwa_command.decode(d))
-        )
+        guard = MessageGuard("IIWA_COMMAND", lcmt_iiwa_command)
+
+        def take(data):
+            msg = guard.why_not(data)[0]
+            if msg is not None:
+                self.commands.append(msg)
+
+        self._lcm.Subscribe("IIWA_COMMAND", take)
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -49,13 +58,70 @@ class Wire:
         self._thread.join(2.0)
 
 
+# Every LCM channel of the real-arm processes (the scenarios' defaults).
+CHANNELS = (
+    "IIWA_STATUS",
+    "IIWA_COMMAND",
+    "DRAKE_RGBD_CAMERA_IMAGES",
+    "SRS_REACTION",
+    "SRS_POSE_COMMAND",
+)
+
+
+class Noise:
+    """Malformed messages on every channel at `rate` Hz each, as a second LCM program or
+    a channel-name clash produces: random bytes, nothing, another type's body, a message
+    of the right type with the wrong sizes or a NaN."""
+
+    def __init__(self, url: str, rate: float = 100.0):
+        rng = np.random.default_rng(32)
+        status6 = lcmt_iiwa_status()
+        status6.num_joints = 6
+        for name in lcmt_iiwa_status.__slots__[2:]:
+            setattr(status6, name, [0.0] * 6)
+        nan_status = lcmt_iiwa_status()
+        nan_status.num_joints = 7
+        for name in lcmt_iiwa_status.__slots__[2:]:
+            setattr(nan_status, name, [math.nan] * 7)
+        scope = lcmt_scope()
+        scope.value, scope.size = [1.0, 2.0, math.nan], 3
+        self.bodies = [
+            *(rng.bytes(int(k)) for k in rng.integers(1, 2000, 20)),
+            b"",
+            status6.encode(),
+            nan_status.encode(),
+            scope.encode(),
+        ]
+        self.sent = 0
+        self._lcm, self._period = DrakeLcm(url), 1.0 / rate
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        k = 0
+        while not self._stop:
+            for channel in CHANNELS:
+                self._lcm.Publish(channel, self.bodies[k % len(self.bodies)], 0.0)
+                self.sent += 1
+            k += 1
+            time.sleep(self._period)
+
+    def close(self):
+        self._stop = True
+        self._thread.join(2.0)
+
+
 class Pair:
     """robot-sim and control on one scenario; their exit codes, output and metrics."""
 
-    def __init__(self, tmp: Path, name: str, robot=(), control=(), kill_robot_after=None):
+    def __init__(
+        self, tmp: Path, name: str, robot=(), control=(), kill_robot_after=None, noise=False
+    ):
         self.url = f"udpm://239.241.129.92:{next(_PORTS)}?ttl=0"
         self.tmp = tmp
         wire = Wire(self.url)
+        self.noise = Noise(self.url) if noise else None
         common = ["--lcm", self.url]
         robot_p = subprocess.Popen(
             _cli("robot-sim", name, *common, "--out", tmp / "robot", *robot),
@@ -83,6 +149,8 @@ class Pair:
                 if p.poll() is None:
                     p.kill()
             wire.close()
+            if self.noise is not None:
+                self.noise.close()
         self.control_code, self.robot_code = control_p.returncode, robot_p.returncode
         self.commands = wire.commands
         self.name = name
@@ -114,14 +182,14 @@ class Pair:
         )
 
 
-def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3) -> Pair:
+def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, noise=False) -> Pair:
     """A Pair that ran to the end. On this class of machine (a VM on 2 cores) the host now
     and then stalls both processes for 15-110 ms; robot-sim then really is silent for
     more than 3 status periods and control's watchdog stops it, as it must (exit 3). Such
     a run says nothing of the experiment, so it is run again (at most `attempts` times),
     but only when robot-sim itself reports having fallen that far behind real time."""
     for attempt in range(attempts):
-        pair = Pair(tmp / f"attempt{attempt}", name, robot, control)
+        pair = Pair(tmp / f"attempt{attempt}", name, robot, control, noise=noise)
         stalled = pair.control_code == 3 and pair.robot_code == 0
         if stalled:
             lag = pair.robot_metrics()["max_lag_behind_real_time_s"]
@@ -201,6 +269,101 @@ def test_robot_killed_mid_run_stops_control_with_code_3(tmp_path):
     assert m["stage"] == "stopped"
     # Stopped within 3 status periods of the last status (and the 1 ms tick that saw it).
     assert m["silence_s"] <= 3 * PERIOD + 0.002, m
+
+
+def test_malformed_messages_on_every_channel_neither_crash_nor_stop_any_process(tmp_path):
+    """Malformed messages at 100 Hz on every channel during the elbow experiment: no
+    process raises or aborts, both end normally, the arm is not hit, and the processes
+    count what they dropped (control on IIWA_STATUS and SRS_REACTION, robot-sim on
+    IIWA_COMMAND)."""
+    pair = run_pair(tmp_path, "elbow", noise=True)
+    assert pair.noise.sent > 1000
+    for err in (pair.control_err, pair.robot_err):
+        assert "Traceback" not in err and "Failure at" not in err, pair.explain()
+    assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
+    robot, control = pair.robot_metrics(), pair.control_metrics()
+    assert not robot["collided"] and robot["min_clearance_m"] > 0.0, robot
+    dropped = control["timing"]["dropped_messages"]
+    assert dropped["IIWA_STATUS"] > 100 and dropped["SRS_REACTION"] > 100, dropped
+    assert robot["dropped_messages"]["IIWA_COMMAND"] > 100, robot["dropped_messages"]
+    # One warning line per channel and process, not one per message.
+    assert pair.control_err.count("IIWA_STATUS: dropped a message") <= 2, pair.control_err
+    assert "bad messages dropped: IIWA_STATUS" in pair.control_out
+    _check_wire(pair.commands, _arm_limits()[1])
+
+
+def _alone(tmp: Path, *args, timeout=120):
+    """One srs-drake process on a port of its own: (exit code, stderr, seconds, wire)."""
+    url = f"udpm://239.241.129.92:{next(_PORTS)}?ttl=0"
+    wire = Wire(url)
+    t0 = time.monotonic()
+    try:
+        p = subprocess.run(
+            _cli(*args, "--lcm", url), capture_output=True, text=True, timeout=timeout, cwd=tmp
+        )
+    finally:
+        wire.close()
+    return p.returncode, p.stderr, time.monotonic() - t0, wire, url
+
+
+def test_control_without_a_robot_gives_up_in_one_line(tmp_path):
+    code, err, seconds, wire, url = _alone(tmp_path, "control", "elbow")
+    assert code == 3, err
+    assert "Traceback" not in err
+    mine = [line for line in err.splitlines() if line.startswith("control:")]
+    assert len(mine) == 1 and "no IIWA_STATUS on " + url in mine[0], err
+    assert "nothing was sent" in mine[0]
+    assert seconds <= 15.0, seconds
+    assert not wire.commands
+
+
+def test_control_gives_up_when_the_robot_dies_during_its_start_up(tmp_path):
+    url = f"udpm://239.241.129.92:{next(_PORTS)}?ttl=0"
+    wire = Wire(url)
+    robot = subprocess.Popen(
+        _cli("robot-sim", "elbow", "--lcm", url, "--out", tmp_path / "robot"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    t0 = time.monotonic()
+    control = subprocess.Popen(
+        _cli("control", "elbow", "--lcm", url),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(3.0)
+        robot.kill()
+        _, err = control.communicate(timeout=60)
+    finally:
+        for p in (control, robot):
+            if p.poll() is None:
+                p.kill()
+        wire.close()
+    assert control.returncode == 3, err
+    assert time.monotonic() - t0 <= 15.0
+    assert "Traceback" not in err
+    mine = [line for line in err.splitlines() if line.startswith("control:")]
+    assert len(mine) == 1 and "IIWA_STATUS on " + url in mine[0], err
+    assert not wire.commands
+
+
+def test_a_perception_process_without_its_command_process_gives_up(tmp_path):
+    code, err, seconds, wire, url = _alone(
+        tmp_path,
+        "control",
+        "elbow",
+        "--part",
+        "perception",
+        "--set",
+        "driver.connect_timeout=2",
+    )
+    assert code == 3, err
+    assert "Traceback" not in err
+    mine = [line for line in err.splitlines() if line.startswith("control perception:")]
+    assert len(mine) == 1 and "no SRS_POSE_COMMAND on " + url in mine[0], err
+    assert not wire.commands
 
 
 def test_camera_outage_holds_the_task_and_reacting_resumes(tmp_path):

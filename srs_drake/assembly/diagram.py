@@ -97,6 +97,9 @@ class BuiltDiagram:
     visualizer: object = None
     geometry: ArmGeometry | None = None  # the arm's collision shapes and how they move
     model: object = None  # the PreparedArm the plant was built from
+    # The LCM subscribers' message guards by subscriber name (plant.lcm_guard), on a
+    # real arm's processes: their counts of dropped messages.
+    guards: dict = field(default_factory=dict)
 
     @property
     def avoidance(self) -> bool:
@@ -175,6 +178,7 @@ class DiagramAssembly:
         self.q_task = np.asarray(s.arm.q_task, float)
         self.builder = DiagramBuilder()
         self.systems, self.loggers = {}, {}
+        self.guards = {}  # LCM message guards by subscriber name (real-arm processes)
         self.visualizer = None
 
     def add(self, name, system):
@@ -516,4 +520,5 @@ class DiagramAssembly:
             self.visualizer,
             self.geometry,
             self.model,
+            self.guards,
         )

@@ -55,7 +55,7 @@ from pydrake.manipulation import (
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
@@ -70,6 +70,7 @@ from srs_drake.assembly.scenario import Scenario, ScenarioError
 from srs_drake.core.perception import CameraIntrinsics, look_at
 from srs_drake.core.pose import POSE_SIZE, pack_pose
 from srs_drake.plant.arm_plant import make_controller_plant
+from srs_drake.plant.lcm_guard import MessageGuard, guarded_subscriber
 from srs_drake.plant.lcm_messages import POSE_COMMAND_CHANNEL, REACTION_CHANNEL, encode_depth
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.command_safety import (
@@ -160,8 +161,21 @@ def _lcm_system(a: DiagramAssembly, lcm) -> None:
     a.add("lcm", LcmInterfaceSystem(lcm))
 
 
-def _subscribe(a: DiagramAssembly, name, channel, lcm_type, lcm, cpp=False):
-    return a.add(name, LcmSubscriberSystem.Make(channel, lcm_type, lcm, use_cpp_serializer=cpp))
+def _subscribe(a: DiagramAssembly, name, channel, lcm_type, lcm, cpp=False, size=None):
+    """A subscriber whose messages pass a MessageGuard (a.guards[name]): a message that
+    does not decode, or holds the wrong sizes or a non-finite number, is dropped and
+    counted, and never raises."""
+    system, a.guards[name] = guarded_subscriber(channel, lcm_type, lcm, cpp, size)
+    return a.add(name, system)
+
+
+def dropped_messages(built: BuiltDiagram) -> dict[str, int]:
+    """Per channel, how many messages its guards dropped (the largest count where two
+    subscribers read one channel: each sees every message)."""
+    out: dict[str, int] = {}
+    for guard in built.guards.values():
+        out[guard.channel] = max(out.get(guard.channel, 0), guard.dropped)
+    return out
 
 
 def _model_only(a: DiagramAssembly) -> None:
@@ -337,7 +351,9 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     )
     a.add_task()
     task0 = pack_pose(*a.task.pose(0.0))
-    pose_sub = _subscribe(a, "pose_command_subscriber", POSE_COMMAND_CHANNEL, lcmt_scope, lcm)
+    pose_sub = _subscribe(
+        a, "pose_command_subscriber", POSE_COMMAND_CHANNEL, lcmt_scope, lcm, size=POSE_SIZE
+    )
     link = a.add(
         "pose_command_link",
         VectorMessageReceiver({"pose_command": POSE_SIZE}, task0, s.driver.status_period),
@@ -405,6 +421,7 @@ def build_command(
             feedforward=feedforward,
             channel=d.command_channel,
             status_channel=d.status_channel,
+            connect_timeout=d.connect_timeout,
         ),
     )
     b.Connect(status.get_output_port(), safety.GetInputPort("lcmt_iiwa_status"))
@@ -415,9 +432,10 @@ def build_command(
     if plan.perceives:
         k = s.reaction.num_points
         fields = reaction_fields(k, plan.qp)
-        initial = np.zeros(sum(fields.values()))
+        size = sum(fields.values())
+        initial = np.zeros(size)
         initial[:POSE_SIZE] = pack_pose(*a.task.pose(0.0))
-        sub = _subscribe(a, "reaction_subscriber", REACTION_CHANNEL, lcmt_scope, lcm)
+        sub = _subscribe(a, "reaction_subscriber", REACTION_CHANNEL, lcmt_scope, lcm, size=size)
         poll = min(REACTION_PERIOD, d.status_period)
         link = a.add("reaction_link", VectorMessageReceiver(fields, initial, poll))
         b.Connect(sub.get_output_port(), link.GetInputPort("lcmt_scope"))
@@ -497,18 +515,23 @@ def _feedforward(a: DiagramAssembly, source):
 
 # ------------------------------------------------------------------------- running
 def wait_for_message(url: str, channel: str, lcm_type, timeout: float):
-    """The first message on channel (decoded) and the monotonic time it arrived, or
-    (None, None) after timeout seconds. Uses an LCM of its own, dropped afterwards."""
+    """The first good message on channel (decoded, through a MessageGuard: bad ones are
+    dropped) and the monotonic time it arrived, or (None, None) after timeout seconds.
+    Uses an LCM of its own, dropped afterwards."""
     lcm = DrakeLcm(url)
+    guard = MessageGuard(channel, lcm_type)
     got = []
-    lcm.Subscribe(channel, lambda data: got.append((data, time.monotonic())))
+
+    def take(data):
+        msg = guard.decode(data)
+        if msg is not None and not got:
+            got.append((msg, time.monotonic()))
+
+    lcm.Subscribe(channel, take)
     end = time.monotonic() + timeout
     while not got and time.monotonic() < end:
         lcm.HandleSubscriptions(20)
-    if not got:
-        return None, None
-    data, arrival = got[0]
-    return lcm_type.decode(data), arrival
+    return got[0] if got else (None, None)
 
 
 def warm_up(build, seconds: float = 0.3, feed=None) -> None:
@@ -647,29 +670,95 @@ def timing_report(ticks, status: SafetyStatus, period: float, tick: float = 1e-3
 def format_timing(timing: dict) -> str:
     if "tick_lateness_p99_ms" not in timing:
         return "control timing: too few ticks"
-    return (
-        "control timing: tick lateness median {tick_lateness_median_ms:.3f} ms, p99 "
-        "{tick_lateness_p99_ms:.3f} ms, max {tick_lateness_max_ms:.2f} ms; real-time rate "
-        "{realtime_rate:.3f}; status {status_rate:.1%} of nominal ({status_missed} missed); "
-        "commands {command_rate:.1%} of nominal; scheduling {scheduling}"
-    ).format(**{"scheduling": "?", **timing})
+    return format_dropped(
+        timing.get("dropped_messages", {}),
+        (
+            "control timing: tick lateness median {tick_lateness_median_ms:.3f} ms, p99 "
+            "{tick_lateness_p99_ms:.3f} ms, max {tick_lateness_max_ms:.2f} ms; real-time rate "
+            "{realtime_rate:.3f}; status {status_rate:.1%} of nominal ({status_missed} missed); "
+            "commands {command_rate:.1%} of nominal; scheduling {scheduling}"
+        ).format(**{"scheduling": "?", **timing}),
+    )
 
 
-def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = False):
-    """The command process: waits for the first status, checks the start, runs for
-    duration seconds in real time. Returns (metrics, built, logs); RealArmError on a
-    refusal (2) or a watchdog stop (3), with the metrics in its `metrics`."""
+def format_dropped(dropped: dict[str, int], line: str) -> str:
+    """line, followed by the bad messages dropped per channel where there were any."""
+    bad = {channel: n for channel, n in dropped.items() if n}
+    if not bad:
+        return line
+    return line + "; bad messages dropped: " + ", ".join(f"{c} {n}" for c, n in bad.items())
+
+
+class StatusListener:
+    """The robot's IIWA_STATUS during the controller's start-up, on an LCM of its own
+    opened at construction, so that the connect timeout runs from the controller's start,
+    beside its warm-up and its child's. No thread: the messages wait in the socket and
+    are handled at each check() (a listening thread would halve the start-up's pace, the
+    GIL passing back and forth). check() raises RealArmError (3) when no good status came
+    within driver.connect_timeout of the start, or when the stream stopped: no new status
+    for START_SILENCE."""
+
+    START_SILENCE = 0.5  # s without a status during start-up: the robot is gone
+
+    def __init__(self, s: Scenario):
+        self._channel, self._url = s.driver.status_channel, s.lcm_url
+        self._timeout = s.driver.connect_timeout
+        self._guard = MessageGuard(self._channel, lcmt_iiwa_status)
+        self._lcm = make_lcm(s.lcm_url)
+        self.started = time.monotonic()
+        self.latest, self.arrival = None, -math.inf
+        self._lcm.Subscribe(self._channel, self._take)
+
+    def _take(self, data) -> None:
+        msg = self._guard.decode(data)
+        if msg is not None:
+            self.latest, self.arrival = msg, time.monotonic()
+
+    def check(self) -> None:
+        while self._lcm.HandleSubscriptions(0) > 0:
+            pass
+        now = time.monotonic()
+        where = f"{self._channel} on {self._url}"
+        if self.latest is None and now - self.started > self._timeout:
+            n = self._guard.dropped
+            dropped = f" ({n} bad messages dropped)" if n else ""
+            raise RealArmError(
+                f"control: no {where} within driver.connect_timeout {self._timeout:g} s"
+                f"{dropped} (is the robot's driver running, on this LCM URL, with a multicast "
+                "route?); nothing was sent",
+                3,
+            )
+        if self.latest is not None and now - self.arrival > self.START_SILENCE:
+            raise RealArmError(
+                f"control: {where} stopped {now - self.arrival:.1f} s ago, before the first "
+                "command; nothing was sent",
+                3,
+            )
+
+    def fresh(self):
+        """The newest status once one is fresh (check() raising meanwhile)."""
+        while True:
+            self.check()
+            if self.latest is not None and time.monotonic() - self.arrival < 0.1:
+                return self.latest
+            self._lcm.HandleSubscriptions(5)
+
+
+def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = False, child=None):
+    """The command process: listens for the robot's status from its start (StatusListener)
+    while it warms up and starts `child` (an object with start() and wait_ready(check),
+    the perception process), checks the start, runs for duration seconds in real time.
+    Returns (metrics, built, logs); RealArmError on a refusal (2), on no robot or a
+    watchdog stop (3), with the metrics in its `metrics` once the loop ran."""
     d = s.driver
+    listener = StatusListener(s)
+    if child is not None:
+        child.start()
     warm_up(lambda lcm: build_command(s, method, lcm, s.arm.q_task))
-    first, _ = wait_for_message(s.lcm_url, d.status_channel, lcmt_iiwa_status, d.wait)
-    if first is None:
-        raise RealArmError(
-            f"control: no {d.status_channel} on {s.lcm_url} within {d.wait:g} s (is the "
-            "robot's driver running, on this LCM URL, with a multicast route?)",
-            3,
-        )
-    if first.num_joints != 7:
-        raise RealArmError(f"control: {d.status_channel} has {first.num_joints} joints, not 7", 2)
+    if child is not None:
+        child.wait_ready(listener.check)
+    first = listener.fresh()
+    del listener  # its LCM closes
     q0 = np.asarray(first.joint_position_measured, float)
     lcm = make_lcm(s.lcm_url)
     built = build_command(s, method, lcm, q0, move_to_task)
@@ -690,11 +779,21 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
     logs = logs_of(built, ctx)
     timing = timing_report(safety.ticks, st, d.status_period)
     timing["scheduling"] = scheduling
+    timing["dropped_messages"] = dropped_messages(built)
     if len(safety.arrivals) > 1:
         utime, wall = np.asarray(safety.arrivals).T
         timing["status_arrival_gap_max_ms"] = float(np.diff(wall).max() * 1e3)
         timing["status_utime_gap_max_ms"] = float(np.diff(utime).max() * 1e-3)
     metrics = control_metrics(built, logs, st, timing, method, duration)
+    if st.stage == STOPPED and st.status_messages == 0:
+        e = RealArmError(
+            f"control: no {d.status_channel} on {s.lcm_url} within driver.connect_timeout "
+            f"{d.connect_timeout:g} s of the control loop's start (the robot stopped "
+            "reporting during the start-up); nothing was sent",
+            3,
+        )
+        e.metrics = metrics
+        raise e
     if st.stage == STOPPED:
         e = RealArmError(
             f"control: no {d.status_channel} for {st.silence * 1e3:.1f} ms (more than "
@@ -746,11 +845,34 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
 
     warm_up(lambda lcm: build_perception(s, method, lcm), feed=a_frame)
     built = build_perception(s, method, lcm)
-    sim = realtime_simulator(built, stop or (lambda root: ""))
+    link = built.systems["pose_command_link"]
+    timeout = s.driver.connect_timeout
+    ended = []
+
+    def stop_or_orphaned(root):
+        reason = stop(root) if stop is not None else ""
+        if not reason and root.get_time() > timeout:
+            age = link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0]
+            reason = "" if math.isfinite(age) else "no command process"
+        if reason:
+            ended.append(reason)
+        return reason
+
+    sim = realtime_simulator(built, stop_or_orphaned)
     if ready is not None:
         ready()
     sim.ResetStatistics()  # real time from now, not from the warm-up
     sim.AdvanceTo(duration)
+    line = format_dropped(dropped_messages(built), "control perception: ended")
+    if line != "control perception: ended":
+        _log.warning(line)
+    if ended and ended[0] == "no command process":
+        raise RealArmError(
+            f"control perception: no {POSE_COMMAND_CHANNEL} on {s.lcm_url} within "
+            f"driver.connect_timeout {timeout:g} s of its start (is its command process "
+            "running?); nothing was sent",
+            3,
+        )
 
 
 def run_robot_sim(s: Scenario, duration: float, q_start=None):
@@ -764,7 +886,13 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     # Every command as LCM hands it over (the command rate; the receiver keeps only the
     # newest, so counting what it holds would miss two that arrive within one step).
     arrivals = []
-    lcm.Subscribe(s.driver.command_channel, lambda data: arrivals.append(time.perf_counter()))
+    check = MessageGuard(s.driver.command_channel, lcmt_iiwa_command)
+
+    def arrived(data):
+        if check.why_not(data)[0] is not None:
+            arrivals.append(time.perf_counter())
+
+    lcm.Subscribe(s.driver.command_channel, arrived)
     clock = built.systems["experiment_clock"]
     wait = s.driver.wait
 
@@ -803,6 +931,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     metrics["scheduling"] = scheduling
     metrics["max_lag_behind_real_time_s"] = lag[1]
     metrics["max_lag_at_s"] = lag[2] - start
+    metrics["dropped_messages"] = dropped_messages(built)
     return built, logs, metrics
 
 

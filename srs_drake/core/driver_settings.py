@@ -25,6 +25,10 @@ class DriverConfig(Parameters):
     # How long the controller waits for the first IIWA_STATUS, and robot-sim for the first
     # IIWA_COMMAND (s).
     wait: float = 60.0
+    # The controller gives up (exit 3, nothing sent) when no IIWA_STATUS came within this
+    # many seconds of its start (its own start-up included), and a perception process
+    # when no pose command came from its command process within it (s).
+    connect_timeout: float = 10.0
     status_channel: str = "IIWA_STATUS"
     command_channel: str = "IIWA_COMMAND"
 
@@ -35,7 +39,7 @@ class DriverConfig(Parameters):
             "control_mode",
             f"must be one of {', '.join(CONTROL_MODES)}, got {self.control_mode!r}",
         )
-        for name in ("status_period", "start_tolerance", "wait"):
+        for name in ("status_period", "start_tolerance", "wait", "connect_timeout"):
             value = getattr(self, name)
             self.require(value > 0.0, name, f"must be > 0, got {value}")
         for name in ("status_channel", "command_channel"):

@@ -14,6 +14,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from srs_drake.core.command_limits import limit_step
+from srs_drake.plant.lcm_guard import MessageGuard
 from srs_drake.plant.lcm_messages import iiwa_command
 
 _log = logging.getLogger("srs_drake")
@@ -50,8 +51,10 @@ class CommandSafety(LeafSystem):
     with `torque` as the feed-forward if that input is connected (zeros if not finite).
 
     Stages: waiting (nothing is published before the first status; the first command is
-    the measured position), approaching (with move_to_task, the budget scaled by
-    APPROACH_SCALE until the command reaches the desired position), running, and stopped:
+    the measured position; no status within connect_timeout of wall-clock time from the
+    first tick stops it, nothing ever published), approaching (with move_to_task, the
+    budget scaled by APPROACH_SCALE until the command reaches the desired position),
+    running, and stopped:
     no status for STATUS_TIMEOUT_PERIODS periods (or status_timeout s) of wall-clock
     time (the status arrives in real time and is timed when LCM handles it, at the start
     of a step: a late tick of this loop finds the status that came meanwhile, so it
@@ -87,6 +90,7 @@ class CommandSafety(LeafSystem):
         channel: str = "IIWA_COMMAND",
         status_channel: str = "IIWA_STATUS",
         status_timeout: float | None = None,
+        connect_timeout: float = math.inf,
     ):
         super().__init__()
         # The watchdog's silence (s): STATUS_TIMEOUT_PERIODS status periods unless given
@@ -94,6 +98,9 @@ class CommandSafety(LeafSystem):
         self._timeout = (
             STATUS_TIMEOUT_PERIODS * float(period) if status_timeout is None else status_timeout
         )
+        # Waiting for the first status longer than this (s, wall clock, from the first
+        # tick) stops the controller before it ever published (driver.connect_timeout).
+        self._connect_timeout = float(connect_timeout)
         self._arm, self._lcm, self._channel = arm, lcm, channel
         self._period, self._tick = float(period), float(tick)
         self._every = max(1, round(self._period / self._tick))
@@ -114,6 +121,7 @@ class CommandSafety(LeafSystem):
             "ticks": 0,
             "s": SafetyStatus(WAITING, 0, 0, 0, 0, 0, -math.inf, math.inf, 0.0),
             "status_wall": math.inf,
+            "start_wall": None,
         }
         self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._tick, 0.0, self._update)
@@ -124,11 +132,14 @@ class CommandSafety(LeafSystem):
         # When each status was handled (LCM's handling at the start of a step, before
         # this step's computations): the watchdog's clock.
         self._handled = math.inf
+        # Only a status that passes the guard is a sign of life for the watchdog.
+        self._status_check = MessageGuard(status_channel, lcmt_iiwa_status)
         lcm.Subscribe(status_channel, self._on_status)
         self.arrivals: list[tuple[int, float]] = []  # (status utime, wall time it was seen)
 
     def _on_status(self, data) -> None:
-        self._handled = time.perf_counter()
+        if self._status_check.why_not(data)[0] is not None:
+            self._handled = time.perf_counter()
 
     @property
     def period(self) -> float:
@@ -155,8 +166,14 @@ class CommandSafety(LeafSystem):
                 if x["stage"] == WAITING:
                     x["stage"] = APPROACHING if self._move else RUNNING
                     x["q"], x["v"] = q.copy(), np.zeros(7)
+        if x["start_wall"] is None:
+            x["start_wall"] = wall
         stage = x["stage"]
-        if stage in (APPROACHING, RUNNING):
+        if stage == WAITING and wall - x["start_wall"] > self._connect_timeout:
+            # No robot answered: stop before anything was published.
+            s = s._replace(stop_time=t, silence=wall - x["start_wall"])
+            x["stage"] = STOPPED
+        elif stage in (APPROACHING, RUNNING):
             # A status that came while this step computed is handled now (its time
             # taken), so that a stall of this process cannot look like the robot's.
             self._lcm.HandleSubscriptions(0)

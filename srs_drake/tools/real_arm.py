@@ -41,16 +41,47 @@ def _die_with_parent() -> None:
         pass
 
 
-def _start_child(argv: list[str], part: str, timeout: float) -> subprocess.Popen:
-    """The child process, once it is ready (RealArmError if it is not within timeout)."""
-    from srs_drake.assembly.hardware import RealArmError
+class ChildProcess:
+    """A command's second process (`... --part NAME`): start() launches it, wait_ready()
+    waits until it says it is ready, calling check() every CHECK_PERIOD meanwhile (the
+    parent's own watchdogs, e.g. no robot: check raises to give up), end() ends it."""
 
-    cmd = [sys.executable, "-m", "srs_drake.tools.cli", *argv, "--part", part]
-    child = subprocess.Popen(cmd, preexec_fn=_die_with_parent, stdout=subprocess.PIPE, text=True)
-    ready, _, _ = select.select([child.stdout], [], [], timeout)
-    if not ready or child.stdout.readline().strip() != READY:
-        _end_child(child)
-        raise RealArmError(f"the {part} process did not start within {timeout:g} s", 3)
+    CHECK_PERIOD = 0.1
+
+    def __init__(self, argv: list[str], part: str, timeout: float = CHILD_START_TIMEOUT):
+        self.cmd = [sys.executable, "-m", "srs_drake.tools.cli", *argv, "--part", part]
+        self.part, self.timeout, self.process = part, timeout, None
+
+    def start(self) -> None:
+        self.process = subprocess.Popen(
+            self.cmd, preexec_fn=_die_with_parent, stdout=subprocess.PIPE, text=True
+        )
+
+    def wait_ready(self, check=None) -> None:
+        """RealArmError (3) if the child is not ready within timeout, or ended."""
+        from srs_drake.assembly.hardware import RealArmError
+
+        end = time.monotonic() + self.timeout
+        while time.monotonic() < end:
+            if check is not None:
+                check()
+            ready, _, _ = select.select([self.process.stdout], [], [], self.CHECK_PERIOD)
+            if ready:
+                if self.process.stdout.readline().strip() == READY:
+                    return
+                break
+        self.end()
+        raise RealArmError(f"the {self.part} process did not start within {self.timeout:g} s", 3)
+
+    def end(self) -> None:
+        _end_child(self.process)
+
+
+def _start_child(argv: list[str], part: str, timeout: float) -> ChildProcess:
+    """The child process, once it is ready (RealArmError if it is not within timeout)."""
+    child = ChildProcess(argv, part, timeout)
+    child.start()
+    child.wait_ready()
     return child
 
 
@@ -154,11 +185,11 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
                 )
             )
             wall = time.perf_counter() - t0
-            print(
+            line = (
                 f"robot-sim camera: {int(status[0])} frames published, {int(status[1])} "
-                f"withheld; real-time rate {sim.get_context().get_time() / wall:.3f}",
-                file=sys.stderr,
+                f"withheld; real-time rate {sim.get_context().get_time() / wall:.3f}"
             )
+            print(hardware.format_dropped(hardware.dropped_messages(built), line), file=sys.stderr)
         return 0
     child = None
     try:
@@ -168,7 +199,8 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         print(str(e), file=sys.stderr)
         return e.exit_code
     finally:
-        _end_child(child)
+        if child is not None:
+            child.end()
     folder = Path(args.out) / s.name
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / "metrics.json", metrics, s)
@@ -202,16 +234,18 @@ def cmd_control(args, argv: list[str]) -> int:
             print(str(e), file=sys.stderr)
             return e.exit_code
         return 0
-    child, code, logs = None, 0, None
+    code, logs = 0, None
+    child = ChildProcess(argv, "perception") if PLANS[method].perceives else None
     try:
-        if PLANS[method].perceives:
-            child = _start_child(argv, "perception", CHILD_START_TIMEOUT)
-        metrics, _, logs = hardware.run_control(s, method, s.duration, args.move_to_task)
+        metrics, _, logs = hardware.run_control(
+            s, method, s.duration, args.move_to_task, child=child
+        )
     except hardware.RealArmError as e:
         print(str(e), file=sys.stderr)
         metrics, code = getattr(e, "metrics", None), e.exit_code
     finally:
-        _end_child(child)
+        if child is not None:
+            child.end()
     if metrics is not None:
         print(hardware.format_timing(metrics["timing"]))
         metrics = dict(metrics, scenario=s.name, exit_code=code)

@@ -104,10 +104,10 @@ def test_bad_campaign_files_name_the_key(tmp_path):
 
 
 def test_shipped_campaigns_load():
-    from srs_drake.assembly.scenario import METHODS
+    from srs_drake.assembly.methods import method_names
 
     config = load_campaign(resolve_campaign_path("campaign"))
-    assert config.runs >= 200 and set(config.methods) == set(METHODS)
+    assert config.runs >= 200 and set(config.methods) == set(method_names())
     fast = load_campaign(resolve_campaign_path("campaign-fast"))
     assert fast.runs >= 200 and fast.speed == [0.5, 1.6] and fast.seed != config.seed
     assert set(fast.methods) == {

@@ -1,38 +1,38 @@
 """build_diagram(scenario): the whole RVG pipeline around the arm plant.
 
 ScriptedObstacle -> SceneGraph -> RgbdSensor (depth) -> DepthSensor (30 Hz) ->
-ObstacleExtractor (30 Hz) -> ReactionVectorGenerator (120 ms) -> CommandStream (the vOTG
-and the analytic IK in one 1 ms system, the IK's speed scale fed back to the vOTG inside)
--> ImpedanceController -> MultibodyPlant (1 ms), with ClearanceMonitor on SceneGraph, and
-loggers for every signal a metric or a plot needs. TaskPoseSource gives the task pose (constant, or
-moving along the scenario's task waypoints) to the RVG's attraction.
+ObstacleExtractor (30 Hz) -> the method's reaction (the RVG every 120 ms) -> CommandStream
+(the vOTG and the analytic IK in one 1 ms system, the IK's speed scale fed back to the vOTG
+inside) -> ImpedanceController -> MultibodyPlant (1 ms), with ClearanceMonitor on
+SceneGraph, and loggers for every signal a metric or a plot needs. TaskPoseSource gives
+the task pose (constant, or moving along the scenario's task waypoints) to the RVG's
+attraction.
 
-The method (METHODS) is the one switch, and it selects what reacts: "rvg" and "rvg-event"
-(the event-triggered RVG) and "tip-only" (Gamma = {tip}) as above; "stop-only" keeps the
-camera and extractor but no RVG: the vOTG follows the task and ProximitySpeedScale slows
-it near the perceived obstacle (between CommandStream's speed-scale output and its
-input); "qp" and "qp-vel" replace the RVG, the vOTG and the IK by QpVelocityDamper;
-"none" (the baseline) leaves perception and reaction out: the arm follows the task while
-the same obstacles move, and its clearance is measured the same way. The scenario's
-parameter classes are handed to the systems as they are.
+The method is the one switch (assembly.methods: what perception it gets, which system
+reacts, whether that system sets the command stream's pose target or commands the joint
+controller itself); "none" (the baseline) leaves perception and reaction out: the arm
+follows the task while the same obstacles move, and its clearance is measured the same
+way. The scenario's parameter classes are handed to the systems as they are.
+
+DiagramAssembly is the builder every pipeline variant uses (the run here, the oracle's
+observation and certificate diagrams, the real arm's robot and controller sides): each
+is a named function that calls its steps.
 """
 
-import dataclasses as dc
+import dataclasses
 import re
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput
 
-from srs_drake.assembly.scenario import METHODS, Scenario, ScenarioError
+from srs_drake.assembly.arm_setup import check_arm, set_up_arm
+from srs_drake.assembly.methods import REGISTRY, Method, get_method
+from srs_drake.assembly.scenario import Scenario
 from srs_drake.core.kinematics import SrsArm
-from srs_drake.core.reaction import RvgParams, RvgPlusParams
-from srs_drake.plant.arm_description import ModelError
 from srs_drake.plant.arm_geometry import ArmGeometry
-from srs_drake.plant.arm_plant import add_arm_plant, make_controller_plant
-from srs_drake.plant.arm_preparation import prepare_arm
-from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
+from srs_drake.plant.arm_plant import make_controller_plant
 from srs_drake.plant.scene import add_depth_camera
 from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.command_stream import CommandStream
@@ -41,46 +41,13 @@ from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.obstacle_extractor import ObstacleExtractor
 from srs_drake.systems.obstacle_tracker import ObstacleTracker
 from srs_drake.systems.proximity_speed_scale import ProximitySpeedScale
-from srs_drake.systems.qp_controller import QpVelocityDamper
-from srs_drake.systems.reaction_vector_generator import ReactionVectorGenerator
 from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
 
+__all__ = ["BuiltDiagram", "DiagramAssembly", "build_diagram", "check_arm", "rvg_params"]
 
-@dataclass(frozen=True)
-class MethodPlan:
-    """What a method puts in the diagram."""
-
-    perceives: bool  # camera, depth sensor and extractor
-    reacts: bool  # the RVG sets the vOTG's target (else the task does)
-    scales_speed: bool  # ProximitySpeedScale between the IK's governor and the vOTG
-    qp: bool = False  # QpVelocityDamper commands the controller (no vOTG, IK or RVG)
-    obstacle_velocity: bool = False  # the QP's dampers use the obstacle's velocity
-    # The shared perception front end (front_end: the near self-filter, and with
-    # `tracked` the ObstacleTracker's memory and velocities); the paper's front end else.
-    shared_front_end: bool = False
-    tracked: bool = False
-
-
-PLANS = {
-    "rvg": MethodPlan(True, True, False),
-    "rvg-event": MethodPlan(True, True, False),
-    "tip-only": MethodPlan(True, True, False),
-    # stop-only: the near filter; no memory (its speed scale needs measured distances).
-    "stop-only": MethodPlan(True, False, True, shared_front_end=True),
-    "none": MethodPlan(False, False, False),
-    "qp": MethodPlan(True, False, False, qp=True, shared_front_end=True, tracked=True),
-    "qp-vel": MethodPlan(
-        True, False, False, qp=True, obstacle_velocity=True, shared_front_end=True, tracked=True
-    ),
-    "rvg-plus": MethodPlan(True, True, False, shared_front_end=True, tracked=True),
-    "rvg-plus-event": MethodPlan(True, True, False, shared_front_end=True, tracked=True),
-    "rvg+memory": MethodPlan(True, True, False),
-    "rvg+never-freeze": MethodPlan(True, True, False),
-    "rvg+early": MethodPlan(True, True, False),
-    "rvg+near-filter": MethodPlan(True, True, False),
-}
-assert tuple(PLANS) == METHODS
+# The registry under its old name, for the callers that still use it.
+PLANS = REGISTRY
 
 
 @dataclass
@@ -107,35 +74,9 @@ class BuiltDiagram:
         return self.method != "none"
 
 
-def rvg_params(s: Scenario, method: str = "rvg") -> RvgParams:
-    """The scenario's RVG parameters as the method runs them: "rvg-event" and
-    "rvg-plus-event" set the event trigger, "tip-only" Gamma = {tip}."""
-    if method in ("rvg-event", "rvg-plus-event"):
-        return dc.replace(s.reaction, trigger="event")
-    if method == "tip-only":
-        return dc.replace(s.reaction, modes=["tip"])
-    return s.reaction
-
-
-def plus_params(s: Scenario, method: str) -> RvgPlusParams | None:
-    """The fixes a method runs: all of the scenario's rvg_plus for "rvg-plus" and
-    "rvg-plus-event", one alone for "rvg+<fix>", None (the paper's RVG) otherwise."""
-    if method in ("rvg-plus", "rvg-plus-event"):
-        return s.rvg_plus
-    if method.startswith("rvg+"):
-        return s.rvg_plus.only(method[4:].replace("-", "_"))
-    return None
-
-
-def check_arm(scenario: Scenario) -> None:
-    """Reads the scenario's arm as build_diagram would (description, S-R-S structure,
-    q_task within the limits) so that a run can refuse a bad model before it writes
-    anything; ScenarioError naming the scenario, the key and the file."""
-    try:
-        DiagramAssembly(scenario, "none", 1e-3).add_plant()
-    except ModelError as e:
-        where = f"{scenario.source}: scenario '{scenario.name}'"
-        raise ScenarioError(f"{where}: {e}") from None
+def rvg_params(s: Scenario, method: str = "rvg"):
+    """The scenario's RVG parameters as the method runs them (assembly.methods)."""
+    return get_method(method).rvg_params(s)
 
 
 def build_diagram(
@@ -144,42 +85,49 @@ def build_diagram(
     log_period: float = 1e-3,
     method: str | None = None,
 ) -> BuiltDiagram:
-    """The diagram of one scenario. method: one of METHODS (default: the scenario's).
-    meshcat: a pydrake Meshcat to visualise in (or None)."""
-    method = method or scenario.method
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
-    plan = PLANS[method]
-    a = DiagramAssembly(scenario, method, log_period)
+    """The diagram of one scenario. method: a registered method's name (default: the
+    scenario's). meshcat: a pydrake Meshcat to visualise in (or None)."""
+    a = DiagramAssembly(scenario, method or scenario.method, log_period)
+    m = a.method_spec
     a.add_plant()
     a.add_obstacles()
-    a.add_joint_control(plan.qp, plan.scales_speed)
-    if plan.perceives:
+    a.add_joint_control()
+    if m.perceives:
         a.add_perception()
-    if plan.qp:
-        a.add_qp(plan.obstacle_velocity)
-    elif plan.reacts:
-        a.add_reaction()
-    else:
-        a.builder.Connect(a.task.get_output_port(), a.stream.GetInputPort("pose_target"))
-    if plan.scales_speed:
-        a.add_speed_scale()
+    a.add_method_system()
     a.add_loggers()
     if meshcat is not None:
-        a.add_meshcat(meshcat)
+        from srs_drake.assembly.visualization import add_meshcat
+
+        add_meshcat(a, meshcat)
     return a.build()
 
 
 class DiagramAssembly:
-    """The builder of one diagram, step by step (the steps of build_diagram)."""
+    """The builder of one diagram, step by step (the steps of build_diagram). Every
+    field is declared here; the steps set them."""
 
     def __init__(self, s: Scenario, method: str, log_period: float):
         self.s, self.method, self.log_period = s, method, log_period
+        self.method_spec: Method = get_method(method)
         self.q_task = np.asarray(s.arm.q_task, float)
         self.builder = DiagramBuilder()
         self.systems, self.loggers = {}, {}
         self.guards = {}  # LCM message guards by subscriber name (real-arm processes)
         self.visualizer = None
+        # The arm (add_plant): description, plant, scene graph, instance, SrsArm,
+        # geometry; model_diagram keeps a plant built outside this diagram alive.
+        self.model = self.plant = self.scene_graph = self.instance = None
+        self.arm = self.geometry = self.model_diagram = None
+        self.state = None  # the arm's [q, v] port
+        self.controller_plant = self.controller = None
+        self.obstacle = self.monitor = self.task = None
+        # The command: the stream (vOTG + IK) or the method's joint-commanding system.
+        self.stream = self.reaction = None
+        self.command = self.desired_acceleration = None
+        self.extractor = None
+        self.obstacle_ports: dict = {}  # what perception offers the method
+        self.qp = None
 
     def add(self, name, system):
         self.systems[name] = self.builder.AddNamedSystem(name, system)
@@ -194,34 +142,10 @@ class DiagramAssembly:
         """The arm's plant (with the floor) in this diagram, or, given another builder, in
         that one (a process that only reads the arm's state from a robot needs the
         plant's kinematics and geometry, not its dynamics)."""
-        s = self.s
-        self.model = prepare_arm(s.arm)
-        self.plant, self.scene_graph, self.instance = add_arm_plant(
-            builder or self.builder,
-            time_step=s.arm.time_step,
-            model=self.model,
-            q0=None,
-            floor=True,
-        )
-        self.plant.set_name("plant")
-        self.scene_graph.set_name("scene_graph")
-        tip = self.plant.GetFrameByName(self.model.tip_frame_name, self.instance)
-        try:
-            self.arm = read_srs_arm(self.plant, self.instance, tip, self.model.srs_tolerance)
-        except ValueError as e:
-            raise ModelError("arm.model", f"{self.model.source}: {e}") from None
-        warn_srs_offset(self.arm, self.plant, self.instance, tip, self.model.source)
-        if not self.arm.within_limits(self.q_task):
-            limits = ", ".join(
-                f"{a:.3g}..{b:.3g}" for a, b in zip(self.arm.q_lower, self.arm.q_upper)
-            )
-            raise ModelError(
-                "arm.q_task",
-                f"{self.model.source}: {list(self.q_task)} is outside the joint limits [{limits}]",
-            )
-        self.plant.SetDefaultPositions(self.instance, self.q_task)
+        setup = set_up_arm(self.s, builder or self.builder)
+        self.model, self.plant, self.scene_graph = setup.model, setup.plant, setup.scene_graph
+        self.instance, self.arm, self.geometry = setup.instance, setup.arm, setup.geometry
         self.state = self.plant.get_state_output_port(self.instance) if builder is None else None
-        self.geometry = ArmGeometry(self.plant, self.scene_graph, self.instance, self.arm, tip)
 
     def add_obstacles(self, clock=None):
         """The scripted obstacles, on the simulator's time or on a clock port."""
@@ -237,9 +161,10 @@ class DiagramAssembly:
             self.scene_graph.get_source_pose_port(self.obstacle.source_id),
         )
 
-    def add_joint_control(self, qp: bool = False, scales_speed: bool = False):
-        """The controller and, unless the QP commands it, the CommandStream driving it."""
-        s = self.s
+    def add_joint_control(self):
+        """The controller and, unless the method commands the joints itself, the
+        CommandStream driving it."""
+        s, m = self.s, self.method_spec
         self.controller_plant = make_controller_plant(self.model)
         self.controller = self.add(
             "impedance_controller",
@@ -250,7 +175,7 @@ class DiagramAssembly:
                 plant_time_step=s.arm.time_step,
                 # Both command sources emit backward differences: the QP's integrator
                 # every plant step, the IK every vOTG period.
-                reference_period=s.arm.time_step if qp else s.votg.period,
+                reference_period=s.arm.time_step if m.joint_command else s.votg.period,
             ),
         )
         self.monitor = self.add(
@@ -261,8 +186,8 @@ class DiagramAssembly:
             self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
         )
         self.add_task()
-        if not qp:
-            self.add_stream(scales_speed)
+        if not m.joint_command:
+            self.add_stream(m.speed_scale)
             self.drive(self.stream)
 
     def add_task(self, clock=None):
@@ -277,11 +202,11 @@ class DiagramAssembly:
     def add_stream(self, scales_speed: bool = False):
         """The CommandStream (vOTG + IK) whose pose target the method sets."""
         votg = self.s.votg
-        plus = plus_params(self.s, self.method)
+        plus = self.method_spec.plus_params(self.s)
         if plus is not None and plus.never_freeze:
             # The path the feasibility step checks is the straight one: the groups must
             # arrive together to take it.
-            votg = dc.replace(votg, synchronized=True)
+            votg = dataclasses.replace(votg, synchronized=True)
         self.stream = self.add(
             "command_stream",
             CommandStream(self.arm, self.q_task, votg, speed_scale_input=scales_speed),
@@ -316,8 +241,9 @@ class DiagramAssembly:
         # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
         # forearm, hand) of the largest primitive radius. The near filter of rvg-plus:
         # per-link capsules on every arm, and obstacle points near the arm kept.
-        plan, plus = PLANS[self.method], plus_params(s, self.method)
-        near = plan.shared_front_end or (plus is not None and plus.near_filter)
+        m = self.method_spec
+        plus = m.plus_params(s)
+        near = m.shared_front_end or (plus is not None and plus.near_filter)
         links = g.link_capsules() if g.has_hulls or near else None
         self.extractor = self.add(
             "obstacle_extractor",
@@ -345,7 +271,7 @@ class DiagramAssembly:
         self.obstacle_ports = {
             n: self.extractor.GetOutputPort(n) for n in ("obstacle_points", "obstacle_found")
         }
-        if plan.tracked:
+        if m.tracked:
             tracker = self.add(
                 "obstacle_tracker",
                 ObstacleTracker(s.front_end, s.reaction.num_points, s.camera.period, poll),
@@ -360,62 +286,43 @@ class DiagramAssembly:
                 "obstacle_velocity": tracker.GetOutputPort("velocity"),
             }
 
-    def add_reaction(self):
-        b = self.builder
-        params = rvg_params(self.s, self.method)
-        rvg = self.add(
-            "reaction_vector_generator",
-            ReactionVectorGenerator(
-                self.arm,
-                self.q_task,
-                params,
-                self.s.camera.period,
-                plus_params(self.s, self.method),
-                self.geometry.capsule_radii(),
-                front_end=self.s.front_end,
-                tracked=PLANS[self.method].tracked,
-            ),
-        )
-        self.connect_obstacle(rvg)
-        b.Connect(self.state, rvg.GetInputPort("arm_state"))
-        b.Connect(self.task.get_output_port(), rvg.GetInputPort("task_pose"))
-        b.Connect(self.command, rvg.GetInputPort("pose_command"))
-        if getattr(self, "stream", None) is not None:
-            b.Connect(rvg.GetOutputPort("pose_target"), self.stream.GetInputPort("pose_target"))
-        return rvg
+    def add_method_system(self):
+        """The method's reaction system (assembly.methods), wired: its pose target into
+        the command stream, or, for a joint command, driving the controller; without
+        one the stream follows the task. Then stop-only's speed scale."""
+        m, b = self.method_spec, self.builder
+        if m.reaction is not None:
+            self.reaction = m.reaction(self)
+        if m.joint_command:
+            self.drive(self.reaction)
+            self.use_joint_command(self.reaction)
+        else:
+            target = (
+                self.reaction.GetOutputPort("pose_target")
+                if m.reacts
+                else self.task.get_output_port()
+            )
+            b.Connect(target, self.stream.GetInputPort("pose_target"))
+        if m.speed_scale:
+            self.add_speed_scale()
 
-    def add_qp(self, obstacle_velocity: bool, drive: bool = True):
-        """The QP peer between the perception and the controller (drive=False: its
-        desired state goes elsewhere, e.g. to a robot)."""
-        s, b = self.s, self.builder
-        plant = self.controller_plant
-        tip = plant.GetFrameByName(self.model.tip_frame_name)
-        qp = self.add(
-            "qp_velocity_damper",
-            QpVelocityDamper(
-                plant,
-                self.arm,
-                tip,
-                self.q_task,
-                s.qp,
-                radii=self.geometry.capsule_radii(),
-                num_points=s.reaction.num_points,
-                votg=s.votg,
-                time_step=s.arm.time_step,
-                frame_period=s.camera.period,
-                obstacle_velocity=obstacle_velocity,
-                front_end=s.front_end,
-                tracked=PLANS[self.method].tracked,
-            ),
-        )
-        b.Connect(self.state, qp.GetInputPort("arm_state"))
-        b.Connect(self.task.get_output_port(), qp.GetInputPort("task_pose"))
-        self.connect_obstacle(qp)
-        if drive:
-            self.drive(qp)
-        self.qp = qp
-        self.command = qp.GetOutputPort("pose_command")
-        self.desired_acceleration = qp.GetOutputPort("desired_acceleration")
+    def add_reaction(self):
+        """The method's reaction system alone, inputs wired (the real arm's perception
+        process sends its outputs over LCM)."""
+        self.reaction = self.method_spec.reaction(self)
+        return self.reaction
+
+    def add_qp(self, obstacle_velocity: bool = False, drive: bool = False):
+        """The method's QP alone (the real arm's perception process); kept while that
+        process moves to add_reaction."""
+        self.qp = self.add_reaction()
+        self.use_joint_command(self.qp)
+
+    def use_joint_command(self, source):
+        """The pose command and desired acceleration come from source (a system that
+        commands the joints itself), not from a command stream."""
+        self.command = source.GetOutputPort("pose_command")
+        self.desired_acceleration = source.GetOutputPort("desired_acceleration")
 
     def connect_obstacle(self, system):
         """The method's obstacle inputs from what perception offers it (obstacle_ports)."""
@@ -471,37 +378,6 @@ class DiagramAssembly:
             for name in ("obstacle_points", "obstacle_found"):
                 self.log(name, self.extractor.GetOutputPort(name))
             self.log("camera_status", self.systems["depth_sensor"].GetOutputPort("status"))
-
-    def add_meshcat(self, meshcat):
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
-
-        from srs_drake.systems.replay_markers import ReplayMarkers
-
-        b = self.builder
-        perceives = "obstacle_extractor" in self.systems
-        num_points = self.s.reaction.num_points if perceives else 1
-        markers = self.add("replay_markers", ReplayMarkers(self.scene_graph, num_points))
-        b.Connect(
-            markers.GetOutputPort("geometry_pose"),
-            self.scene_graph.get_source_pose_port(markers.source_id),
-        )
-        b.Connect(self.command, markers.GetInputPort("pose_command"))
-        if perceives:
-            points = self.extractor.GetOutputPort("obstacle_points")
-            found = self.extractor.GetOutputPort("obstacle_found")
-        else:
-            none = self.add("no_obstacle_point", ConstantVectorSource(np.zeros(4)))
-            split = self.add("no_obstacle_split", Demultiplexer([3, 1]))
-            b.Connect(none.get_output_port(), split.get_input_port())
-            points, found = split.get_output_port(0), split.get_output_port(1)
-        b.Connect(points, markers.GetInputPort("obstacle_points"))
-        b.Connect(found, markers.GetInputPort("obstacle_found"))
-        self.visualizer = MeshcatVisualizer.AddToBuilder(
-            b,
-            self.scene_graph,
-            meshcat,
-            MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1 / 32),
-        )
 
     def build(self) -> BuiltDiagram:
         diagram = self.builder.Build()

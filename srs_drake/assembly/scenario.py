@@ -11,6 +11,7 @@ import math
 import typing
 from pathlib import Path
 
+from srs_drake.assembly.methods import method_names
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.core.obstacle_memory import FrontEndParams
@@ -23,33 +24,7 @@ from srs_drake.plant.arm_description import ArmDescription
 
 DEFAULT_Q_TASK = [0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0]
 
-# The avoidance methods a scenario can run (srs_drake.assembly.diagram.build_diagram):
-#   rvg        the paper's RVG at its period (reaction.trigger as configured)
-#   rvg-event  the RVG with trigger = "event": also on each new camera frame while the
-#              threat rises
-#   tip-only   the RVG with Gamma = {tip}
-#   stop-only  no reaction; the vOTG's speed scaled by exp(k (d - d_thr)) near the
-#              perceived obstacle (MoveIt Servo style), never moving away
-#   none       no avoidance: the arm follows the task and the obstacle moves as scripted
-#   qp         the reactive QP peer (NEO's velocity dampers, systems.qp_controller) on the
-#              same perception: joint velocities from a QP at qp.period, no vOTG or IK
-#   qp-vel     qp with the perceived obstacle's velocity in its dampers
-METHODS = (
-    "rvg",
-    "rvg-event",
-    "tip-only",
-    "stop-only",
-    "none",
-    "qp",
-    "qp-vel",
-    "rvg-plus",
-    "rvg-plus-event",
-    # The ablation of rvg-plus: the paper's RVG with one fix alone.
-    "rvg+memory",
-    "rvg+never-freeze",
-    "rvg+early",
-    "rvg+near-filter",
-)
+# The avoidance methods a scenario can run: assembly.methods (the registry).
 
 
 class ScenarioError(ValueError):
@@ -93,7 +68,7 @@ class Scenario:
     camera: CameraConfig = dc.field(default_factory=CameraConfig)
     extractor: ExtractorParams = dc.field(default_factory=ExtractorParams)
     # The avoidance method of the main run, and the one `srs-drake run` compares with
-    # (one of METHODS).
+    # (a registered method: assembly.methods).
     method: str = "rvg"
     baseline: str = "none"
     stop_only: StopOnlyConfig = dc.field(default_factory=StopOnlyConfig)
@@ -147,8 +122,8 @@ def validate_scenario(s: Scenario, where: str) -> None:
         raise ScenarioError(f"{where}: '{key}' {msg}")
 
     for key in ("method", "baseline"):
-        if getattr(s, key) not in METHODS:
-            bad(key, f"must be one of {', '.join(METHODS)}, got {getattr(s, key)!r}")
+        if getattr(s, key) not in method_names():
+            bad(key, f"must be one of {', '.join(method_names())}, got {getattr(s, key)!r}")
     for i, w in enumerate(s.task.waypoints):
         if len(w) != 5 or not all(math.isfinite(x) for x in w):
             bad(f"task.waypoints[{i}]", f"must be 5 finite numbers [t, dx, dy, dz, dpsi], got {w}")

@@ -4,8 +4,8 @@ with yaml_load_typed and validated with one-line errors naming the key."""
 import dataclasses as dc
 from pathlib import Path
 
+from srs_drake.assembly.methods import method_names
 from srs_drake.assembly.scenario import (
-    METHODS,
     Overrides,
     Scenario,
     ScenarioError,
@@ -20,10 +20,10 @@ from srs_drake.assembly.scenario import (
 @dc.dataclass
 class CampaignConfig:
     description: str = ""
-    # Runs per method, the base seed, the methods (srs_drake.assembly.scenario.METHODS).
+    # Runs per method, the base seed, the methods (a registered method: srs_drake.assembly.methods).
     runs: int = 200
     seed: int = 0
-    methods: list[str] = dc.field(default_factory=lambda: list(METHODS))
+    methods: list[str] = dc.field(default_factory=lambda: list(method_names()))
     # The base scenario: arm, reaction, vOTG, camera and stop-only settings. Its duration,
     # task and obstacles are replaced by each run's draw.
     scenario: Scenario = dc.field(default_factory=Scenario)
@@ -63,9 +63,9 @@ def validate_campaign(c: CampaignConfig, where: str) -> None:
 
     if c.runs < 1:
         bad("runs", f"must be >= 1, got {c.runs}")
-    unknown = [m for m in c.methods if m not in METHODS]
+    unknown = [m for m in c.methods if m not in method_names()]
     if unknown or not c.methods:
-        bad("methods", f"must be a non-empty list of {', '.join(METHODS)}, got {c.methods}")
+        bad("methods", f"must be a non-empty list of {', '.join(method_names())}, got {c.methods}")
     if len(set(c.methods)) != len(c.methods):
         bad("methods", f"lists a method twice: {c.methods}")
     if len(c.speed) != 2 or not 0.0 < c.speed[0] <= c.speed[1]:

@@ -6,28 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from srs_drake.assembly.methods import ABLATION
+from srs_drake.assembly.methods import label as method_label
 from srs_drake.tools.campaign.config import CampaignConfig
 from srs_drake.tools.campaign.sampling import campaign_arm
 from srs_drake.tools.campaign.statistics import DEPTH_BANDS, paired_counts, summarize
 from srs_drake.tools.campaign.table import read_rows
 from srs_drake.tools.outputs import write_json
-
-_LABELS = {
-    "rvg": "RVG (120 ms)",
-    "rvg-event": "RVG, event-triggered",
-    "tip-only": "tip only",
-    "stop-only": "stop-only scaling",
-    "none": "no avoidance",
-    "qp": "QP velocity dampers (NEO)",
-    "qp-vel": "QP dampers + obstacle velocity",
-    "rvg-plus": "RVG-plus (120 ms)",
-    "rvg-plus-event": "RVG-plus, event-triggered",
-    "rvg+memory": "RVG + obstacle memory",
-    "rvg+never-freeze": "RVG + never freeze",
-    "rvg+early": "RVG + early, rate-aware",
-    "rvg+near-filter": "RVG + near self-filter",
-}
-ABLATION = ("rvg+memory", "rvg+never-freeze", "rvg+early", "rvg+near-filter")
 
 
 def _pct(x) -> str:
@@ -53,7 +38,7 @@ def format_summary(summary: dict) -> str:
     for m, s in summary.items():
         lo, hi = s["collision_rate_ci95"]
         lines.append(
-            f"| {_LABELS.get(m, m)} | {s['runs']} | {s['failed']} | {s['collisions']} | "
+            f"| {method_label(m)} | {s['runs']} | {s['failed']} | {s['collisions']} | "
             f"{_pct(s['collision_rate'])} | {_pct(lo)} - {_pct(hi)} | "
             f"{_cm(s['min_clearance_median_m'])} / {_cm(s['min_clearance_p05_m'])} / "
             f"{_cm(s['min_clearance_min_m'])} | {_ms(s['reaction_latency_median_s'])} / "
@@ -77,7 +62,7 @@ def format_depth_and_cost(summary: dict) -> str:
         deeper = " | ".join(str(s[f"collisions_deeper_than_{b}cm"]) for b in bands)
         ret = s["return_time_median_s"]
         lines.append(
-            f"| {_LABELS.get(m, m)} | {s['collisions']} | {deeper} | "
+            f"| {method_label(m)} | {s['collisions']} | {deeper} | "
             f"{1e3 * s['tip_deviation_median_m']:.0f} / {1e3 * s['tip_deviation_max_m']:.0f} | "
             f"{'n/a' if not math.isfinite(ret) else f'{ret:.2f}'} | {s['never_returned_runs']} |"
         )
@@ -90,7 +75,7 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     the RVG methods)."""
     out_dir = Path(out_dir)
     methods = list(summary)
-    labels = [_LABELS.get(m, m) for m in methods]
+    labels = [method_label(m) for m in methods]
     figures = [
         ("collision_rate.png", _plot_rates(summary, methods, labels)),
         ("clearance.png", _plot_clearance(rows, methods, labels)),
@@ -173,7 +158,7 @@ def _plot_latency(rows, methods):
                 bins=bins,
                 histtype="step",
                 lw=1.5,
-                label=f"{_LABELS.get(m, m)} (n={lat.size}; {beyond} beyond "
+                label=f"{method_label(m)} (n={lat.size}; {beyond} beyond "
                 f"{bins[-1]:.0f} ms, in the last bin)",
             )
     ax.axvline(1000 / 30, c="grey", ls=":", lw=1)
@@ -209,20 +194,20 @@ def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
                 sel = [r for r, x in zip(ok, groups) if x == g]
                 k = sum(bool(r["collided"]) for r in sel)
                 cells.append(f"{k}/{len(sel)}" + (f" ({100 * k / len(sel):.0f} %)" if sel else ""))
-        lines.append(f"| {_LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def format_paired(pairs: dict, reference: str) -> str:
     """Paired counts against `reference` (Markdown)."""
-    name = _LABELS.get(reference, reference)
+    name = method_label(reference)
     lines = [
         f"| vs | runs | only {name} | only the other | exact McNemar p |",
         "|---|---|---|---|---|",
     ]
     for m, p in pairs.items():
         lines.append(
-            f"| {_LABELS.get(m, m)} | {p['runs']} | {p[f'only_{reference}']} | {p[f'only_{m}']} "
+            f"| {method_label(m)} | {p['runs']} | {p[f'only_{reference}']} | {p[f'only_{m}']} "
             f"| {p['mcnemar_p']:.3g} |"
         )
     return "\n".join(lines) + "\n"
@@ -239,7 +224,7 @@ def format_budget_and_contacts(summary: dict) -> str:
     for m, s in summary.items():
         a, b = s["max_commanded_acceleration_ratio"], s["max_measured_acceleration_ratio"]
         lines.append(
-            f"| {_LABELS.get(m, m)} | {s['collisions']} | {s['collisions_obstacle']} / "
+            f"| {method_label(m)} | {s['collisions']} | {s['collisions_obstacle']} / "
             f"{s['collisions_floor']} / {s['collisions_self']} | "
             f"{s['max_joint_speed_ratio']:.3f} | {a:.3f} / {b:.3f} |"
         )
@@ -269,7 +254,7 @@ def format_ablation(summary: dict, pairs: dict) -> str:
         lo, hi = s["collision_rate_ci95"]
         paired = f"{p['only_rvg']} | {p[f'only_{m}']}" if p else "- | -"
         lines.append(
-            f"| {_LABELS.get(m, m)} | {s['collisions']}/{s['runs'] - s['failed']} | "
+            f"| {method_label(m)} | {s['collisions']}/{s['runs'] - s['failed']} | "
             f"{_pct(s['collision_rate'])} | {_pct(lo)} - {_pct(hi)} | {paired} |"
         )
     return "\n".join(lines) + "\n"
@@ -299,7 +284,7 @@ def visibility_breakdown(config: CampaignConfig, rows: list[dict], methods) -> t
             sel = [r for r in ok if (r["run"] in occluded) == hidden]
             k = sum(bool(r["collided"]) for r in sel)
             cells.append(f"{k}/{len(sel)}" + (f" ({100 * k / len(sel):.0f} %)" if sel else ""))
-        lines.append(f"| {_LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n", share
 
 
@@ -353,8 +338,8 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     if len(top) == 2:
         best_pair = {top[1]: paired_counts(rows, top[0], top[1])}
         text.append(
-            f"\nThe two methods with the fewest collisions, paired: {_LABELS.get(top[0], top[0])}"
-            f" against {_LABELS.get(top[1], top[1])}\n"
+            f"\nThe two methods with the fewest collisions, paired: {method_label(top[0])}"
+            f" against {method_label(top[1])}\n"
         )
         text.append(format_paired(best_pair, top[0]))
     text.append("\nThe physical budget, and what the arm touched\n")
@@ -374,7 +359,9 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
         from srs_drake.tools.campaign.oracle import read_oracle
         from srs_drake.tools.campaign.oracle_report import oracle_section
 
-        part, oracle_summary = oracle_section(config, rows, methods, read_oracle(out_dir), _LABELS)
+        part, oracle_summary = oracle_section(
+            config, rows, methods, read_oracle(out_dir), {m: method_label(m) for m in methods}
+        )
         text.append("\n## What was avoidable at all (srs-drake oracle, oracle.csv)\n")
         text.append(part)
     if errors:

@@ -8,8 +8,8 @@ import time
 import traceback
 from pathlib import Path
 
+from srs_drake.assembly.methods import method_names
 from srs_drake.assembly.scenario import (
-    METHODS,
     Overrides,
     Scenario,
     one_line,
@@ -25,8 +25,8 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
     is recorded in the row's `error` column with NaN results."""
     from srs_drake.assembly.simulate import run_method
 
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+    if method not in method_names():
+        raise ValueError(f"unknown method {method!r}; known: {', '.join(method_names())}")
     t0 = time.perf_counter()
     row = {"method": method, "run": int(index), "seed": int(config.seed), "error": ""}
     try:

@@ -4,9 +4,7 @@ import math
 
 import numpy as np
 
-from srs_drake.assembly.scenario import (
-    METHODS,
-)
+from srs_drake.assembly.methods import method_names
 
 Z95 = 1.959963984540054
 DEPTH_BANDS = (0.01, 0.02, 0.05)  # m: collisions deeper than these are counted apart
@@ -26,10 +24,16 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return lo, hi
 
 
+def _order(name: str) -> tuple[int, str]:
+    """The registry's order; a method no longer registered after them, by name."""
+    names = method_names()
+    return (names.index(name), name) if name in names else (len(names), name)
+
+
 def summarize(rows: list[dict], methods=None) -> dict:
     """Per method: runs, failures, collisions, the rate with its Wilson 95 % interval,
     clearance quantiles, latency and safety counts."""
-    methods = methods or sorted({r["method"] for r in rows}, key=METHODS.index)
+    methods = methods or sorted({r["method"] for r in rows}, key=_order)
     out = {}
     for m in methods:
         mine = [r for r in rows if r["method"] == m]

@@ -7,6 +7,8 @@ reaction_latency_s is undefined when no obstacle came within range, infinite whe
 never reacted). The provenance block records what produced the file: the srs-drake
 version, the git commit when run from a checkout, the Drake, numpy and Python versions,
 the platform, and a hash of the scenario (or campaign) as run.
+
+A run's logged signals go to one layout, log.npz (write_log), whoever ran them.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["dumps", "provenance", "scenario_hash", "strict", "write_json"]
+__all__ = ["dumps", "provenance", "scenario_hash", "strict", "write_json", "write_log"]
 
 _WHY = {"nan": "undefined", "inf": "infinite", "-inf": "-infinite"}
 
@@ -119,4 +121,21 @@ def write_json(path, obj: dict, config=None) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     data = dict(obj, provenance=provenance(config))
     path.write_text(dumps(data, indent=2) + "\n")
+    return path
+
+
+def write_log(path, logs: dict, baseline_logs: dict | None = None) -> Path:
+    """A run's logs as one .npz, the same layout for every command that writes one (run,
+    robot-sim, control): each logged signal NAME (a mapping of NAME to (times, samples as
+    columns)) as the arrays NAME_t and NAME, the baseline's as baseline_NAME_t and
+    baseline_NAME."""
+    import numpy as np
+
+    arrays = {}
+    for prefix, group in (("", logs), ("baseline_", baseline_logs or {})):
+        for name, (t, data) in group.items():
+            arrays[f"{prefix}{name}_t"] = t
+            arrays[f"{prefix}{name}"] = data
+    path = Path(path)
+    np.savez_compressed(path, **arrays)
     return path

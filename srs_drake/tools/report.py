@@ -1,5 +1,5 @@
-"""Outputs of `srs-drake run` and `srs-drake diagram`: metrics.json, figures, log.npz,
-replay.html, summary.md, and the graphviz export of the diagram."""
+"""Outputs of `srs-drake run` and `srs-drake diagram`: metrics.json, figures, summary.md,
+and the graphviz export of the diagram (log.npz: outputs.write_log)."""
 
 from __future__ import annotations
 
@@ -21,15 +21,6 @@ def write_metrics(result: RunResult, folder: Path) -> None:
     reason in `<key>_why`) and the provenance block."""
     scenario = result.built.scenario if result.built is not None else None
     write_json(folder / "metrics.json", {k: result.metrics[k] for k in METRIC_KEYS}, scenario)
-
-
-def write_log(result: RunResult, folder: Path) -> None:
-    arrays = {}
-    for prefix, logs in (("", result.logs), ("baseline_", result.baseline_logs)):
-        for name, (t, data) in logs.items():
-            arrays[f"{prefix}{name}_t"] = t
-            arrays[f"{prefix}{name}"] = data
-    np.savez_compressed(folder / "log.npz", **arrays)
 
 
 def _commanded_points(result: RunResult, stride: int):

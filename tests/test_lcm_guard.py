@@ -142,7 +142,7 @@ def test_a_guarded_subscriber_keeps_the_last_good_message_through_any_garbage(cp
 
 
 def _elbow_arm():
-    from srs_drake.assembly.hardware import DiagramAssembly
+    from srs_drake.assembly.diagram import DiagramAssembly
 
     s = load_scenarios(resolve_scenarios_path(None))["elbow"]
     a = DiagramAssembly(s, "none", 1e-3)

@@ -17,7 +17,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import LcmImageArrayToImages
 
-from srs_drake.assembly.hardware import RealArmError, check_start, timing_report
+from srs_drake.assembly.real_arm import RealArmError, check_start, timing_report
 from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
 from srs_drake.core.command_limits import limit_step
 from srs_drake.core.perception import CameraConfig
@@ -246,7 +246,7 @@ def _status(utime, q):
 
 def _safety_run(desired, statuses, until):
     """CommandSafety with a constant desired position; the commands it published."""
-    from srs_drake.assembly.hardware import DiagramAssembly
+    from srs_drake.assembly.diagram import DiagramAssembly
 
     s = _elbow()
     a = DiagramAssembly(s, "none", 1e-3)
@@ -313,7 +313,7 @@ def test_status_watchdog_stops_when_the_robot_stops_reporting():
     the loop 3 status periods later, after one hold command."""
     q_task = np.asarray(_elbow().arm.q_task)
     statuses = [(0.005 * k, "IIWA_STATUS", _status(5000 * k, q_task)) for k in range(11)]
-    from srs_drake.assembly.hardware import DiagramAssembly
+    from srs_drake.assembly.diagram import DiagramAssembly
 
     s = _elbow()
     a = DiagramAssembly(s, "none", 1e-3)
@@ -344,7 +344,7 @@ def test_status_watchdog_stops_when_the_robot_stops_reporting():
 
 def test_start_far_from_the_task_is_refused_by_name():
     s = _elbow()
-    from srs_drake.assembly.hardware import DiagramAssembly
+    from srs_drake.assembly.diagram import DiagramAssembly
 
     a = DiagramAssembly(s, "none", 1e-3)
     b = DiagramBuilder()

@@ -30,6 +30,27 @@ def _first(mask, times):
     return float(times[idx[0]]) if idx.size else math.nan
 
 
+def read_logs(built: BuiltDiagram, context, start: float = 0.0, end: float = math.inf) -> dict:
+    """Every logger's samples in [start, end], with times from start, copied out of the
+    finished run's context (which may be reused): the logs every metric here reads."""
+    logs = {}
+    for name, logger in built.loggers.items():
+        log = logger.FindLog(context)
+        t, x = log.sample_times(), log.data()
+        keep = (t >= start - 1e-9) & (t <= end + 1e-9)
+        logs[name] = (t[keep] - start, x[:, keep].copy())
+    return logs
+
+
+def joint_speed_ratio(arm, v) -> float:
+    """The peak joint speed over its limit, max_i |v_i| / limit_i, over the samples v (7
+    rows); NaN when there is no sample."""
+    v = np.asarray(v, float)
+    if not v.size:
+        return math.nan
+    return float((np.abs(v) / arm.velocity_limits[:, None]).max())
+
+
 def arm_metrics(built: BuiltDiagram, logs) -> dict:
     """Deviations from the task pose (the logged one: it may move), joint speeds and
     limits, IK failures, and whether every state is finite."""
@@ -45,7 +66,7 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
         "max_tip_position_deviation_m": float(dev_p.max()),
         "max_tip_orientation_deviation_rad": float(dev_R.max()),
         "max_arm_angle_excursion_rad": float(dev_psi.max()),
-        "max_joint_speed_ratio": float((np.abs(v) / arm.velocity_limits[:, None]).max()),
+        "max_joint_speed_ratio": joint_speed_ratio(arm, v),
         **acceleration_ratios(arm, t, v, logs.get("desired_acceleration")),
         "joint_limit_violations": int(np.count_nonzero(np.any((q < lo) | (q > hi), axis=0))),
         "ik_failures": command_failures(logs),

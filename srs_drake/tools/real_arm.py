@@ -1,11 +1,11 @@
 """`srs-drake robot-sim` and `srs-drake control`: the two commands of a real arm.
 
 Each starts its second process itself (robot-sim its camera, control its perception; see
-assembly.hardware) as `python -m srs_drake.tools.cli COMMAND ... --part NAME`, a child
+assembly.real_arm) as `python -m srs_drake.tools.cli COMMAND ... --part NAME`, a child
 that dies with its parent (Linux PR_SET_PDEATHSIG) and is ended when the parent ends.
 The parent starts its real-time loop only once the child has built and warmed up its
 diagram (it says "ready" on its stdout), so that no one-time cost competes with the loop.
-The 1 kHz loops run in the SCHED_FIFO class where permitted (assembly.hardware
+The 1 kHz loops run in the SCHED_FIFO class where permitted (assembly.real_arm
 .realtime_priority); the children in the normal class (a FIFO camera rendering for 15 ms
 at a time starves the kernel's network work, and status messages are lost).
 """
@@ -23,9 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
-from srs_drake.tools.outputs import write_json
+from srs_drake.tools.outputs import write_json, write_log
 
 # How long a child may take to build and warm up: the first run on a machine compiles the
 # numerical kernels (a minute or more).
@@ -59,7 +57,7 @@ class ChildProcess:
 
     def wait_ready(self, check=None) -> None:
         """RealArmError (3) if the child is not ready within timeout, or ended."""
-        from srs_drake.assembly.hardware import RealArmError
+        from srs_drake.assembly.real_arm import RealArmError
 
         end = time.monotonic() + self.timeout
         while time.monotonic() < end:
@@ -122,18 +120,10 @@ def _quiet_logging() -> None:
 
 def _scenario(args):
     from srs_drake.assembly.diagram import check_arm
-    from srs_drake.assembly.scenario import (
-        Overrides,
-        ScenarioError,
-        load_scenarios,
-        resolve_scenarios_path,
-    )
+    from srs_drake.assembly.scenario import Overrides, ScenarioError, load_scenario
 
-    path = resolve_scenarios_path(args.scenarios)
-    scenarios = load_scenarios(path, Overrides(list(args.set or []), args.scenario_text))
-    if args.name not in scenarios:
-        raise ScenarioError(f"{path}: no scenario named {args.name!r}; it has {sorted(scenarios)}")
-    s = scenarios[args.name]
+    overrides = Overrides(list(args.set or []), args.scenario_text)
+    s = load_scenario(args.name, args.scenarios, overrides)
     if args.lcm is not None:
         s.lcm_url = args.lcm
     if args.duration is not None:
@@ -158,7 +148,7 @@ def _floats(text: str, n: int | None, what: str) -> list[float]:
 
 
 def cmd_robot_sim(args, argv: list[str]) -> int:
-    from srs_drake.assembly import hardware
+    from srs_drake.assembly import real_arm
 
     _quiet_logging()
     s = _scenario(args)
@@ -168,9 +158,9 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         a, b = _floats(text, 2, "--camera-outage")
         outages.append((a, a + b))
     if args.part == "camera":
-        hardware.warm_up(lambda lcm: hardware.build_camera(s, lcm, outages))
-        built = hardware.build_camera(s, hardware.make_lcm(s.lcm_url), outages)
-        sim = hardware.realtime_simulator(built, _end_on_sigterm())
+        real_arm.warm_up(lambda lcm: real_arm.build_camera(s, lcm, outages))
+        built = real_arm.build_camera(s, real_arm.make_lcm(s.lcm_url), outages)
+        sim = real_arm.realtime_simulator(built, _end_on_sigterm())
         _say_ready()
         sim.ResetStatistics()  # real time from now
         t0 = time.perf_counter()
@@ -189,13 +179,13 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
                 f"robot-sim camera: {int(status[0])} frames published, {int(status[1])} "
                 f"withheld; real-time rate {sim.get_context().get_time() / wall:.3f}"
             )
-            print(hardware.format_dropped(hardware.dropped_messages(built), line), file=sys.stderr)
+            print(real_arm.format_dropped(real_arm.dropped_messages(built), line), file=sys.stderr)
         return 0
     child = None
     try:
         child = _start_child(argv, "camera", CHILD_START_TIMEOUT)
-        built, logs, metrics = hardware.run_robot_sim(s, s.duration, q_start)
-    except hardware.RealArmError as e:
+        built, logs, metrics = real_arm.run_robot_sim(s, s.duration, q_start)
+    except real_arm.RealArmError as e:
         print(str(e), file=sys.stderr)
         return e.exit_code
     finally:
@@ -204,10 +194,7 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
     folder = Path(args.out) / s.name
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / "metrics.json", metrics, s)
-    arrays = {}
-    for name, (t, data) in logs.items():
-        arrays[f"{name}_t"], arrays[name] = t, data
-    np.savez_compressed(folder / "log.npz", **arrays)
+    write_log(folder / "log.npz", logs)
     print(
         f"robot-sim {s.name}: min clearance {metrics['min_clearance_m'] * 100:+.1f} cm"
         f"{' (collided with ' + metrics['collided_with'] + ')' if metrics['collided'] else ''}"
@@ -218,46 +205,43 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
 
 
 def cmd_control(args, argv: list[str]) -> int:
-    from srs_drake.assembly import hardware
+    from srs_drake.assembly import real_arm
     from srs_drake.assembly.diagram import PLANS
 
     _quiet_logging()
     s = _scenario(args)
     method = args.method or s.method
-    hardware.check_control_method(method)
+    real_arm.check_control_method(method)
     if args.part == "perception":
         try:
-            hardware.run_perception(
+            real_arm.run_perception(
                 s, method, s.driver.wait + s.duration + 5.0, _say_ready, _end_on_sigterm()
             )
-        except hardware.RealArmError as e:
+        except real_arm.RealArmError as e:
             print(str(e), file=sys.stderr)
             return e.exit_code
         return 0
     code, logs = 0, None
     child = ChildProcess(argv, "perception") if PLANS[method].perceives else None
     try:
-        metrics, _, logs = hardware.run_control(
+        metrics, _, logs = real_arm.run_control(
             s, method, s.duration, args.move_to_task, child=child
         )
-    except hardware.RealArmError as e:
+    except real_arm.RealArmError as e:
         print(str(e), file=sys.stderr)
         metrics, code = getattr(e, "metrics", None), e.exit_code
     finally:
         if child is not None:
             child.end()
     if metrics is not None:
-        print(hardware.format_timing(metrics["timing"]))
+        print(real_arm.format_timing(metrics["timing"]))
         metrics = dict(metrics, scenario=s.name, exit_code=code)
         if args.out:
             folder = Path(args.out) / s.name
             folder.mkdir(parents=True, exist_ok=True)
             write_json(folder / "control.json", metrics, s)
             if logs:
-                arrays = {}
-                for name, (t, data) in logs.items():
-                    arrays[f"{name}_t"], arrays[name] = t, data
-                np.savez_compressed(folder / "control_log.npz", **arrays)
+                write_log(folder / "control_log.npz", logs)
         if args.json:
             print(json.dumps(metrics, default=str))
     return code

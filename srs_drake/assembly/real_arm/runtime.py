@@ -1,0 +1,171 @@
+"""Running a real arm's diagram in wall-clock time: paying one-time costs before the loop
+(warm_up), the SCHED_FIFO class for the 1 kHz loops (realtime_priority), a Simulator paced
+at real time that ends on a stop reason (realtime_simulator), and listening for the
+robot before the loop starts (StatusListener, wait_for_message).
+
+Every process runs in real time (Simulator target rate 1) and with periodic events, so
+the diagram never skips ahead. The 1 kHz loops run in the SCHED_FIFO class where the
+system permits; the camera and perception in the normal class.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import math
+import time
+
+from drake import lcmt_iiwa_status
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import EventStatus
+
+from srs_drake.assembly.diagram import BuiltDiagram
+from srs_drake.assembly.real_arm.protocol import RealArmError, make_lcm
+from srs_drake.assembly.scenario import Scenario
+from srs_drake.plant.lcm_guard import MessageGuard
+
+# The real-time priority of the 1 kHz loops (robot-sim's and control's), when permitted.
+FIFO_PRIORITY = 10
+
+
+def wait_for_message(url: str, channel: str, lcm_type, timeout: float):
+    """The first good message on channel (decoded, through a MessageGuard: bad ones are
+    dropped) and the monotonic time it arrived, or (None, None) after timeout seconds.
+    Uses an LCM of its own, dropped afterwards."""
+    lcm = DrakeLcm(url)
+    guard = MessageGuard(channel, lcm_type)
+    got = []
+
+    def take(data):
+        msg = guard.decode(data)
+        if msg is not None and not got:
+            got.append((msg, time.monotonic()))
+
+    lcm.Subscribe(channel, take)
+    end = time.monotonic() + timeout
+    while not got and time.monotonic() < end:
+        lcm.HandleSubscriptions(20)
+    return got[0] if got else (None, None)
+
+
+def warm_up(build, seconds: float = 0.3, feed=None) -> None:
+    """Builds a throwaway copy of a diagram on an in-process LCM and simulates it as fast
+    as it can, so that one-time costs (compiling the numerical kernels, the renderer's
+    first frame) are paid before the real-time run and not by its first ticks."""
+    lcm = DrakeLcm("memq://warm-up")
+    built = build(lcm)
+    if feed is not None:
+        feed(lcm)
+    sim = Simulator(built.diagram)
+    log = logging.getLogger("srs_drake")
+    level = log.level
+    log.setLevel(logging.ERROR)  # its warnings (no frames, a blank one) are not the run's
+    try:
+        sim.Initialize()
+        sim.AdvanceTo(seconds)
+    finally:
+        log.setLevel(level)
+
+
+def realtime_priority(priority: int = FIFO_PRIORITY) -> str:
+    """Puts this process in the SCHED_FIFO class (priority FIFO_PRIORITY, not inherited by
+    children) where the system permits it, as a robot's control loop runs: a frame being
+    rendered or processed in another process then cannot delay a tick. Returns "fifo", or
+    "normal" with the reason it stayed in the normal class."""
+    import os
+
+    try:
+        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        os.sched_setscheduler(0, policy, os.sched_param(priority))
+    except (AttributeError, OSError) as e:
+        return f"normal ({getattr(e, 'strerror', None) or e})"
+    return "fifo"
+
+
+def realtime_simulator(built: BuiltDiagram, stop) -> Simulator:
+    """A Simulator paced at real time whose monitor ends the run when stop(context)
+    returns a reason (a string)."""
+    sim = Simulator(built.diagram)
+    # A fixed 1 ms step: SimIiwaDriver's filters are continuous states, and the default
+    # error-controlled integrator now and then takes 15-20 ms of wall time for one 1 ms
+    # step (every 0.7 s here), longer than the status watchdog allows the robot to fall
+    # silent. (Its filters' time constant is 10 ms: explicit RK2 at 1 ms is accurate.)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme="runge_kutta2",
+            max_step_size=1e-3,
+            use_error_control=False,
+            target_realtime_rate=1.0,
+        ),
+        sim,
+    )
+
+    def monitor(root):
+        reason = stop(root)
+        if reason:
+            return EventStatus.ReachedTermination(built.diagram, reason)
+        return EventStatus.DidNothing()
+
+    sim.set_monitor(monitor)
+    sim.Initialize()
+    # What exists now lives for the whole run: kept out of the garbage collector's scans,
+    # whose full collections would otherwise pause a 1 kHz loop for tens of milliseconds.
+    gc.collect()
+    gc.freeze()
+    return sim
+
+
+class StatusListener:
+    """The robot's IIWA_STATUS during the controller's start-up, on an LCM of its own
+    opened at construction, so that the connect timeout runs from the controller's start,
+    beside its warm-up and its child's. No thread: the messages wait in the socket and
+    are handled at each check() (a listening thread would halve the start-up's pace, the
+    GIL passing back and forth). check() raises RealArmError (3) when no good status came
+    within driver.connect_timeout of the start, or when the stream stopped: no new status
+    for START_SILENCE."""
+
+    START_SILENCE = 0.5  # s without a status during start-up: the robot is gone
+
+    def __init__(self, s: Scenario):
+        self._channel, self._url = s.driver.status_channel, s.lcm_url
+        self._timeout = s.driver.connect_timeout
+        self._guard = MessageGuard(self._channel, lcmt_iiwa_status)
+        self._lcm = make_lcm(s.lcm_url)
+        self.started = time.monotonic()
+        self.latest, self.arrival = None, -math.inf
+        self._lcm.Subscribe(self._channel, self._take)
+
+    def _take(self, data) -> None:
+        msg = self._guard.decode(data)
+        if msg is not None:
+            self.latest, self.arrival = msg, time.monotonic()
+
+    def check(self) -> None:
+        while self._lcm.HandleSubscriptions(0) > 0:
+            pass
+        now = time.monotonic()
+        where = f"{self._channel} on {self._url}"
+        if self.latest is None and now - self.started > self._timeout:
+            n = self._guard.dropped
+            dropped = f" ({n} bad messages dropped)" if n else ""
+            raise RealArmError(
+                f"control: no {where} within driver.connect_timeout {self._timeout:g} s"
+                f"{dropped} (is the robot's driver running, on this LCM URL, with a multicast "
+                "route?); nothing was sent",
+                3,
+            )
+        if self.latest is not None and now - self.arrival > self.START_SILENCE:
+            raise RealArmError(
+                f"control: {where} stopped {now - self.arrival:.1f} s ago, before the first "
+                "command; nothing was sent",
+                3,
+            )
+
+    def fresh(self):
+        """The newest status once one is fresh (check() raising meanwhile)."""
+        while True:
+            self.check()
+            if self.latest is not None and time.monotonic() - self.arrival < 0.1:
+                return self.latest
+            self._lcm.HandleSubscriptions(5)

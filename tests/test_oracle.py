@@ -197,7 +197,7 @@ def test_the_command_line_names_a_bad_folder(tmp_path, capsys):
 
 def test_oracle_settings_are_recorded_and_a_resume_with_others_refused(tmp_path):
     from srs_drake.tools.campaign import CampaignError
-    from srs_drake.tools.campaign.oracle import _check_settings
+    from srs_drake.tools.campaign.oracle.store import _check_settings
 
     config = load_campaign(resolve_campaign_path("heldout-fast"))
     _check_settings(tmp_path, OracleSettings(), config)

@@ -1,0 +1,137 @@
+"""One draw as the oracle sees it, and the observation diagram that watches it.
+
+The oracle may not react before the project's own perception could have: first sight is
+the capture time of the first frame in which the shared front end reports the obstacle,
+in a run where the arm follows the task as with no method. That run's state log is also
+the baseline every certificate starts from (the plant state at t0) and the clearance a
+certificate must keep before t0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from srs_drake.tools.campaign.config import CampaignConfig
+
+
+def observation_method() -> str:
+    """The registered method whose perception the observation diagram borrows: the shared
+    front end (the near self-filter, as every method but the paper's rvg) without the
+    tracker's memory, no reaction system, and the scenario's own reaction range (no
+    rvg_changes: the row's reaction_range_entry_s is read from it). DiagramAssembly picks
+    a front end by method name, so the oracle asks the registry for that front end
+    instead of naming a method ("stop-only" today) whose speed scale it leaves out."""
+    from srs_drake.assembly.methods import REGISTRY
+
+    for m in REGISTRY.values():
+        if m.front_end == "shared" and m.reaction is None and not m.rvg_changes:
+            return m.name
+    raise LookupError("no registered method has the shared front end and no reaction")
+
+
+def observation_diagram(scenario):
+    """The observation diagram: the plant and the obstacle's path, the arm following the
+    task through the CommandStream as with no method, and the camera, the depth sensor
+    and the shared front end watching without anything reacting; the loggers of
+    build_diagram plus each frame's capture time, which dates first sight. If the
+    borrowed method's stream has a speed-scale input (its speed scale sits in between),
+    the stream's own scale is fed straight back: what CommandStream does inside without
+    the input, bit for bit, so the arm only follows the task."""
+    from srs_drake.assembly.diagram import DiagramAssembly
+
+    a = DiagramAssembly(scenario, observation_method(), 1e-3)
+    a.add_plant()
+    a.add_obstacles()
+    a.add_joint_control()
+    a.add_perception()
+    b, stream = a.builder, a.stream
+    b.Connect(a.task.get_output_port(), stream.GetInputPort("pose_target"))
+    if stream.HasInputPort("speed_scale"):
+        b.Connect(stream.GetOutputPort("speed_scale"), stream.GetInputPort("speed_scale"))
+    a.add_loggers()
+    a.log("capture_time", a.systems["depth_sensor"].GetOutputPort("capture_time"))
+    return a.build()
+
+
+class Draw:
+    """One draw as the oracle sees it: the scenario (its obstacle a campaign's path:
+    waypoints start, start, target, target, start), where on the arm it aims (the arc
+    length fraction of S-E-W-T) and its speed, then (observe) the no-reaction run watched
+    by perception."""
+
+    def __init__(self, scenario, target_fraction: float, speed: float):
+        self.scenario = scenario
+        self.fraction, self.speed = float(target_fraction), float(speed)
+        self.spec = scenario.obstacle
+        wp = np.asarray(self.spec.waypoints, float)
+        self.t_arrive = float(wp[2, 0])
+        self.start, self.target = wp[1, 1:], wp[2, 1:]
+        self.duration = float(scenario.duration)
+
+    @classmethod
+    def of_campaign(cls, config: CampaignConfig, index: int) -> Draw:
+        from srs_drake.tools.campaign.sampling import sample_run
+
+        scenario, draws = sample_run(config, index)
+        return cls(scenario, draws["target_fraction"], draws["speed_mps"])
+
+    def observe(self):
+        """The no-reaction run with perception: baseline state log, first sight, the
+        reaction range's entry and the baseline's first contact."""
+        from srs_drake.assembly.metrics import reaction_onset
+        from srs_drake.assembly.simulate import simulate
+
+        built = observation_diagram(self.scenario)
+        logs, _ = simulate(built, progress=False)
+        self.built, self.arm, self.geometry = built, built.arm, built.geometry
+        self.t, self.x = logs["arm_state"]
+        found_t, found = logs["obstacle_found"]
+        seen = np.flatnonzero(found.max(axis=0) > 0.0)
+        self.first_sight = math.nan
+        if seen.size:
+            capture_t, capture = logs["capture_time"]
+            k = min(int(np.searchsorted(capture_t, found_t[seen[0]])), capture_t.size - 1)
+            self.first_sight = float(capture[0, k])
+        onset = reaction_onset(built, logs)
+        self.entry = float(self.t[onset][0]) if onset.any() else math.nan
+        self.contact_series = contact_series(self, self.x[:7].T, self.t)
+        bad = np.flatnonzero(self.contact_series.min(axis=0) < 0.0)
+        self.contact = float(self.t[bad[0]]) if bad.size else math.nan
+        self.contact_with = ""
+        if bad.size:
+            names = ("obstacle", "floor", "self")
+            self.contact_with = ",".join(
+                n for n, row in zip(names, self.contact_series) if row.min() < 0.0
+            )
+        return self
+
+    def centers(self, times) -> np.ndarray:
+        return np.array([self.spec.position(t) for t in np.atleast_1d(times)])
+
+    def state_at(self, t: float):
+        """The baseline's plant state at the first logged step at or after t."""
+        k = min(int(np.searchsorted(self.t, t - 1e-9)), self.t.size - 1)
+        return float(self.t[k]), self.x[:7, k].copy(), self.x[7:, k].copy()
+
+
+# SelfContact per arm (model file, task configuration): it builds a plant of its own, and
+# a worker computes many draws of the same arm.
+_SELF: dict = {}
+
+
+def contact_series(draw: Draw, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(3, N): clearance to the obstacle, the floor and the arm itself at each sample
+    (self: every 10th sample, held between); the baseline and every certificate are
+    judged by it alike."""
+    from srs_drake.plant.arm_contact import SelfContact, floor_clearance
+
+    g = draw.geometry
+    obstacle = g.clearance(q, draw.centers(t), draw.spec.radius)
+    floor = floor_clearance(g, q)
+    key = (draw.built.model.file, tuple(draw.scenario.arm.q_task))
+    if key not in _SELF:
+        _SELF[key] = SelfContact(draw.built.model, draw.scenario.arm.q_task)
+    own = np.repeat(_SELF[key].min_distance(q[::10]), 10)[: q.shape[0]]
+    return np.stack([obstacle, floor, own])

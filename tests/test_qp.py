@@ -45,7 +45,7 @@ def test_random_states_satisfy_every_damper_and_bound(built):
             solved += 1
             rows += len(sol.ub)
             assert np.all(sol.qdot >= sol.lower - 1e-6) and np.all(sol.qdot <= sol.upper + 1e-6)
-            if qp.relaxed:
+            if sol.relaxed:
                 relaxed += 1
             else:
                 assert np.all(sol.A @ sol.qdot <= sol.ub + 1e-6)
@@ -79,3 +79,42 @@ def test_the_qp_gets_the_shared_front_end(built):
         "qp_velocity_damper",
         "desired_state",
     )
+
+
+def test_the_compiled_tick_equals_the_mathematical_program_route():
+    """1,000 random states with 12 obstacle points (up to 36 damper rows): the compiled
+    route (own kinematics, DAQP) and the general one (pydrake rows, MathematicalProgram,
+    OSQP) give the same qdot within OSQP's tolerance, and the same active rows."""
+    from srs_drake.plant.arm_plant import make_controller_plant
+    from srs_drake.tools.bench.qp_route import MathematicalProgramDamperQp
+
+    s = load_scenario("elbow")
+    s.reaction.num_points = 12
+    built = build_diagram(s, method="qp-vel")
+    fast = built.systems["qp_velocity_damper"].qp
+    arm = built.arm
+    plant = make_controller_plant(built.model)
+    tip = plant.GetFrameByName(built.model.tip_frame_name)
+    reference = MathematicalProgramDamperQp(
+        plant, arm, tip, s.qp, built.geometry.capsule_radii(), 12, s.votg
+    )
+    rng = np.random.default_rng(34)
+    q_task = np.asarray(s.arm.q_task)
+    worst, rows = 0.0, 0
+    for _ in range(1000):
+        q = np.clip(q_task + rng.uniform(-1.0, 1.0, 7), arm.q_lower, arm.q_upper)
+        qdot_prev = rng.uniform(-0.5, 0.5, 7) * arm.velocity_limits
+        R, tip_p = arm.tip_pose_matrix(q)
+        task = pack_pose(tip_p + rng.normal(0.0, 0.05, 3), R, arm.arm_angle(q) + rng.normal(0, 0.2))
+        pts = arm.points(q)
+        points = np.array([pts[k] for k in rng.choice(["P", "E", "A", "W", "T"], 12)])
+        points += rng.normal(0.0, 0.15, points.shape)
+        found = rng.random(12) < 0.8
+        v_o = rng.normal(0.0, 0.5, (12, 3))
+        a = fast.solve(q, qdot_prev, task, points, found, v_o)
+        b = reference.solve(q, qdot_prev, task, points, found, v_o)
+        assert a.ok and b.ok
+        assert np.allclose(a.A, b.A, atol=1e-12) and np.allclose(a.ub, b.ub, atol=1e-12)
+        worst = max(worst, float(np.abs(a.qdot - b.qdot).max()))
+        rows += len(a.ub)
+    assert worst <= 1e-6 and rows > 10000, (worst, rows)

@@ -154,19 +154,13 @@ def add_rvg(a):
 def add_qp(a, obstacle_velocity: bool = False):
     """QpVelocityDamper (NEO's velocity dampers) on the shared front end; it commands the
     joint controller itself."""
-    from srs_drake.plant.arm_plant import make_controller_plant
     from srs_drake.systems.qp_controller import QpVelocityDamper
 
     s, b = a.s, a.builder
-    if a.controller_plant is None:
-        a.controller_plant = make_controller_plant(a.model)
-    plant = a.controller_plant
     qp = a.add(
         "qp_velocity_damper",
         QpVelocityDamper(
-            plant,
             a.arm,
-            plant.GetFrameByName(a.model.tip_frame_name),
             a.q_task,
             s.qp,
             radii=a.geometry.capsule_radii(),

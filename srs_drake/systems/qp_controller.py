@@ -1,8 +1,8 @@
 """QpVelocityDamper: the reactive QP peer (NEO, Haviland and Corke, RA-L 2021, on the
 velocity damper of Faverjon and Tournassoud) with exactly the RVG's inputs.
 
-At each tick of `period` it solves, with Drake's MathematicalProgram and OSQP, a QP over
-the joint velocities qdot and a task slack delta (6):
+At each tick of `period` it solves a QP over the joint velocities qdot and a task slack
+delta (6), the rows from the arm's own kinematics and the QP by DAQP (core.damper_qp):
 
     min  1/2 lambda |qdot|^2 + 1/2 mu |qdot - qdot_ref|^2 + 1/2 w |delta|^2
          + 1/2 w_s |sigma|^2
@@ -25,7 +25,7 @@ sigma of large weight w_s: when they cannot all hold within the velocity and acc
 bounds, they yield by the least they must (the command keeps pushing away as hard as the
 arm can) instead of the QP being infeasible. a_max is the arm's acceleration budget (its
 acceleration limits, or QpParams.acceleration); where a joint damper and the acceleration
-bound disagree, the acceleration bound holds. If OSQP still fails, the command brakes
+bound disagree, the acceleration bound holds. If the solver still fails, the command brakes
 toward rest within a_max (counted as infeasible).
 
 Every plant step the command is integrated into the impedance controller's desired
@@ -38,13 +38,12 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.geometry import closest_point_on_segment
+from srs_drake.core.damper_qp import DaqpDamperQp, joint_box, tick_constants, tick_rows
 from srs_drake.core.peer_settings import QpParams
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
-from srs_drake.core.so3 import log_matrix
+from srs_drake.core.srs_fk import branch_flags
 from srs_drake.systems.callback_timing import timed
 
 
@@ -65,23 +64,19 @@ class QpSolution(NamedTuple):
     ub: np.ndarray
     lower: np.ndarray  # the qdot box of this solve
     upper: np.ndarray
+    min_distance: float = math.inf  # least perceived surface distance (m)
+    relaxed: bool = False  # whether the obstacle dampers had to yield
 
 
 class DamperQp:
-    """The QP of one tick, kept as one MathematicalProgram whose coefficients change."""
+    """The QP of one tick (module docstring): the tip's Jacobian and the damper rows from
+    the arm's own kinematics (core.damper_qp, compiled), solved by DAQP in a persistent,
+    warm-started workspace. For an arm that is only nearly S-R-S the rows are those of
+    the S-R-S model fitted to its axes, as its representative points already are."""
 
-    SEGMENTS = (("S", "E", 2, 1), ("E", "W", 4, 2), ("W", "T", 6, 3))  # (a, b, joint, part)
-
-    def __init__(self, plant, arm, tip_frame, params: QpParams, radii, num_points, votg):
-        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-
-        self.plant, self.arm, self.p = plant, arm, params
-        self.ctx = plant.CreateDefaultContext()
-        self.tip = tip_frame
-        chain = [plant.get_joint(j) for j in plant.GetJointIndices()]
-        by_start = {j.position_start(): j for j in chain if j.num_positions() == 1}
-        self.bodies = [by_start[i].child_body() for i in arm.position_indices]
-        self.radii = radii
+    def __init__(self, arm, params: QpParams, radii, num_points, votg):
+        self.arm, self.p = arm, params
+        self.radii = np.asarray(radii, float)
         self.k = int(num_points)
         self.v_max = np.asarray(arm.velocity_limits, float)
         self.a_max = (
@@ -90,143 +85,84 @@ class DamperQp:
             else np.asarray(arm.acceleration_limits, float)
         )
         self.v_tip = (votg.position_v_max, votg.orientation_v_max)
-        m = 3 * self.k
-        self.n = 13 + m  # qdot (7), the task slack delta (6), the damper slacks sigma (m)
-        prog = MathematicalProgram()
-        self.x = prog.NewContinuousVariables(self.n, "x")
-        self.cost = prog.AddQuadraticCost(np.eye(self.n), np.zeros(self.n), self.x, is_convex=True)
-        self.task = prog.AddLinearEqualityConstraint(np.zeros((6, self.n)), np.zeros(6), self.x)
-        self.dampers = prog.AddLinearConstraint(
-            np.zeros((m, self.n)), np.full(m, -np.inf), np.full(m, np.inf), self.x
+        self._constants = tick_constants(
+            arm, self.radii, self.v_max, self.a_max, params, self.v_tip, params.null_cost
         )
-        self.box = prog.AddBoundingBoxConstraint(np.full(7, -1.0), np.full(7, 1.0), self.x[:7])
-        prog.AddBoundingBoxConstraint(np.zeros(m), np.full(m, np.inf), self.x[13:])
-        self.prog = prog
-        self.min_distance, self.active, self.relaxed = math.inf, 0, False
-        self.solver = OsqpSolver()
-        self.options = SolverOptions()
-        for name, value in (("eps_abs", 1e-6), ("eps_rel", 1e-6), ("max_iter", 50000)):
-            self.options.SetOption(OsqpSolver.id(), name, value)
-        self.options.SetOption(OsqpSolver.id(), "polishing", 1)
+        self._qp = DaqpDamperQp(
+            self.k,
+            params.velocity_cost,
+            params.null_cost,
+            params.slack_cost,
+            params.damper_slack_cost,
+        )
+        self._no_velocity = np.zeros((self.k, 3))
+        # A cache, not state: the task's configuration (the IK of the task pose on the
+        # arm's current branch) for the last (task pose, branch); it is a function of
+        # them alone (one solution per branch and arm angle).
+        self._q_ref_cache = (None, None)
+
+    def _task_configuration(self, q, task_pose):
+        key = (task_pose.tobytes(), branch_flags(self.arm, q))
+        if self._q_ref_cache[0] == key:
+            return self._q_ref_cache[1]
+        p_task, R_task, psi_task = unpack_pose(task_pose)
+        q_ref = task_configuration(self.arm, q, p_task, R_task, psi_task)
+        if q_ref is not q and not self.arm.any_shift:  # solved, and q played no part
+            self._q_ref_cache = (key, q_ref)
+        return q_ref
 
     def solve(self, q, qdot_prev, task_pose, points, found, v_obstacle=None) -> QpSolution:
         """qdot for the arm at q (previous command qdot_prev) toward task_pose (13), with
         perceived points (k, 3), their flags (k,) and velocities (k, 3) or None."""
-        p = self.p
-        self.plant.SetPositions(self.ctx, q)
-        world = self.plant.world_frame()
-        J_tip = self.plant.CalcJacobianSpatialVelocity(
-            self.ctx, JacobianWrtVariable.kV, self.tip, np.zeros(3), world, world
+        q = np.asarray(q, float)
+        task_pose = np.asarray(task_pose, float)
+        q_ref = self._task_configuration(q, task_pose)
+        use_velocity = v_obstacle is not None
+        rows, ub, count, d_min, lower, upper = tick_rows(
+            q,
+            np.asarray(qdot_prev, float),
+            task_pose,
+            q_ref,
+            np.asarray(points, float).reshape(self.k, 3),
+            np.asarray(found, bool),
+            np.asarray(v_obstacle, float) if use_velocity else self._no_velocity,
+            use_velocity,
+            self._constants,
+            *self._qp.problem,
         )
-        X_tip = self.tip.CalcPoseInWorld(self.ctx)
-        p_task, R_task, psi_task = unpack_pose(task_pose)
-        w = _clip_norm(
-            p.task_gain * log_matrix(R_task @ X_tip.rotation().matrix().T), self.v_tip[1]
-        )
-        v = _clip_norm(p.task_gain * (p_task - X_tip.translation()), self.v_tip[0])
-        Aeq = np.hstack([J_tip, np.eye(6), np.zeros((6, self.n - 13))])
-        self.task.evaluator().UpdateCoefficients(Aeq, np.concatenate([w, v]))
-        q_ref = self._q_ref(q, p_task, R_task, psi_task)
-        qdot_ref = np.clip(p.null_gain * (q_ref - q), -self.v_max, self.v_max)
-        m = 3 * self.k
-        H = np.diag(
-            np.r_[
-                np.full(7, p.velocity_cost + p.null_cost),
-                np.full(6, p.slack_cost),
-                np.full(m, p.damper_slack_cost),
-            ]
-        )
-        g = np.r_[-p.null_cost * qdot_ref, np.zeros(6 + m)]
-        self.cost.evaluator().UpdateCoefficients(H, g)
-        A, ub, d_min = self._damper_rows(q, points, found, v_obstacle)
-        A, ub = np.asarray(A, float).reshape(-1, 7), np.asarray(ub, float)
-        A_full, ub_full = np.zeros((m, self.n)), np.full(m, np.inf)
-        A_full[: len(ub), :7], ub_full[: len(ub)] = A, ub
-        A_full[:, 13:] = -np.eye(m)
-        self.dampers.evaluator().UpdateCoefficients(A_full, np.full(m, -np.inf), ub_full)
-        lower, upper = self._box(q, qdot_prev)
-        self.box.evaluator().set_bounds(lower, upper)
-        result = self.solver.Solve(self.prog, None, self.options)
-        ok = result.is_success()
-        self.relaxed = False
-        if ok:
-            solution = result.GetSolution(self.x)
-            qdot, self.relaxed = solution[:7], bool(m and solution[13:].max() > 1e-6)
-        else:  # brake: toward rest within the acceleration bound
-            step = self.a_max * p.period
+        qdot, sigma, ok = self._qp.solve()
+        relaxed = bool(ok and count and sigma[:count].max() > 1e-6)
+        if not ok:  # brake: toward rest within the acceleration bound
+            step = self.a_max * self.p.period
             qdot = qdot_prev - np.clip(qdot_prev, -step, step)
-        self.min_distance, self.active = d_min, len(ub)
-        return QpSolution(qdot, ok, A, ub, lower, upper)
+        return QpSolution(qdot, ok, rows[:count], ub[:count], lower, upper, d_min, relaxed)
 
-    def _q_ref(self, q, p_task, R_task, psi_task):
-        from pydrake.math import RigidTransform, RotationMatrix
 
-        try:
-            X = RigidTransform(RotationMatrix(R_task), p_task)
-            q_ref = self.arm.ik_nearest(X, psi_task, q)
-        except (ValueError, ArithmeticError):
-            return q
-        return q_ref if np.all(np.isfinite(q_ref)) else q
+def task_configuration(arm, q, p_task, R_task, psi_task):
+    """The analytic IK of the task pose at the task's arm angle nearest q (q if none)."""
+    from pydrake.math import RigidTransform, RotationMatrix
 
-    def _damper_rows(self, q, points, found, v_obstacle):
-        """(rows (m, 7), bounds (m,), least surface distance) of the active dampers."""
-        p = self.p
-        pts = self.arm.points(q)
-        world = self.plant.world_frame()
-        rows, bounds, d_min = [], [], math.inf
-        for i in range(self.k):
-            if not found[i]:
-                continue
-            o = np.asarray(points[i], float)
-            for a, b, joint, part in self.SEGMENTS:
-                c = closest_point_on_segment(pts[a], pts[b], o)
-                gap = o - c
-                dist = float(np.linalg.norm(gap))
-                d = dist - self.radii[part]
-                d_min = min(d_min, d)
-                if d >= p.influence_distance or dist < 1e-9:
-                    continue
-                n = gap / dist
-                frame = self.bodies[joint].body_frame()
-                X_WB = frame.CalcPoseInWorld(self.ctx)
-                J_c = self.plant.CalcJacobianTranslationalVelocity(
-                    self.ctx, JacobianWrtVariable.kV, frame, X_WB.inverse() @ c, world, world
-                )
-                bound = (
-                    p.damper_gain
-                    * (d - p.safety_distance)
-                    / (p.influence_distance - p.safety_distance)
-                )
-                if v_obstacle is not None:
-                    bound += float(n @ v_obstacle[i])
-                rows.append(n @ J_c[:, list(self.arm.velocity_indices)])
-                bounds.append(bound)
-        return rows, bounds, d_min
+    try:
+        q_ref = arm.ik_nearest(RigidTransform(RotationMatrix(R_task), p_task), psi_task, q)
+    except (ValueError, ArithmeticError):
+        return q
+    return q_ref if np.all(np.isfinite(q_ref)) else q  # q itself when there is none
 
-    def _box(self, q, qdot_prev):
-        """Velocity limits, joint-position dampers and the acceleration bound on qdot
-        (the bound wins where a joint damper asks for more)."""
-        p = self.p
-        step = self.a_max * p.period
-        reach_lo, reach_hi = qdot_prev - step, qdot_prev + step
-        lower = np.maximum(-self.v_max, reach_lo)
-        upper = np.minimum(self.v_max, reach_hi)
-        span = p.joint_influence - p.joint_safety
-        to_upper = self.arm.q_upper - q
-        to_lower = q - self.arm.q_lower
-        near_u = to_upper < p.joint_influence
-        near_l = to_lower < p.joint_influence
-        upper = np.where(
-            near_u, np.minimum(upper, p.joint_gain * (to_upper - p.joint_safety) / span), upper
-        )
-        lower = np.where(
-            near_l, np.maximum(lower, -p.joint_gain * (to_lower - p.joint_safety) / span), lower
-        )
-        # A damper beyond what the acceleration bound reaches this tick: as close as it can.
-        upper = np.clip(upper, reach_lo, reach_hi)
-        lower = np.clip(lower, reach_lo, reach_hi)
-        lower = np.minimum(lower, upper)
-        return lower, upper
+
+def damper_box(arm, p: QpParams, a_max, v_max, q, qdot_prev):
+    """The qdot box of one tick (core.damper_qp.joint_box): (lower, upper)."""
+    return joint_box(
+        np.asarray(q, float),
+        np.asarray(qdot_prev, float),
+        arm.q_lower,
+        arm.q_upper,
+        v_max,
+        a_max,
+        p.period,
+        p.joint_influence,
+        p.joint_safety,
+        p.joint_gain,
+    )
 
 
 class QpVelocityDamper(LeafSystem):
@@ -257,9 +193,7 @@ class QpVelocityDamper(LeafSystem):
 
     def __init__(
         self,
-        plant,
         arm,
-        tip_frame,
         q0,
         params: QpParams,
         *,
@@ -274,7 +208,7 @@ class QpVelocityDamper(LeafSystem):
     ):
         super().__init__()
         params.validate()
-        self._qp = DamperQp(plant, arm, tip_frame, params, radii, num_points, votg)
+        self._qp = DamperQp(arm, params, radii, num_points, votg)
         self._arm, self._p, self._h = arm, params, float(time_step)
         self._k, self._use_velocity = int(num_points), bool(obstacle_velocity)
         self._frame_period = float(frame_period)
@@ -343,6 +277,7 @@ class QpVelocityDamper(LeafSystem):
             v_o = np.asarray(self._tracked_velocity.Eval(context)).reshape(self._k, 3)
         elif self._use_velocity:
             v_o = self._velocity(context, state, points, found)
+        sol = None
         if not np.all(np.isfinite(x)):
             sol_qdot, ok = np.zeros(7), False
         else:
@@ -350,15 +285,14 @@ class QpVelocityDamper(LeafSystem):
             sol_qdot, ok = sol.qdot, sol.ok
         status = QpStatus(*context.get_discrete_state(g["status"]).value())
         state.set_value(g["qdot"], sol_qdot)
-        n_dampers = self._qp.active
         state.set_value(
             g["status"],
             [
                 status.solves + 1,
                 status.infeasible + (not ok),
-                n_dampers,
-                self._qp.min_distance,
-                status.relaxed + self._qp.relaxed,
+                len(sol.ub) if sol is not None else 0,
+                sol.min_distance if sol is not None else math.inf,
+                status.relaxed + (sol is not None and sol.relaxed),
             ],
         )
 
@@ -396,6 +330,6 @@ class QpVelocityDamper(LeafSystem):
         state.set_value(g["q_d"], q_d + v_next * h)
 
 
-def _clip_norm(v, limit: float):
+def clip_norm(v, limit: float):
     n = float(np.linalg.norm(v))
     return v * (limit / n) if n > limit else v

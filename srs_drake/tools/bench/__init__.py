@@ -6,7 +6,8 @@ figures of the same run. Sections are independent functions returning flat dicts
 keys are the JSON keys of `srs-drake bench --json` (stable: scripts rely on them; new keys
 are added, none is renamed).
 
-Sections: ik, votg, control (the RVG update too), perception (and the closed loop),
+Sections: ik, votg, control (the RVG update too), qp (the QP peer's tick, compiled
+against MathematicalProgram), perception (and the closed loop),
 real-arm (robot-sim and control as two processes: the command loop's lateness and rates).
 """
 
@@ -18,6 +19,7 @@ from collections.abc import Callable
 from srs_drake.tools.bench.control import bench_control, bench_rvg
 from srs_drake.tools.bench.ik import bench_ik
 from srs_drake.tools.bench.perception import bench_loop, bench_perception
+from srs_drake.tools.bench.qp import bench_qp
 from srs_drake.tools.bench.real_arm import bench_real_arm
 from srs_drake.tools.bench.votg import bench_votg
 
@@ -28,6 +30,7 @@ SECTIONS: dict[str, Callable[[bool], dict[str, float]]] = {
     "votg": bench_votg,
     "rvg": bench_rvg,
     "control": bench_control,
+    "qp": bench_qp,
     "real-arm": bench_real_arm,
 }
 

@@ -1,0 +1,323 @@
+"""The QP peer's tick (NEO's velocity dampers) from the arm's own kinematics, compiled,
+solved by DAQP with a persistent, warm-started workspace.
+
+One tick of the velocity damper QP (systems.qp_controller states the problem) needs the
+tip's Jacobian and, per arm segment and perceived point within the influence distance,
+one damper row n^T J_c(q). Computed through pydrake, that is a pose and a Jacobian call
+per row (about 50 us each here); but the arm is an S-R-S chain whose joint axes the
+analytic kinematics already knows: joints 1-3 turn about axes through the shoulder S,
+joint 4 through the elbow E, joints 5-7 through the wrist W, and the axis of joint i is
+column i of the product of the joint rotations before it (z, y, z, y, z, y, z in the
+canonical frames, times the joint's sign sigma_i). A point c carried by the link after
+joint j moves with dc/dq_i = z_i x (c - o_i) for i <= j, o_i a point of axis i. So
+`joint_axes` gives (o_i, z_i) for all seven joints at once and `damper_rows` (numba) all
+rows of a tick in one call; the tip's spatial Jacobian is [z_i; z_i x (p_T - o_i)].
+
+The QP itself is small and dense (qdot, the task slack, one slack per damper row), so a
+dense active-set solver fits it: DAQP, with one workspace for the life of the system
+(fixed size: a slack and a row for every possible damper, unused ones unbounded; the
+cost's Hessian constant, so factored once) updated each tick, so that each solve starts
+from the last tick's active set.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from srs_drake.core.so3 import compiled_rotation_log
+
+# (first point, second point, the joint whose child link carries the segment, the part
+# whose capsule radius it has): shoulder-elbow, elbow-wrist, wrist-tip.
+SEGMENTS = ((0, 1, 2, 1), (1, 2, 4, 2), (2, 3, 6, 3))
+# DAQP's infinity: bounds at or beyond it are absent.
+INF = 1e30
+
+
+class ArmAxes:
+    """The joint axes of one S-R-S arm, its constants bound once: at(q) is (o (7, 3): a
+    point on each joint axis, z (7, 3): each axis times sigma_i, both in the world frame;
+    P (4, 3): S, E, W, T; R_WT)."""
+
+    def __init__(self, arm):
+        self._constants = (
+            np.asarray(arm.sigma, float),
+            float(arm.d_bs),
+            float(arm.a_se),
+            float(arm.d_se),
+            float(arm.a_ew),
+            float(arm.d_ew),
+            np.asarray(arm.p_7T, float),
+            np.asarray(arm.R_7T, float),
+            np.asarray(arm.R_WB, float),
+            np.asarray(arm.p_WB, float),
+        )
+
+    @property
+    def constants(self) -> tuple:
+        return self._constants
+
+    def at(self, q):
+        return _joint_axes(np.asarray(q, float), *self._constants)
+
+
+@njit(cache=True)
+def _joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
+    R = R_WB.copy()
+    R03, R04 = np.eye(3), np.eye(3)
+    z = np.empty((7, 3))
+    for i in range(7):
+        t = sigma[i] * q[i]
+        c, s = math.cos(t), math.sin(t)
+        rot = np.zeros((3, 3))
+        if i % 2 == 0:  # about z
+            rot[0, 0], rot[0, 1], rot[1, 0], rot[1, 1], rot[2, 2] = c, -s, s, c, 1.0
+            z[i] = sigma[i] * R[:, 2]
+        else:  # about y
+            rot[0, 0], rot[0, 2], rot[2, 0], rot[2, 2], rot[1, 1] = c, s, -s, c, 1.0
+            z[i] = sigma[i] * R[:, 1]
+        R = R @ rot
+        if i == 2:
+            R03 = R.copy()
+        elif i == 3:
+            R04 = R.copy()
+    S = p_WB + R_WB @ np.array([0.0, 0.0, d_bs])
+    E = S + R03 @ np.array([a_se, 0.0, d_se])
+    W = E + R04 @ np.array([-a_ew, 0.0, d_ew])
+    T = W + R @ p_7T
+    o = np.empty((7, 3))
+    for i in range(7):
+        o[i] = S if i < 3 else (E if i == 3 else W)
+    P = np.empty((4, 3))
+    P[0], P[1], P[2], P[3] = S, E, W, T
+    return o, z, P, R @ R_7T
+
+
+@njit(cache=True)
+def tip_jacobian(o, z, p_T):
+    """The tip's spatial Jacobian [omega; v] (6, 7) in the world frame."""
+    J = np.empty((6, 7))
+    for i in range(7):
+        r = p_T - o[i]
+        J[0:3, i] = z[i]
+        J[3, i] = z[i, 1] * r[2] - z[i, 2] * r[1]
+        J[4, i] = z[i, 2] * r[0] - z[i, 0] * r[2]
+        J[5, i] = z[i, 0] * r[1] - z[i, 1] * r[0]
+    return J
+
+
+@njit(cache=True)
+def damper_rows(o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain):
+    """The active damper rows of one tick: (rows (3k, 7) with the first `count` used,
+    bounds (3k,), count, the least perceived surface distance). Row order: point by
+    point, segment by segment (S-E, E-W, W-T)."""
+    k = points.shape[0]
+    rows = np.zeros((3 * k, 7))
+    bounds = np.full(3 * k, np.inf)
+    count, d_min = 0, np.inf
+    for i in range(k):
+        if not found[i]:
+            continue
+        p = points[i]
+        for seg in range(3):
+            a, b, joint, part = (
+                SEGMENTS[seg][0],
+                SEGMENTS[seg][1],
+                SEGMENTS[seg][2],
+                SEGMENTS[seg][3],
+            )
+            ab = P[b] - P[a]
+            L2 = ab @ ab
+            t = 0.0 if L2 <= 0.0 else min(1.0, max(0.0, ((p - P[a]) @ ab) / L2))
+            c = P[a] + t * ab
+            gap = p - c
+            dist = math.sqrt(gap @ gap)
+            d = dist - radii[part]
+            d_min = min(d_min, d)
+            if d >= d_i or dist < 1e-9:
+                continue
+            n = gap / dist
+            for j in range(joint + 1):
+                r = c - o[j]
+                zj = z[j]
+                # n . (z_j x r)
+                rows[count, j] = (
+                    n[0] * (zj[1] * r[2] - zj[2] * r[1])
+                    + n[1] * (zj[2] * r[0] - zj[0] * r[2])
+                    + n[2] * (zj[0] * r[1] - zj[1] * r[0])
+                )
+            bound = gain * (d - d_s) / (d_i - d_s)
+            if use_velocity:
+                bound += n @ v_o[i]
+            bounds[count] = bound
+            count += 1
+    return rows, bounds, count, d_min
+
+
+@njit(cache=True)
+def joint_box(q, qdot_prev, q_lower, q_upper, v_max, a_max, period, influence, safety, gain):
+    """The qdot box of one tick: the velocity limits, the joint-position dampers
+    (qdot_i <= gain (q_max - q - safety) / (influence - safety) within influence of a
+    limit, likewise below) and the acceleration bound |qdot - qdot_prev| <= a_max period,
+    which wins where a damper asks for more: (lower, upper)."""
+    lower, upper = np.empty(7), np.empty(7)
+    span = influence - safety
+    for i in range(7):
+        step = a_max[i] * period
+        lo_reach, hi_reach = qdot_prev[i] - step, qdot_prev[i] + step
+        lo, hi = max(-v_max[i], lo_reach), min(v_max[i], hi_reach)
+        to_upper, to_lower = q_upper[i] - q[i], q[i] - q_lower[i]
+        if to_upper < influence:
+            hi = min(hi, gain * (to_upper - safety) / span)
+        if to_lower < influence:
+            lo = max(lo, -gain * (to_lower - safety) / span)
+        hi = min(max(hi, lo_reach), hi_reach)
+        lo = min(max(lo, lo_reach), hi_reach)
+        lower[i], upper[i] = min(lo, hi), hi
+    return lower, upper
+
+
+@njit(cache=True)
+def _clip_norm(v, limit):
+    norm = math.sqrt(v @ v)
+    return v * (limit / norm) if norm > limit else v
+
+
+def tick_constants(arm, radii, v_max, a_max, qp, v_tip, null_cost) -> np.ndarray:
+    """The constants of tick_rows as one float array (a numba call types each argument
+    on every call: one array is the cheapest to pass): the S-R-S chain (sigma, d_bs,
+    a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB), the capsule radii (4), q_lower,
+    q_upper, v_max, a_max (7 each), then the QP's: influence and safety distance,
+    damper gain, task gain, tip speed and angular speed, null gain, period, joint
+    influence, safety and gain, and mu (the null-space cost)."""
+    return np.concatenate(
+        [
+            np.asarray(arm.sigma, float),
+            [arm.d_bs, arm.a_se, arm.d_se, arm.a_ew, arm.d_ew],
+            np.asarray(arm.p_7T, float),
+            np.asarray(arm.R_7T, float).ravel(),
+            np.asarray(arm.R_WB, float).ravel(),
+            np.asarray(arm.p_WB, float),
+            np.asarray(radii, float),
+            np.asarray(arm.q_lower, float),
+            np.asarray(arm.q_upper, float),
+            np.asarray(v_max, float),
+            np.asarray(a_max, float),
+            [
+                qp.influence_distance,
+                qp.safety_distance,
+                qp.damper_gain,
+                qp.task_gain,
+                v_tip[0],
+                v_tip[1],
+                qp.null_gain,
+                qp.period,
+                qp.joint_influence,
+                qp.joint_safety,
+                qp.joint_gain,
+                null_cost,
+            ],
+        ]
+    ).astype(float)
+
+
+@njit(cache=True)
+def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, c, f, A, bu, bl):
+    """Everything of one tick but the solve, in one compiled call: the tip's Jacobian J,
+    the twist nu toward the task pose, qdot_ref, the damper rows and the qdot box,
+    written into DAQP's arrays f, A, bu, bl (DaqpDamperQp's); c from tick_constants.
+    Returns (rows, bounds, count, d_min, lower, upper)."""
+    sigma = c[0:7]
+    d_bs, a_se, d_se, a_ew, d_ew = c[7], c[8], c[9], c[10], c[11]
+    p_7T, R_7T = c[12:15], c[15:24].reshape(3, 3)
+    R_WB, p_WB = c[24:33].reshape(3, 3), c[33:36]
+    radii, q_lower, q_upper, v_max, a_max = c[36:40], c[40:47], c[47:54], c[54:61], c[61:68]
+    d_i, d_s, gain, task_gain, v_p, v_r = c[68], c[69], c[70], c[71], c[72], c[73]
+    null_gain, period, j_i, j_s, j_g, mu = c[74], c[75], c[76], c[77], c[78], c[79]
+    o, z, P, R_tip = _joint_axes(
+        q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, np.ascontiguousarray(R_7T), R_WB, p_WB
+    )
+    J = tip_jacobian(o, z, P[3])
+    E = task_pose[3:12].reshape(3, 3) @ R_tip.T
+    log = compiled_rotation_log(
+        (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2], E[2, 0], E[2, 1], E[2, 2])
+    )
+    nu = np.empty(6)
+    nu[:3] = _clip_norm(task_gain * np.array([log[0], log[1], log[2]]), v_r)
+    nu[3:] = _clip_norm(task_gain * (task_pose[0:3] - P[3]), v_p)
+    qdot_ref = np.minimum(np.maximum(null_gain * (q_ref - q), -v_max), v_max)
+    rows, bounds, count, d_min = damper_rows(
+        o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
+    )
+    lower, upper = joint_box(q, qdot_prev, q_lower, q_upper, v_max, a_max, period, j_i, j_s, j_g)
+    n = f.shape[0]
+    f[:7] = -mu * qdot_ref
+    A[:6, :7] = J
+    A[6:, :7] = rows
+    bu[:7], bl[:7] = upper, lower
+    bu[n : n + 6] = nu
+    bl[n : n + 6] = nu
+    bu[n + 6 :] = INF
+    bu[n + 6 : n + 6 + count] = bounds[:count]
+    return rows, bounds, count, d_min, lower, upper
+
+
+class DaqpDamperQp:
+    """The damper QP over y = [qdot (7), delta (6), sigma (3k)] in one persistent DAQP
+    workspace:
+
+        min 1/2 (lambda + mu) |qdot|^2 - mu qdot_ref^T qdot + 1/2 w |delta|^2
+            + 1/2 w_s |sigma|^2
+        s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
+             A qdot - sigma <= ub (the active damper rows; the others unbounded)
+
+    H is constant (DAQP factors it once, at setup); each tick tick_rows writes f, the
+    constraint rows and the bounds into `problem`, and DAQP starts from the last tick's
+    active set. solve() returns (qdot, sigma, ok)."""
+
+    EQUALITY = 5  # DAQP's sense: active and immutable
+
+    def __init__(self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost):
+        import daqp
+
+        self.m = 3 * int(num_points)
+        self.n = 13 + self.m
+        self._mu = float(null_cost)
+        self._H = np.diag(
+            np.r_[
+                np.full(7, float(velocity_cost + null_cost)),
+                np.full(6, float(slack_cost)),
+                np.full(self.m, float(damper_slack_cost)),
+            ]
+        )
+        self._f = np.zeros(self.n)
+        rows = 6 + self.m
+        self._A = np.zeros((rows, self.n))
+        self._A[:6, 7:13] = np.eye(6)
+        self._A[6:, 13:] = -np.eye(self.m)
+        self._upper = np.full(self.n + rows, INF)
+        self._lower = np.full(self.n + rows, -INF)
+        self._lower[13 : self.n] = 0.0  # sigma >= 0
+        self._sense = np.zeros(self.n + rows, dtype=np.int32)
+        self._sense[self.n : self.n + 6] = self.EQUALITY
+        self._model = daqp.Model()
+        self._ready = False
+
+    @property
+    def problem(self) -> tuple:
+        """The arrays tick_rows fills: (f, A, upper, lower)."""
+        return self._f, self._A, self._upper, self._lower
+
+    def solve(self):
+        """Solves the problem as tick_rows left it: (qdot, sigma, ok)."""
+        if not self._ready:
+            self._model.setup(self._H, self._f, self._A, self._upper, self._lower, self._sense)
+            self._ready = True
+        else:
+            self._model.update(f=self._f, A=self._A, bupper=self._upper, blower=self._lower)
+        y, _, exitflag, _ = self._model.solve()
+        y = np.asarray(y, float)
+        ok = exitflag > 0 and math.isfinite(float(y @ y))
+        return y[:7], y[13:], ok

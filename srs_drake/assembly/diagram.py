@@ -67,6 +67,7 @@ class BuiltDiagram:
     # The LCM subscribers' message guards by subscriber name (plant.lcm_guard), on a
     # real arm's processes: their counts of dropped messages.
     guards: dict = field(default_factory=dict)
+    method_spec: Method | None = None  # the registry's entry (or the variant's own)
 
     @property
     def avoidance(self) -> bool:
@@ -74,9 +75,9 @@ class BuiltDiagram:
         return self.method != "none"
 
 
-def rvg_params(s: Scenario, method: str = "rvg"):
+def rvg_params(s: Scenario, method: str | Method = "rvg"):
     """The scenario's RVG parameters as the method runs them (assembly.methods)."""
-    return get_method(method).rvg_params(s)
+    return (method if isinstance(method, Method) else get_method(method)).rvg_params(s)
 
 
 def build_diagram(
@@ -107,9 +108,12 @@ class DiagramAssembly:
     """The builder of one diagram, step by step (the steps of build_diagram). Every
     field is declared here; the steps set them."""
 
-    def __init__(self, s: Scenario, method: str, log_period: float):
-        self.s, self.method, self.log_period = s, method, log_period
-        self.method_spec: Method = get_method(method)
+    def __init__(self, s: Scenario, method: str | Method, log_period: float):
+        """method: a registered method's name, or a Method itself (a pipeline variant
+        that borrows a front end without being a method a scenario can name)."""
+        spec = method if isinstance(method, Method) else get_method(method)
+        self.s, self.method, self.log_period = s, spec.name, log_period
+        self.method_spec: Method = spec
         self.q_task = np.asarray(s.arm.q_task, float)
         self.builder = DiagramBuilder()
         self.systems, self.loggers = {}, {}
@@ -397,4 +401,5 @@ class DiagramAssembly:
             self.geometry,
             self.model,
             self.guards,
+            self.method_spec,
         )

@@ -198,7 +198,7 @@ def reaction_onset(built: BuiltDiagram, logs) -> np.ndarray:
     segment W-T for RV_T, the nearest of P, E, A, W for R_theta, and
     sqrt(|OX|^2 + |OQ|^2) (Q on the triangle S, E, W) for delta psi. A method without the
     RVG uses the scenario's modes (its range is where the RVG would react)."""
-    params = rvg_params(built.scenario, built.method)
+    params = rvg_params(built.scenario, built.method_spec or built.method)
     d_cut = params.cutoff_distance()
     specs = built.systems["scripted_obstacle"].specs
     fk = built.arm.fk_batch(logs["arm_state"][1][:7].T)

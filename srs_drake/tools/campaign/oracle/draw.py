@@ -16,29 +16,23 @@ import numpy as np
 from srs_drake.tools.campaign.config import CampaignConfig
 
 
-def observation_method() -> str:
-    """The registered method whose perception the observation diagram borrows: the shared
-    front end (the near self-filter, as every method but the paper's rvg) without the
-    tracker's memory, no reaction system, and the scenario's own reaction range (no
-    rvg_changes: the row's reaction_range_entry_s is read from it). DiagramAssembly picks
-    a front end by method name, so the oracle asks the registry for that front end
-    instead of naming a method ("stop-only" today) whose speed scale it leaves out."""
-    from srs_drake.assembly.methods import REGISTRY
+def observation_method():
+    """The pipeline the observation diagram runs: the shared front end (the near
+    self-filter, as every method but the paper's rvg) without the tracker's memory, no
+    reaction system, no speed scale: the arm follows the task. Not a registered method
+    (no scenario can name it): a Method of its own for DiagramAssembly."""
+    from srs_drake.assembly.methods import Method
 
-    for m in REGISTRY.values():
-        if m.front_end == "shared" and m.reaction is None and not m.rvg_changes:
-            return m.name
-    raise LookupError("no registered method has the shared front end and no reaction")
+    return Method(
+        "observation", "observation", "perception watching, nothing reacting", front_end="shared"
+    )
 
 
 def observation_diagram(scenario):
     """The observation diagram: the plant and the obstacle's path, the arm following the
     task through the CommandStream as with no method, and the camera, the depth sensor
     and the shared front end watching without anything reacting; the loggers of
-    build_diagram plus each frame's capture time, which dates first sight. If the
-    borrowed method's stream has a speed-scale input (its speed scale sits in between),
-    the stream's own scale is fed straight back: what CommandStream does inside without
-    the input, bit for bit, so the arm only follows the task."""
+    build_diagram plus each frame's capture time, which dates first sight."""
     from srs_drake.assembly.diagram import DiagramAssembly
 
     a = DiagramAssembly(scenario, observation_method(), 1e-3)
@@ -46,10 +40,7 @@ def observation_diagram(scenario):
     a.add_obstacles()
     a.add_joint_control()
     a.add_perception()
-    b, stream = a.builder, a.stream
-    b.Connect(a.task.get_output_port(), stream.GetInputPort("pose_target"))
-    if stream.HasInputPort("speed_scale"):
-        b.Connect(stream.GetOutputPort("speed_scale"), stream.GetInputPort("speed_scale"))
+    a.add_method_system()  # none: the stream follows the task
     a.add_loggers()
     a.log("capture_time", a.systems["depth_sensor"].GetOutputPort("capture_time"))
     return a.build()

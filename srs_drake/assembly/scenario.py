@@ -11,9 +11,9 @@ import math
 import typing
 from pathlib import Path
 
+from srs_drake.assembly.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.assembly.methods import method_names
 from srs_drake.core.checks import ParameterError
-from srs_drake.core.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.obstacle_path import ObstacleSpec
 from srs_drake.core.peer_settings import QpParams, StopOnlyConfig

@@ -2,7 +2,12 @@
 `driver` section and `lcm_url`). Drake's iiwa driver (and SimIiwaDriver, which plays it
 in `srs-drake robot-sim`) publishes IIWA_STATUS every status_period and takes
 IIWA_COMMAND: joint positions, and in position_and_torque mode a feed-forward torque
-added to its own gravity compensation and joint control."""
+added to its own gravity compensation and joint control.
+
+Assembly, not math: only the scenario's loader and the real-arm processes read these
+settings, and nothing in them is computed. A leaf module (it imports only core.checks)
+so that the loader can import it without the real-arm package, which imports the
+loader."""
 
 from dataclasses import dataclass
 

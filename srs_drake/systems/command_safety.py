@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 from drake import lcmt_iiwa_status
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from srs_drake.core.command_limits import limit_step
 from srs_drake.plant.lcm_guard import MessageGuard
@@ -42,6 +42,15 @@ class SafetyStatus(NamedTuple):
     silence: float  # the wall-clock time without status that stopped it (s; 0 before)
 
 
+class SafetyClock(NamedTuple):
+    """The watchdog's bookkeeping, a discrete state group in this order."""
+
+    status_utime: float  # the last status' own utime (NaN: none yet)
+    status_wall: float  # the wall time (perf_counter) it was handled (inf: none yet)
+    start_wall: float  # the wall time of the first tick (NaN: before it)
+    ticks: float  # ticks so far (every `every`-th publishes)
+
+
 class CommandSafety(LeafSystem):
     """Every `tick` (1 ms): takes the newest IIWA_STATUS (an LcmSubscriberSystem's Python
     message) as the measured state, and moves the joint command one step toward the
@@ -60,8 +69,18 @@ class CommandSafety(LeafSystem):
     of a step: a late tick of this loop finds the status that came meanwhile, so it
     cannot trip the watchdog) publishes the last command once more
     (hold) and stops for good; the runner ends the simulation and exits with code 3.
-    Nothing non-finite is ever published. Wall-clock times of the ticks are kept in
-    `ticks` for the timing report.
+    Nothing non-finite is ever published.
+
+    State: named discrete groups, "measured" ([q, v] of the last status), "command" ([q,
+    v] of the limited command), "status" (SafetyStatus, the stage with it) and "clock"
+    (SafetyClock). The update is unrestricted so that the systems updating at the same
+    tick (the command stream's discrete update) see this tick's measurement, as Drake
+    applies unrestricted updates before discrete ones. Outside the Context, and never
+    read back into it but through the wall clock: `ticks` and `arrivals`, diagnostic logs
+    for the timing report ((simulator time, wall time) of each tick; (utime, wall time)
+    of each new status), and the wall time LCM last handled a good status (`_handled`,
+    set by this system's own LCM callback: a reading of the wall clock, as
+    time.perf_counter() is).
 
     .. pydrake_system::
 
@@ -112,22 +131,20 @@ class CommandSafety(LeafSystem):
         )
         self._desired = self.DeclareVectorInputPort("desired_state", 14)
         self._torque = self.DeclareVectorInputPort("torque", 7) if feedforward else None
+        x0 = np.concatenate([q_start, np.zeros(7)])
         initial = {
-            "stage": WAITING,
-            "x": np.concatenate([q_start, np.zeros(7)]),
-            "status_utime": None,
-            "q": q_start.copy(),
-            "v": np.zeros(7),
-            "ticks": 0,
-            "s": SafetyStatus(WAITING, 0, 0, 0, 0, 0, -math.inf, math.inf, 0.0),
-            "status_wall": math.inf,
-            "start_wall": None,
+            "measured": x0,
+            "command": x0,
+            "status": SafetyStatus(WAITING, 0, 0, 0, 0, 0, -math.inf, math.inf, 0.0),
+            "clock": SafetyClock(math.nan, math.inf, math.nan, 0),
         }
-        self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._groups = {
+            name: self.DeclareDiscreteState(BasicVector(np.asarray(x, float)))
+            for name, x in initial.items()
+        }
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._tick, 0.0, self._update)
-        deps = {self.abstract_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("measured_state", 14, self._calc_measured, deps)
-        self.DeclareVectorOutputPort("status", len(SafetyStatus._fields), self._calc_status, deps)
+        self.DeclareStateOutputPort("measured_state", self._groups["measured"])
+        self.DeclareStateOutputPort("status", self._groups["status"])
         self.ticks: list[tuple[float, float]] = []  # (simulator time, wall time)
         # When each status was handled (LCM's handling at the start of a step, before
         # this step's computations): the watchdog's clock.
@@ -145,85 +162,91 @@ class CommandSafety(LeafSystem):
     def period(self) -> float:
         return self._period
 
+    def _read(self, context, name) -> np.ndarray:
+        return context.get_discrete_state(self._groups[name]).value()
+
+    def _write(self, state, name, value) -> None:
+        state.get_mutable_discrete_state(self._groups[name]).SetFromVector(value)
+
     def _update(self, context, state):
         wall = time.perf_counter()
         t = context.get_time()
         self.ticks.append((t, wall))
-        x = dict(context.get_abstract_state(int(self._state)).get_value())
-        s = x["s"]
+        s = SafetyStatus(*self._read(context, "status"))
+        c = SafetyClock(*self._read(context, "clock"))
+        stage = int(s.stage)
+        command = None  # [q, v] when this tick sets it
         msg = self._status_in.Eval(context)
-        if msg.num_joints == 7 and msg.utime != x["status_utime"]:
+        if msg.num_joints == 7 and msg.utime != c.status_utime:
             q = np.asarray(msg.joint_position_measured, float)
             v = np.asarray(msg.joint_velocity_estimated, float)
             if np.all(np.isfinite(q)) and np.all(np.isfinite(v)):
-                if x["status_utime"] is not None:
-                    gap = round((msg.utime - x["status_utime"]) * 1e-6 / self._period) - 1
+                if not math.isnan(c.status_utime):
+                    gap = round((msg.utime - c.status_utime) * 1e-6 / self._period) - 1
                     s = s._replace(status_gaps=s.status_gaps + max(0, gap))
-                x["status_utime"], x["x"] = msg.utime, np.concatenate([q, v])
-                x["status_wall"] = min(wall, self._handled)
-                self.arrivals.append((msg.utime, x["status_wall"]))
+                c = c._replace(status_utime=msg.utime, status_wall=min(wall, self._handled))
+                self._write(state, "measured", np.concatenate([q, v]))
+                self.arrivals.append((msg.utime, c.status_wall))
                 s = s._replace(status_messages=s.status_messages + 1, last_status_time=t)
-                if x["stage"] == WAITING:
-                    x["stage"] = APPROACHING if self._move else RUNNING
-                    x["q"], x["v"] = q.copy(), np.zeros(7)
-        if x["start_wall"] is None:
-            x["start_wall"] = wall
-        stage = x["stage"]
-        if stage == WAITING and wall - x["start_wall"] > self._connect_timeout:
+                if stage == WAITING:
+                    stage = APPROACHING if self._move else RUNNING
+                    command = (q.copy(), np.zeros(7))
+        if math.isnan(c.start_wall):
+            c = c._replace(start_wall=wall)
+        if stage == WAITING and wall - c.start_wall > self._connect_timeout:
             # No robot answered: stop before anything was published.
-            s = s._replace(stop_time=t, silence=wall - x["start_wall"])
-            x["stage"] = STOPPED
+            s = s._replace(stop_time=t, silence=wall - c.start_wall)
+            stage = STOPPED
         elif stage in (APPROACHING, RUNNING):
+            if command is None:
+                x = self._read(context, "command")
+                command = (x[:7], x[7:])
             # A status that came while this step computed is handled now (its time
             # taken), so that a stall of this process cannot look like the robot's.
             self._lcm.HandleSubscriptions(0)
             # Wall-clock, from when LCM handled the status: a late tick of this loop (a
             # long computation earlier in the step) finds the status that came meanwhile,
             # so only a robot that stopped reporting trips it.
-            silence = time.perf_counter() - max(x["status_wall"], self._handled)
+            silence = time.perf_counter() - max(c.status_wall, self._handled)
             if silence > self._timeout:
-                self._publish(t, x["q"], None)  # hold the last command
+                self._publish(t, command[0], None)  # hold the last command
                 s = s._replace(commands=s.commands + 1, stop_time=t, silence=silence)
-                x["stage"] = STOPPED
+                stage = STOPPED
             else:
-                published, limited, bad = self._step(context, t, x, stage)
+                command, stage, published, limited, bad = self._step(
+                    context, t, command, stage, int(c.ticks)
+                )
                 s = s._replace(
                     commands=s.commands + published,
                     limited_steps=s.limited_steps + limited,
                     nonfinite=s.nonfinite + bad,
                 )
-        x["s"] = s._replace(stage=x["stage"])
-        x["ticks"] += 1
-        state.get_mutable_abstract_state(int(self._state)).set_value(x)
+            self._write(state, "command", np.concatenate(command))
+        self._write(state, "status", s._replace(stage=stage))
+        self._write(state, "clock", c._replace(ticks=c.ticks + 1))
 
-    def _step(self, context, t, x, stage) -> tuple[bool, bool, bool]:
-        """One limited step of the command (x updated); (published, limited, not finite)."""
+    def _step(self, context, t, command, stage, ticks):
+        """One limited step of the command: (the new [q, v], the stage, published,
+        limited, not finite)."""
         target = np.asarray(self._desired.Eval(context)[:7], float)
         bad = not np.all(np.isfinite(target))
         scale = APPROACH_SCALE if stage == APPROACHING else 1.0
-        step = limit_step(x["q"], x["v"], target, self._tick, *self._limits, scale=scale)
-        x["q"], x["v"] = step.q, step.v
+        step = limit_step(*command, target, self._tick, *self._limits, scale=scale)
         if stage == APPROACHING and not bad:
             if np.max(np.abs(step.q - target)) < 1e-3 and np.max(np.abs(step.v)) < 0.05:
-                x["stage"] = RUNNING
+                stage = RUNNING
         torque = None
         if self._torque is not None:
             torque = np.asarray(self._torque.Eval(context), float)
             if not np.all(np.isfinite(torque)):
                 bad, torque = True, np.zeros(7)
-        publish = x["ticks"] % self._every == 0
+        publish = ticks % self._every == 0
         if publish:
             self._publish(t, step.q, torque)
-        return publish, step.limited, bad
+        return (step.q, step.v), stage, publish, step.limited, bad
 
     def _publish(self, t, q, torque):
         if not np.all(np.isfinite(q)):  # cannot happen (limit_step holds); never sent
             return
         msg = iiwa_command(round(t * 1e6), q, torque)
         self._lcm.Publish(self._channel, msg.encode(), t)
-
-    def _calc_measured(self, context, output):
-        output.SetFromVector(context.get_abstract_state(int(self._state)).get_value()["x"])
-
-    def _calc_status(self, context, output):
-        output.SetFromVector(list(context.get_abstract_state(int(self._state)).get_value()["s"]))

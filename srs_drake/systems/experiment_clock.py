@@ -28,7 +28,9 @@ class ExperimentClock(LeafSystem):
     With wall_clock=True the experiment's time is the wall-clock time since the first
     command was seen (the camera's process: a camera sees the world at the present
     instant, also when its own simulation falls behind real time; the robot's process
-    keeps real time, so the two clocks agree).
+    keeps real time, so the two clocks agree). The wall time the first command was seen
+    is discrete state too (the group "wall_start", NaN before); the output reads the wall
+    clock against it, as a camera's clock does.
 
     .. pydrake_system::
 
@@ -43,18 +45,22 @@ class ExperimentClock(LeafSystem):
     def __init__(self, period: float = 1e-3, wall_clock: bool = False):
         super().__init__()
         self._wall = bool(wall_clock)
-        self._wall_start = None
         self._msg = self.DeclareAbstractInputPort(
             "lcmt_iiwa_command", AbstractValue.Make(lcmt_iiwa_command())
         )
         self._status = self.DeclareDiscreteState(BasicVector([0.0, np.inf]))
         self._last_utime = self.DeclareDiscreteState(BasicVector([-1.0]))
+        self._wall_start = self.DeclareDiscreteState(BasicVector([np.nan]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort(
             "experiment_time",
             1,
             self._calc_time,
-            {self.time_ticket(), self.discrete_state_ticket(self._status)},
+            {
+                self.time_ticket(),
+                self.discrete_state_ticket(self._status),
+                self.discrete_state_ticket(self._wall_start),
+            },
         )
         self.DeclareStateOutputPort("status", self._status)
 
@@ -66,15 +72,18 @@ class ExperimentClock(LeafSystem):
         started, start = context.get_discrete_state(self._status).value()
         if not started:
             started, start = 1.0, context.get_time()
-            if self._wall and self._wall_start is None:
-                self._wall_start = time.monotonic()
+            if self._wall:
+                discrete_state.get_mutable_vector(self._wall_start).SetFromVector(
+                    [time.monotonic()]
+                )
         discrete_state.get_mutable_vector(self._status).SetFromVector([started, start])
         discrete_state.get_mutable_vector(self._last_utime).SetFromVector([msg.utime])
 
     def _calc_time(self, context, output):
         start = context.get_discrete_state(self._status).value()[1]
         if self._wall:
-            now = 0.0 if self._wall_start is None else time.monotonic() - self._wall_start
+            wall_start = context.get_discrete_state(self._wall_start).value()[0]
+            now = 0.0 if np.isnan(wall_start) else time.monotonic() - wall_start
             output.SetFromVector([now if start < float("inf") else 0.0])
             return
         output.SetFromVector([max(0.0, context.get_time() - start)])

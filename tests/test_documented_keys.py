@@ -156,7 +156,7 @@ def test_every_key_the_documents_name_is_accepted_where_it_says():
     for doc in docs:
         for key in documented_keys(doc.read_text()):
             named.setdefault(key, doc.name)
-    assert len(named) > 50, sorted(named)  # the finder still finds the README's keys
+    assert len(named) > 50, sorted(named)  # the finder still finds the documents' keys
     base = load_scenario("elbow")
     refused = []
     for key, doc in sorted(named.items()):

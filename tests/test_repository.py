@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".cff", ".sdf", ".xml", ".txt", ""}
 # Files the tools write at run time (their names appear in docs and help texts).
 GENERATED = {"summary.md", "report.md"}
-TOP_LEVEL = ("models", "diagrams", "tests", "srs_drake", ".ci")
+TOP_LEVEL = ("models", "diagrams", "docs", "tests", "srs_drake", ".ci")
 # Where models/ goes inside an installed wheel (pyproject.toml maps it there).
 INSTALLED = "srs_drake/model_data"
 

@@ -44,7 +44,7 @@ def read_logs(built: BuiltDiagram, context, start: float = 0.0, end: float = mat
 
 def joint_speed_ratio(arm, v) -> float:
     """The peak joint speed over its limit, max_i |v_i| / limit_i, over the samples v (7
-    rows); NaN when there is no sample."""
+    rows); NaN when there is no sample. Every run's and certificate's speed ratio."""
     v = np.asarray(v, float)
     if not v.size:
         return math.nan
@@ -75,6 +75,25 @@ def arm_metrics(built: BuiltDiagram, logs) -> dict:
     }
 
 
+def ground_truth_metrics(built: BuiltDiagram, logs) -> tuple[dict, tuple]:
+    """The metrics every run of a plant has, from its ground truth (a simulated run, its
+    baseline, a real arm's robot side alike): the least clearance to the obstacle (its
+    series added to logs as "true_clearance"), what was hit (contact_metrics), whether
+    every state is finite (all_finite) and the arm's motion (arm_metrics, ARM_METRIC_KEYS);
+    and the tip's deviations from the task pose, which return_time reads."""
+    m = arm_metrics(built, logs)
+    clearance = true_clearance(built, logs)
+    logs["true_clearance"] = (logs["arm_state"][0], clearance[None, :])
+    deviations = m.pop("_deviations")
+    finite = m.pop("finite")
+    return {
+        "min_clearance_m": float(clearance.min()),
+        **contact_metrics(built, logs, clearance),
+        "all_finite": finite,
+        **m,
+    }, deviations
+
+
 def acceleration_ratios(arm, t, v, commanded) -> dict:
     """The peak joint acceleration over its limit, commanded (the desired acceleration the
     controller was given, logged each step) and measured (the plant's velocity differenced
@@ -86,25 +105,26 @@ def acceleration_ratios(arm, t, v, commanded) -> dict:
     if commanded is not None:
         out["max_commanded_acceleration_ratio"] = float((np.abs(commanded[1]) / limit).max())
     if t.size > 1:
-        a = np.diff(v, axis=1) / np.diff(t)[None, :]
-        out["max_measured_acceleration_ratio"] = float((np.abs(a) / limit).max())
+        out["max_measured_acceleration_ratio"] = measured_acceleration_ratio(arm, t, v)
     return out
 
 
-_SELF: dict = {}  # (model file, q_task) -> SelfContact
+def measured_acceleration_ratio(arm, t, v) -> float:
+    """The peak measured joint acceleration over its limit, max_i |a_i| / limit_i, the
+    velocities v (7 rows) differenced between the samples t (at least two): what a run
+    and an oracle certificate reached alike."""
+    a = np.diff(v, axis=1) / np.diff(t)[None, :]
+    return float((np.abs(a) / arm.acceleration_limits[:, None]).max())
 
 
 def contact_metrics(built: BuiltDiagram, logs, obstacle_clearance) -> dict:
     """The least clearance to the obstacle, the floor and the arm's own links (m), whether
     any was penetrated, and which ("obstacle", "floor", "self", comma-separated)."""
-    from srs_drake.plant.arm_contact import SelfContact, floor_clearance
+    from srs_drake.plant.arm_contact import floor_clearance, self_contact
 
     q = logs["arm_state"][1][:7].T
-    key = (built.model.file, tuple(built.scenario.arm.q_task))
-    if key not in _SELF:
-        _SELF[key] = SelfContact(built.model, built.scenario.arm.q_task)
     floor = float(floor_clearance(built.geometry, q).min())
-    own = float(_SELF[key].min_distance(q[::10]).min())
+    own = float(self_contact(built.model, built.scenario.arm.q_task).min_distance(q[::10]).min())
     hit = [
         name
         for name, d in (

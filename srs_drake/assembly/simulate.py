@@ -1,6 +1,7 @@
 """run_scenario(scenario): simulate with avoidance and the no-avoidance baseline, and
 compute the metrics (srs_drake.assembly.metrics). METRIC_KEYS are the keys of
-metrics.json: scripts rely on them, so they are fixed; new ones are added at the end."""
+metrics.json (assembly.metric_keys: scripts rely on them, so they are fixed; new ones are
+added at the end)."""
 
 from __future__ import annotations
 
@@ -12,44 +13,17 @@ from dataclasses import dataclass, field
 from pydrake.systems.analysis import Simulator
 
 from srs_drake.assembly.diagram import BuiltDiagram, build_diagram
+from srs_drake.assembly.metric_keys import METRIC_KEYS
 from srs_drake.assembly.metrics import (
-    arm_metrics,
-    contact_metrics,
+    ground_truth_metrics,
     reaction_latency,
     reaction_onset,
+    read_logs,
     return_time,
-    true_clearance,
 )
 from srs_drake.assembly.scenario import Scenario
 from srs_drake.systems.depth_sensor import DepthSensorStatus
 from srs_drake.systems.reaction_vector_generator import RvgStatus
-
-METRIC_KEYS = (
-    "scenario",
-    "method",
-    "baseline",
-    "duration_s",
-    "min_clearance_m",
-    "min_clearance_baseline_m",
-    "collided",
-    "collided_with",
-    "collided_baseline",
-    "min_floor_clearance_m",
-    "min_self_distance_m",
-    "max_tip_position_deviation_m",
-    "max_tip_orientation_deviation_rad",
-    "max_arm_angle_excursion_rad",
-    "max_joint_speed_ratio",
-    "max_commanded_acceleration_ratio",
-    "max_measured_acceleration_ratio",
-    "joint_limit_violations",
-    "ik_failures",
-    "reaction_latency_s",
-    "return_time_s",
-    "camera_frames",
-    "rvg_updates",
-    "realtime_factor",
-)
 
 
 @dataclass
@@ -117,12 +91,7 @@ def simulate(
     if built.visualizer is not None:
         built.visualizer.StopRecording()
         built.visualizer.PublishRecording()
-    ctx = sim.get_context()
-    logs = {}
-    for name, logger in built.loggers.items():
-        log = logger.FindLog(ctx)
-        logs[name] = (log.sample_times().copy(), log.data().copy())
-    return logs, wall
+    return read_logs(built, sim.get_context()), wall
 
 
 def _last_count(logs, name: str, status_type, field: str) -> int:
@@ -144,23 +113,18 @@ def run_method(
     METRIC_KEYS that describe one run, plus all_finite."""
     built = build_diagram(scenario, meshcat=meshcat, method=method)
     logs, wall = simulate(built, label or f"{scenario.name} [{method}]", progress, realtime_rate)
-    m = arm_metrics(built, logs)
-    clearance = true_clearance(built, logs)
-    logs["true_clearance"] = (logs["arm_state"][0], clearance[None, :])
+    shared, deviations = ground_truth_metrics(built, logs)
     onset = reaction_onset(built, logs)
     metrics = {
         "method": method,
         "duration_s": scenario.duration,
-        "min_clearance_m": float(clearance.min()),
-        **contact_metrics(built, logs, clearance),
+        **shared,
         "reaction_latency_s": reaction_latency(built, logs, onset),
-        "return_time_s": return_time(built, logs, m["_deviations"], onset),
+        "return_time_s": return_time(built, logs, deviations, onset),
         "camera_frames": _last_count(logs, "camera_status", DepthSensorStatus, "captured"),
         "rvg_updates": _last_count(logs, "rvg_status", RvgStatus, "updates"),
         "realtime_factor": scenario.duration / wall,
-        "all_finite": m["finite"],
     }
-    metrics.update({k: v for k, v in m.items() if k not in ("finite", "_deviations")})
     return built, logs, metrics
 
 

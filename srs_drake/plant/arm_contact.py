@@ -12,7 +12,8 @@ clearance), for every method the same way:
   touch by design: shapes of links at most two arm joints apart (around the spherical
   shoulder and wrist, links 1-3 and 5-7 turn about one point and their shells overlap in
   many configurations; a tool or gripper welded to a link counts as that link), and any
-  pair in contact at q = 0 or at the task configuration.
+  pair in contact at q = 0 or at the task configuration. self_contact(model, q_task)
+  keeps one per arm in a process: every caller asks it, none keeps a cache of its own.
 """
 
 from __future__ import annotations
@@ -108,6 +109,20 @@ class SelfContact:
             for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
                 out[k] = min(out[k], r.distance)
         return out
+
+
+# One SelfContact per arm (its model file and task configuration) and process: each builds
+# a probe plant of its own, and a worker judges many runs and draws of the same arm (the
+# run metrics and the oracle's certificates alike).
+_SELF_CONTACTS: dict = {}
+
+
+def self_contact(model, q_task) -> SelfContact:
+    """The arm's SelfContact, built the first time this process asks for it."""
+    key = (model.file, tuple(q_task))
+    if key not in _SELF_CONTACTS:
+        _SELF_CONTACTS[key] = SelfContact(model, q_task)
+    return _SELF_CONTACTS[key]
 
 
 def _arm_joints_below(plant, instance) -> dict:

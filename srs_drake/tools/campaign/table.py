@@ -6,6 +6,7 @@ import math
 import os
 from pathlib import Path
 
+from srs_drake.assembly.metric_keys import ARM_METRIC_KEYS
 from srs_drake.tools.campaign.config import CampaignError
 
 RESULT_KEYS = (
@@ -16,14 +17,7 @@ RESULT_KEYS = (
     "min_self_distance_m",
     "reaction_latency_s",
     "return_time_s",
-    "max_tip_position_deviation_m",
-    "max_tip_orientation_deviation_rad",
-    "max_arm_angle_excursion_rad",
-    "max_joint_speed_ratio",
-    "max_commanded_acceleration_ratio",
-    "max_measured_acceleration_ratio",
-    "joint_limit_violations",
-    "ik_failures",
+    *ARM_METRIC_KEYS,
     "all_finite",
     "camera_frames",
     "rvg_updates",

@@ -56,6 +56,12 @@ def certify(draw: Draw, t0: float, x0, trajectory) -> np.ndarray:
     acceleration over the limits)."""
     from pydrake.systems.analysis import Simulator
 
+    from srs_drake.assembly.metrics import (
+        joint_speed_ratio,
+        measured_acceleration_ratio,
+        read_logs,
+    )
+
     built = certificate_diagram(draw.scenario, trajectory)
     sim = Simulator(built.diagram)
     ctx = sim.get_mutable_context()
@@ -65,13 +71,9 @@ def certify(draw: Draw, t0: float, x0, trajectory) -> np.ndarray:
     )
     sim.Initialize()
     sim.AdvanceTo(draw.duration)
-    log = built.loggers["arm_state"].FindLog(sim.get_context())
-    t, x = log.sample_times(), log.data()
-    arm = draw.arm
+    t, x = read_logs(built, sim.get_context())["arm_state"]
     measured = {
-        "speed": float((np.abs(x[7:]) / arm.velocity_limits[:, None]).max()),
-        "acceleration": float(
-            (np.abs(np.diff(x[7:], axis=1) / np.diff(t)) / arm.acceleration_limits[:, None]).max()
-        ),
+        "speed": joint_speed_ratio(draw.arm, x[7:]),
+        "acceleration": measured_acceleration_ratio(draw.arm, t, x[7:]),
     }
     return contact_series(draw, x[:7].T, t), measured

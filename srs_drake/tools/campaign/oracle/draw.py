@@ -107,22 +107,15 @@ class Draw:
         return float(self.t[k]), self.x[:7, k].copy(), self.x[7:, k].copy()
 
 
-# SelfContact per arm (model file, task configuration): it builds a plant of its own, and
-# a worker computes many draws of the same arm.
-_SELF: dict = {}
-
-
 def contact_series(draw: Draw, q: np.ndarray, t: np.ndarray) -> np.ndarray:
     """(3, N): clearance to the obstacle, the floor and the arm itself at each sample
     (self: every 10th sample, held between); the baseline and every certificate are
     judged by it alike."""
-    from srs_drake.plant.arm_contact import SelfContact, floor_clearance
+    from srs_drake.plant.arm_contact import floor_clearance, self_contact
 
     g = draw.geometry
     obstacle = g.clearance(q, draw.centers(t), draw.spec.radius)
     floor = floor_clearance(g, q)
-    key = (draw.built.model.file, tuple(draw.scenario.arm.q_task))
-    if key not in _SELF:
-        _SELF[key] = SelfContact(draw.built.model, draw.scenario.arm.q_task)
-    own = np.repeat(_SELF[key].min_distance(q[::10]), 10)[: q.shape[0]]
+    own_links = self_contact(draw.built.model, draw.scenario.arm.q_task)
+    own = np.repeat(own_links.min_distance(q[::10]), 10)[: q.shape[0]]
     return np.stack([obstacle, floor, own])

@@ -94,15 +94,15 @@ def _fill_verdict(row: dict, d: Draw, settings: OracleSettings, planner_class) -
 def _doing_nothing(d: Draw) -> dict:
     """The columns of a draw whose baseline never touches: the baseline is the
     certificate, with infinite slack, measured as any certificate is."""
+    from srs_drake.assembly.metrics import joint_speed_ratio, measured_acceleration_ratio
+
     return dict(
         avoidable=True,
         certified_min_clearance_m=float(d.contact_series.min()),
         slack_s=math.inf,
         guess="none",
-        max_joint_speed_ratio=float((np.abs(d.x[7:]).T / d.arm.velocity_limits).max()),
-        max_acceleration_ratio=float(
-            (np.abs(np.diff(d.x[7:], axis=1) / np.diff(d.t)).T / d.arm.acceleration_limits).max()
-        ),
+        max_joint_speed_ratio=joint_speed_ratio(d.arm, d.x[7:]),
+        max_acceleration_ratio=measured_acceleration_ratio(d.arm, d.t, d.x[7:]),
     )
 
 

@@ -85,6 +85,28 @@ def recorded_fingerprint(path) -> dict:
     return theirs
 
 
+def check_fingerprint(path, mine: dict, config, refusal, ignored=(), also=None) -> dict | None:
+    """The one check of a folder's fingerprint file (campaign.json, oracle.json) against
+    `mine`, today's (JSON-normalised): where path has none, records mine (with the
+    provenance of the run that starts the folder) and returns None; else returns the
+    recorded one (recorded_fingerprint), or raises CampaignError(refusal(keys)), keys
+    naming the top-level keys that differ (those in `ignored` aside) and then what
+    also(recorded) names. A folder never mixes rows of two configurations."""
+    path = Path(path)
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(path, mine, config)
+        return None
+    theirs = recorded_fingerprint(path)
+    keys = sorted(
+        k for k in set(mine) | set(theirs) if k not in ignored and mine.get(k) != theirs.get(k)
+    )
+    keys += also(theirs) if also else []
+    if keys:
+        raise CampaignError(refusal(", ".join(keys)))
+    return theirs
+
+
 def check_out_dir(config: CampaignConfig, out_dir) -> None:
     """An output folder belongs to one campaign: its config (but `runs`) is kept in
     campaign.json (with the provenance of the run that started it), and resuming with
@@ -94,28 +116,34 @@ def check_out_dir(config: CampaignConfig, out_dir) -> None:
     method and the settings of each."""
     import json
 
-    path = Path(out_dir) / "campaign.json"
     mine = json.loads(dumps(fingerprint(config)))
-    if not path.is_file():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_json(path, mine, config)
-        return
-    theirs = recorded_fingerprint(path)
-    keys = sorted(
-        k for k in set(mine) | set(theirs) if k not in _PER_METHOD and mine.get(k) != theirs.get(k)
-    )
-    done = {r["method"] for r in read_rows(Path(out_dir) / "results.csv")}
-    old, new = theirs.get("method_settings", {}), mine["method_settings"]
-    keys += [f"method_settings.{m}" for m in sorted(done) if old.get(m, []) != new.get(m, [])]
-    if keys:
-        raise CampaignError(
+    new = mine["method_settings"]
+
+    def settings_changed(theirs) -> list[str]:
+        done = {r["method"] for r in read_rows(Path(out_dir) / "results.csv")}
+        old = theirs.get("method_settings", {})
+        return [f"method_settings.{m}" for m in sorted(done) if old.get(m, []) != new.get(m, [])]
+
+    path = Path(out_dir) / "campaign.json"
+    theirs = check_fingerprint(
+        path,
+        mine,
+        config,
+        lambda keys: (
             f"{out_dir} holds a campaign with another configuration (differs in "
-            f"{', '.join(keys)}); use another --out or remove it"
-        )
+            f"{keys}); use another --out or remove it"
+        ),
+        _PER_METHOD,
+        settings_changed,
+    )
+    if theirs is None:
+        return
     methods = list(theirs.get("methods", [])) + [
         m for m in mine["methods"] if m not in theirs.get("methods", [])
     ]
-    merged = dict(mine, methods=methods, method_settings={**old, **new})
+    merged = dict(
+        mine, methods=methods, method_settings={**theirs.get("method_settings", {}), **new}
+    )
     if merged != theirs:
         write_json(path, merged, config)
 
@@ -166,11 +194,6 @@ def run_campaign(
     they finish. limit: stop after that many new rows. Returns {"computed": n, "skipped":
     n, "failed": n}."""
     check_out_dir(config, out_dir)
-    table = ResultsTable(Path(out_dir) / "results.csv")
-    todo = [(i, m) for i in range(config.runs) for m in config.methods if (i, m) not in table.done]
-    skipped = config.runs * len(config.methods) - len(todo)
-    if limit is not None:
-        todo = todo[: max(0, int(limit))]
 
     def failed(task, error):
         i, m = task
@@ -184,29 +207,33 @@ def run_campaign(
             return f"run {i} {m}: error {row['error']}"
         return f"run {i} {m}: clearance {row['min_clearance_m'] * 100:+.1f} cm"
 
-    counts = run_tasks(
-        {(i, m): (run_one, (config, i, m), f"srs-drake-run-{i}-{m}") for i, m in todo},
-        table,
-        workers,
-        scheduler,
-        progress,
-        failed,
-        describe,
-        label="sweep",
-    )
-    counts["skipped"] = skipped
-    return counts
+    tasks = {
+        (i, m): (run_one, (config, i, m), f"srs-drake-run-{i}-{m}")
+        for i in range(config.runs)
+        for m in config.methods
+    }
+    table = ResultsTable(Path(out_dir) / "results.csv")
+    return run_tasks(tasks, table, failed, describe, "sweep", workers, scheduler, limit, progress)
 
 
-def run_tasks(tasks, table, workers, scheduler, progress, failed, describe, label) -> dict:
-    """Computes every task {task: (function, args, Dask key)} on Dask, appending each
-    row to `table` as it finishes (a task whose worker was lost: failed(task, error)).
-    Returns {"computed": n, "failed": n} (rows with an error)."""
+def run_tasks(
+    tasks, table, failed, describe, label, workers=2, scheduler=None, limit=None, progress=None
+) -> dict:
+    """The one resumable loop of the sweep and the oracle: every task {task: (function,
+    args, Dask key)} of the folder whose row is not yet in `table` (the first `limit` of
+    them) computed on Dask, each row appended as it finishes (a task whose worker was
+    lost: failed(task, error)). Returns {"computed": n, "failed": n (rows with an error),
+    "skipped": n (already there)}."""
     from distributed import as_completed
 
+    todo = [task for task in tasks if task not in table.done]
+    skipped = len(tasks) - len(todo)
+    if limit is not None:
+        todo = todo[: max(0, int(limit))]
+    tasks = {task: tasks[task] for task in todo}
     counts = {"computed": 0, "failed": 0}
     if not tasks:
-        return counts
+        return dict(counts, skipped=skipped)
     client = make_client(workers, scheduler)
     if progress and getattr(client, "dashboard_link", None):
         progress(f"{label}: Dask dashboard at {client.dashboard_link}")
@@ -237,4 +264,4 @@ def run_tasks(tasks, table, workers, scheduler, progress, failed, describe, labe
         client.close()
         if cluster is not None:
             cluster.close()
-    return counts
+    return dict(counts, skipped=skipped)

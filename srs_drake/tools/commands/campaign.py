@@ -192,7 +192,12 @@ def cmd_oracle(args) -> int:
     if not args.report_only:
         require_extra("distributed", "sweep")
         counts = run_oracle(
-            config, args.folder, args.workers, args.scheduler, args.limit, progress=stderr
+            config,
+            args.folder,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            limit=args.limit,
+            progress=stderr,
         )
         _say_counts("oracle", counts, "draws", f"{args.folder}/oracle.csv")
     write_report(config, args.folder)

@@ -31,7 +31,7 @@ def folder_campaign(folder, config_file=None) -> CampaignConfig:
         load_campaign,
         resolve_campaign_path,
     )
-    from srs_drake.tools.campaign.runner import fingerprint, recorded_fingerprint
+    from srs_drake.tools.campaign.runner import check_fingerprint, fingerprint
     from srs_drake.tools.campaign.table import read_rows
     from srs_drake.tools.outputs import dumps
 
@@ -45,15 +45,16 @@ def folder_campaign(folder, config_file=None) -> CampaignConfig:
             f"{folder}: no shipped campaign named {folder.name!r}; give its file with --config"
         )
     config = load_campaign(path)
-    ignored = ("provenance", "methods", "method_settings")
-    theirs = {k: v for k, v in recorded_fingerprint(meta).items() if k not in ignored}
-    mine = {k: v for k, v in json.loads(dumps(fingerprint(config))).items() if k not in ignored}
-    keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-    if keys:
-        raise CampaignError(
+    check_fingerprint(
+        meta,
+        json.loads(dumps(fingerprint(config))),
+        config,
+        lambda keys: (
             f"{folder}: its campaign.json is not {path.name}'s campaign (differs in "
-            f"{', '.join(keys)}); give the right file with --config"
-        )
+            f"{keys}); give the right file with --config"
+        ),
+        ignored=("methods", "method_settings"),
+    )
     runs = [r["run"] for r in read_rows(folder / "results.csv")]
     config.runs = max(runs) + 1 if runs else config.runs
     return config
@@ -64,35 +65,28 @@ def _check_settings(folder: Path, settings: OracleSettings, config) -> None:
     is refused."""
     import json
 
-    from srs_drake.tools.campaign.config import CampaignError
-    from srs_drake.tools.outputs import dumps, write_json
+    from srs_drake.tools.campaign.runner import check_fingerprint
+    from srs_drake.tools.outputs import dumps
 
     path = folder / "oracle.json"
-    mine = json.loads(dumps(dc.asdict(settings)))
-    if not path.is_file():
-        write_json(path, mine, config)
-        return
-    theirs = json.loads(path.read_text())
-    theirs.pop("provenance", None)
-    if theirs != mine:
-        keys = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-        raise CampaignError(
-            f"{path}: rows of other oracle settings ({', '.join(keys)}); remove oracle.csv "
+    check_fingerprint(
+        path,
+        json.loads(dumps(dc.asdict(settings))),
+        config,
+        lambda keys: (
+            f"{path}: rows of other oracle settings ({keys}); remove oracle.csv "
             "and oracle.json to recompute"
-        )
+        ),
+    )
 
 
 def run_oracle(
-    config: CampaignConfig,
-    folder,
-    workers: int = 2,
-    scheduler: str | None = None,
-    limit: int | None = None,
-    progress=None,
-    settings: OracleSettings | None = None,
+    config: CampaignConfig, folder, settings: OracleSettings | None = None, **run
 ) -> dict:
-    """Every draw of the campaign not yet in folder/oracle.csv, on Dask (as the sweep),
-    appended as it finishes. Returns {"computed", "skipped", "failed"}."""
+    """Every draw of the campaign not yet in folder/oracle.csv, on Dask as the sweep's
+    rows (run: run_campaign's workers, scheduler, limit and progress, which the two share
+    through run_tasks), appended as it finishes. Returns {"computed", "failed",
+    "skipped"}."""
     from srs_drake.tools.campaign.runner import run_tasks
     from srs_drake.tools.campaign.table import ResultsTable
 
@@ -100,10 +94,6 @@ def run_oracle(
     folder = Path(folder)
     _check_settings(folder, settings, config)
     table = ResultsTable(folder / "oracle.csv", ORACLE_COLUMNS, ("run",), ORACLE_TEXT)
-    todo = [i for i in range(config.runs) if i not in table.done]
-    skipped = config.runs - len(todo)
-    if limit is not None:
-        todo = todo[: max(0, int(limit))]
 
     def failed(i, error):
         return empty_row(run=i, error=error)
@@ -114,18 +104,10 @@ def run_oracle(
         verdict = "avoidable" if row["avoidable"] is True else "not shown avoidable"
         return f"run {i}: {verdict}, slack {row['slack_s']:.3f} s"
 
-    counts = run_tasks(
-        {i: (oracle_row, (config, i, settings), f"srs-drake-oracle-{i}") for i in todo},
-        table,
-        workers,
-        scheduler,
-        progress,
-        failed,
-        describe,
-        label="oracle",
-    )
-    counts["skipped"] = skipped
-    return counts
+    tasks = {
+        i: (oracle_row, (config, i, settings), f"srs-drake-oracle-{i}") for i in range(config.runs)
+    }
+    return run_tasks(tasks, table, failed, describe, "oracle", **run)
 
 
 def read_oracle(folder) -> dict:

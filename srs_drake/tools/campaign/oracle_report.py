@@ -72,19 +72,56 @@ def _frac(k: int, n: int) -> str:
 
 
 def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: dict, labels):
-    """(Markdown, summary) of the oracle's verdicts against the method rows."""
+    """(Markdown, summary) of the oracle's verdicts against the method rows: the draws by
+    speed band, every method's collisions on the avoidable draws and the others, and the
+    cause of each collision on an avoidable draw."""
     edges = _bands(config)
     names = [f"{edges[i]:.2f}-{edges[i + 1]:.2f} m/s" for i in range(3)]
     verdicts = {r: v for r, v in oracle.items() if not v["error"]}
     failed = len(oracle) - len(verdicts)
     avoidable = {r for r, v in verdicts.items() if v["avoidable"] is True}
     summary = {"draws": len(verdicts), "failed": failed, "avoidable": len(avoidable)}
+    band_lines, summary["bands"] = _band_table(verdicts, edges, names)
+    text = [
+        "Draws the oracle certified avoidable, by the obstacle's speed (never seen: the "
+        "extractor never reported the obstacle, so no camera-based method can react; "
+        "slack: the extra reaction delay a certificate still tolerates)\n",
+        "\n".join(band_lines),
+    ]
+    lines, summary["methods"] = _method_table(
+        rows, methods, verdicts, avoidable, edges, names, labels
+    )
+    text += [
+        "\nEvery method's collisions on the avoidable draws and on the others\n",
+        "\n".join(lines),
+    ]
+    lines = ["| method | " + " | ".join(CAUSES) + " |", "|---|" + "---|" * len(CAUSES)]
+    for m in (m for m in methods if m != "none"):  # the baseline never reacts
+        causes = summary["methods"][m]["causes"]
+        lines.append(f"| {labels.get(m, m)} | " + " | ".join(str(causes[c]) for c in CAUSES) + " |")
+    text += [
+        "\nWhy each collision on an avoidable draw happened (cause classes: "
+        "`tools/campaign/oracle_report.py` says how each is read)\n",
+        "\n".join(lines),
+    ]
+    if failed:
+        text.append(
+            f"\n{failed} draw(s) have no verdict, their error in oracle.csv (a draw that "
+            "cannot be sampled fails every method's row too)."
+        )
+    return "\n".join(text) + "\n", summary
+
+
+def _band_table(verdicts: dict, edges, names) -> tuple[list[str], dict]:
+    """The table's lines of the verdicts, all and per speed band (avoidable, never seen,
+    the median slack and the median time from first sight to the baseline's contact),
+    and their summary per band."""
     lines = [
         "| speed band | draws | avoidable | never seen | median slack (s) | median first "
         "sight to baseline contact (s) |",
         "|---|---|---|---|---|---|",
     ]
-    summary["bands"] = {}
+    bands = {}
     for b, name in enumerate(["all", *names]):
         sel = [v for v in verdicts.values() if b == 0 or _band(edges, v["speed_mps"]) == b - 1]
         k = sum(v["avoidable"] is True for v in sel)
@@ -101,17 +138,16 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
             + (f"{np.median(reach):.3f}" if reach else "n/a")
             + " |"
         )
-        summary["bands"][name] = {"draws": len(sel), "avoidable": k, "never_seen": unseen}
-    text = [
-        "Draws the oracle certified avoidable, by the obstacle's speed (never seen: the "
-        "extractor never reported the obstacle, so no camera-based method can react; "
-        "slack: the extra reaction delay a certificate still tolerates)\n",
-        "\n".join(lines),
-    ]
+        bands[name] = {"draws": len(sel), "avoidable": k, "never_seen": unseen}
+    return lines, bands
+
+
+def _method_table(rows, methods, verdicts, avoidable, edges, names, labels):
+    """The table's lines of every method's collisions on the avoidable draws (all and per
+    speed band) and on the others, and per method their summary with the causes."""
     head = ["avoidable", "not shown avoidable"] + [f"avoidable, {n}" for n in names]
     lines = ["| method | " + " | ".join(head) + " |", "|---|" + "---|" * len(head)]
-    causes = {}
-    summary["methods"] = {}
+    summary = {}
     for m in methods:
         ok = [r for r in rows if r["method"] == m and not r["error"] and r["run"] in verdicts]
         on = [r for r in ok if r["run"] in avoidable]
@@ -125,34 +161,15 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
             sel = [r for r in on if _band(edges, verdicts[r["run"]]["speed_mps"]) == b]
             cells.append(_frac(sum(bool(r["collided"]) for r in sel), len(sel)))
         lines.append(f"| {labels.get(m, m)} | " + " | ".join(cells) + " |")
-        causes[m] = {c: 0 for c in CAUSES}
+        causes = {c: 0 for c in CAUSES}
         for r in hit_on:
-            causes[m][cause(r, verdicts[r["run"]])] += 1
-        summary["methods"][m] = {
+            causes[cause(r, verdicts[r["run"]])] += 1
+        summary[m] = {
             "avoidable_draws": len(on),
             "collisions_on_avoidable": len(hit_on),
             "not_shown_avoidable_draws": len(off),
             "collisions_on_not_shown_avoidable": sum(bool(r["collided"]) for r in off),
-            "causes": causes[m],
+            "causes": causes,
             "collided_avoidable_runs": sorted(r["run"] for r in hit_on),
         }
-    text += [
-        "\nEvery method's collisions on the avoidable draws and on the others\n",
-        "\n".join(lines),
-    ]
-    lines = ["| method | " + " | ".join(CAUSES) + " |", "|---|" + "---|" * len(CAUSES)]
-    for m in (m for m in methods if m != "none"):  # the baseline never reacts
-        lines.append(
-            f"| {labels.get(m, m)} | " + " | ".join(str(causes[m][c]) for c in CAUSES) + " |"
-        )
-    text += [
-        "\nWhy each collision on an avoidable draw happened (cause classes: "
-        "`tools/campaign/oracle_report.py` says how each is read)\n",
-        "\n".join(lines),
-    ]
-    if failed:
-        text.append(
-            f"\n{failed} draw(s) have no verdict, their error in oracle.csv (a draw that "
-            "cannot be sampled fails every method's row too)."
-        )
-    return "\n".join(text) + "\n", summary
+    return lines, summary

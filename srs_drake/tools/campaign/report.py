@@ -298,8 +298,8 @@ def _common_runs(rows: list[dict], methods) -> set:
 
 
 def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
-    """report.md, summary.json and the plots from out_dir/results.csv."""
-
+    """report.md, summary.json and the plots from out_dir/results.csv; returns the
+    summary's table and the summary."""
     out_dir = Path(out_dir)
     # Rows are appended in the order the workers finish them; sort them so the report
     # depends on the results only.
@@ -322,7 +322,36 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
         f"# Campaign: {config.description or 'srs-drake sweep'}\n",
         f"{config.runs} runs per method, seed {config.seed}; every method on the same draws.\n",
         table,
+        *_comparisons(rows, methods, summary, pairs, plus_pairs),
     ]
+    sections, share = _breakdowns(config, rows, methods, summary, pairs)
+    text += sections
+    oracle_text, oracle_summary = _oracle_part(config, out_dir, rows, methods)
+    text += oracle_text
+    if errors:
+        text.append(f"\n{len(errors)} run(s) failed:\n")
+        text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]
+    paths = plot_campaign(rows, summary, out_dir)
+    text.append("\n" + " ".join(f"![{p.stem}]({p.name})" for p in paths) + "\n")
+    (out_dir / "report.md").write_text("\n".join(text))
+    write_json(
+        out_dir / "summary.json",
+        {
+            "methods": summary,
+            "paired_vs_rvg": pairs,
+            "paired_vs_rvg_plus": plus_pairs,
+            "visible_share": {str(k): v for k, v in share.items()},
+            **({"oracle": oracle_summary} if oracle_summary is not None else {}),
+        },
+        config,
+    )
+    return table, summary
+
+
+def _comparisons(rows, methods, summary, pairs, plus_pairs) -> list[str]:
+    """The report's comparisons of methods: on the draws every method has run (while some
+    are still being computed), paired against RVG and RVG-plus, and the best two paired."""
+    text = []
     common = _common_runs(rows, methods)
     if any(len({r["run"] for r in rows if r["method"] == m}) > len(common) for m in methods):
         # Rows still being computed for some methods: the fair comparison is on the draws
@@ -342,8 +371,17 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
             f" against {method_label(top[1])}\n"
         )
         text.append(format_paired(best_pair, top[0]))
-    text.append("\nThe physical budget, and what the arm touched\n")
-    text.append(format_budget_and_contacts(summary))
+    return text
+
+
+def _breakdowns(config, rows, methods, summary, pairs) -> tuple[list[str], dict]:
+    """The report's sections on what the collisions and avoidance cost: the budget and
+    contacts, the ablation, depth and task cost, the target's part and speed, and what
+    the camera saw; with each draw's visible share."""
+    text = [
+        "\nThe physical budget, and what the arm touched\n",
+        format_budget_and_contacts(summary),
+    ]
     if any(m in methods for m in ABLATION):
         text.append("\nAblation: each fix of RVG-plus alone on the paper's RVG, same draws\n")
         text.append(format_ablation(summary, pairs))
@@ -354,32 +392,17 @@ def write_report(config: CampaignConfig, out_dir) -> tuple[str, dict]:
     seen, share = visibility_breakdown(config, rows, methods)
     text.append("\nCollisions by what the camera saw of the approach (0.45-0.15 m out)\n")
     text.append(seen)
-    oracle_summary = None
-    if (out_dir / "oracle.csv").is_file():
-        from srs_drake.tools.campaign.oracle import read_oracle
-        from srs_drake.tools.campaign.oracle_report import oracle_section
+    return text, share
 
-        part, oracle_summary = oracle_section(
-            config, rows, methods, read_oracle(out_dir), {m: method_label(m) for m in methods}
-        )
-        text.append("\n## What was avoidable at all (srs-drake oracle, oracle.csv)\n")
-        text.append(part)
-    if errors:
-        text.append(f"\n{len(errors)} run(s) failed:\n")
-        text += [f"* run {r['run']} {r['method']}: {r['error']}" for r in errors[:20]]
-    paths = plot_campaign(rows, summary, out_dir)
-    text.append("\n" + " ".join(f"![{p.stem}]({p.name})" for p in paths) + "\n")
-    report = "\n".join(text)
-    (out_dir / "report.md").write_text(report)
-    write_json(
-        out_dir / "summary.json",
-        {
-            "methods": summary,
-            "paired_vs_rvg": pairs,
-            "paired_vs_rvg_plus": plus_pairs,
-            "visible_share": {str(k): v for k, v in share.items()},
-            **({"oracle": oracle_summary} if oracle_summary is not None else {}),
-        },
-        config,
+
+def _oracle_part(config, out_dir: Path, rows, methods) -> tuple[list[str], dict | None]:
+    """The oracle's section and summary where the folder holds oracle.csv; else none."""
+    if not (out_dir / "oracle.csv").is_file():
+        return [], None
+    from srs_drake.tools.campaign.oracle import read_oracle
+    from srs_drake.tools.campaign.oracle_report import oracle_section
+
+    part, oracle_summary = oracle_section(
+        config, rows, methods, read_oracle(out_dir), {m: method_label(m) for m in methods}
     )
-    return table, summary
+    return ["\n## What was avoidable at all (srs-drake oracle, oracle.csv)\n", part], oracle_summary

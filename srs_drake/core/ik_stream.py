@@ -126,88 +126,115 @@ def settings(arm, q0, period: float, max_joint_step: float, margin: float, branc
 def ik_tick(c, s, command, last, out, work):
     """Writes the step of this tick into out (STEP_SIZE) from the pose command (13), the
     last step, the arm's kernel constants c and the settings s; work is an (8, 8) scratch
-    array for the IK. Returns the tick's status code."""
-    if last[STARTED] == 0.0:
-        prev = np.zeros(STEP_SIZE)
-        prev[Q : Q + 7] = s[S_Q0 : S_Q0 + 7]
-        prev[X : X + 7] = s[S_Q0 : S_Q0 + 7]
-        prev[SCALE] = 1.0
+    array for the IK. Returns the tick's status code. In compiled parts, each of its
+    own: the last step (_previous), the command's verdict (_verdict: the IK into work),
+    then the held tick (_hold) or the followed one (_follow)."""
+    prev = _previous(s, last)
+    code = _verdict(c, s, command, prev, work)
+    if code != OK:
+        _hold(s, prev, out)
     else:
-        prev = last
+        _follow(s, prev, out, work)
+    out[CODE] = float(code)
+    out[STARTED] = 1.0
+    return code
+
+
+@njit(cache=True)
+def _previous(s, last):
+    """The last step, or the stream's start (the initial configuration at rest, unscaled)
+    when the last step is the hold's all-zero default."""
+    if last[STARTED] != 0.0:
+        return last
+    prev = np.zeros(STEP_SIZE)
+    prev[Q : Q + 7] = s[S_Q0 : S_Q0 + 7]
+    prev[X : X + 7] = s[S_Q0 : S_Q0 + 7]
+    prev[SCALE] = 1.0
+    return prev
+
+
+@njit(cache=True)
+def _verdict(c, s, command, prev, work):
+    """OK, with the IK of the command in work[0] (on the branch of s, nearest the last
+    solution), or the reason to hold: a non-finite number or a rotation off orthonormal,
+    no solution, a joint beyond its limits, a joint step beyond max_joint_step."""
     total = 0.0
     for i in range(13):
         total += command[i]
-    code = OK
     if (
         total - total != 0.0
         or not compiled_rotation_error(command[3:12]) <= srs_ik.ROTATION_TOLERANCE
     ):
-        code = HOLD_BAD_INPUT
-    else:
-        n = srs_ik.solve_pose(
-            c,
-            command[3:12].reshape(3, 3),
-            command[0:3],
-            command[12],
-            int(s[S_BRANCH]),
-            prev[X : X + 7],  # the last solution (q, unless the budget held q back)
-            srs_ik.HAS_HINT,
-            work,
-        )
-        if n < 0:
-            code = HOLD_NO_SOLUTION
-        else:
-            jump = s[S_MAX_STEP]
-            for i in range(7):
-                x, h = work[0, i], prev[X + i]
-                if not s[S_LOWER + i] <= x <= s[S_UPPER + i]:
-                    code = HOLD_LIMITS
-                    break
-                if not -jump <= x - h <= jump:
-                    code = HOLD_JUMP
-                    break
-    if code != OK:  # brake q_d to rest within the budget, and stop the vOTG
-        _brake(s, prev, out)
-        out[SCALE] = 0.0
-        out[LIMITED] = prev[LIMITED]
-        out[FAILURES] = prev[FAILURES] + 1.0
-        out[RATIO] = 0.0
-        out[GOVERNED] = prev[GOVERNED]
-        out[GROWTH] = prev[GROWTH]
-    else:
-        inv = s[S_INV_PERIOD]
-        ratio = 0.0
-        for i in range(7):
-            x, h = work[0, i], prev[Q + i]
-            # The command's own rate (x against the last solution, which is the last q
-            # unless the acceleration budget held q back).
-            r = abs(x - prev[X + i]) / s[S_VLIM_DT + i]
-            if i == 0 or r > ratio:
-                ratio = r
-            v = (x - h) * inv
-            out[A + i] = (v - prev[V + i]) * inv
-            out[Q + i] = x
-            out[V + i] = v
-            out[X + i] = x
-        out[LIMITED] = prev[LIMITED]
-        if _lagging(prev) or _beyond_budget(s, prev, out):
-            _limit_acceleration(s, prev, out)
-        # The vOTG adds up to one acceleration step on top of the scaled velocity: its
-        # size in joint-speed ratio is the growth measured on the last unscaled step (a
-        # scaled step hides it). Scale so that r + growth lands on the margin.
-        growth = max(0.0, ratio - prev[RATIO]) if prev[SCALE] == 1.0 else prev[GROWTH]
-        scale, governed = 1.0, prev[GOVERNED]
-        if ratio + growth > 1.0 and ratio > 0.0:
-            scale = min(1.0, max(0.0, (s[S_MARGIN] - growth) / ratio))
-            governed += 1.0
-        out[SCALE] = scale
-        out[FAILURES] = prev[FAILURES]
-        out[RATIO] = ratio
-        out[GOVERNED] = governed
-        out[GROWTH] = growth
-    out[CODE] = float(code)
-    out[STARTED] = 1.0
-    return code
+        return HOLD_BAD_INPUT
+    n = srs_ik.solve_pose(
+        c,
+        command[3:12].reshape(3, 3),
+        command[0:3],
+        command[12],
+        int(s[S_BRANCH]),
+        prev[X : X + 7],  # the last solution (q, unless the budget held q back)
+        srs_ik.HAS_HINT,
+        work,
+    )
+    if n < 0:
+        return HOLD_NO_SOLUTION
+    jump = s[S_MAX_STEP]
+    for i in range(7):
+        x, h = work[0, i], prev[X + i]
+        if not s[S_LOWER + i] <= x <= s[S_UPPER + i]:
+            return HOLD_LIMITS
+        if not -jump <= x - h <= jump:
+            return HOLD_JUMP
+    return OK
+
+
+@njit(cache=True)
+def _hold(s, prev, out) -> None:
+    """A held tick: q_d brakes to rest within the budget, the vOTG stops (speed scale 0),
+    the failure is counted; the governor's memory stays."""
+    _brake(s, prev, out)
+    out[SCALE] = 0.0
+    out[LIMITED] = prev[LIMITED]
+    out[FAILURES] = prev[FAILURES] + 1.0
+    out[RATIO] = 0.0
+    out[GOVERNED] = prev[GOVERNED]
+    out[GROWTH] = prev[GROWTH]
+
+
+@njit(cache=True)
+def _follow(s, prev, out, work) -> None:
+    """A followed tick: q = the IK solution work[0] with its exact differences, or the
+    acceleration budget's step toward it; then the speed scale from the command's rate."""
+    inv = s[S_INV_PERIOD]
+    ratio = 0.0
+    for i in range(7):
+        x, h = work[0, i], prev[Q + i]
+        # The command's own rate (x against the last solution, which is the last q
+        # unless the acceleration budget held q back).
+        r = abs(x - prev[X + i]) / s[S_VLIM_DT + i]
+        if i == 0 or r > ratio:
+            ratio = r
+        v = (x - h) * inv
+        out[A + i] = (v - prev[V + i]) * inv
+        out[Q + i] = x
+        out[V + i] = v
+        out[X + i] = x
+    out[LIMITED] = prev[LIMITED]
+    if _lagging(prev) or _beyond_budget(s, prev, out):
+        _limit_acceleration(s, prev, out)
+    # The vOTG adds up to one acceleration step on top of the scaled velocity: its size
+    # in joint-speed ratio is the growth measured on the last unscaled step (a scaled
+    # step hides it). Scale so that r + growth lands on the margin.
+    growth = max(0.0, ratio - prev[RATIO]) if prev[SCALE] == 1.0 else prev[GROWTH]
+    scale, governed = 1.0, prev[GOVERNED]
+    if ratio + growth > 1.0 and ratio > 0.0:
+        scale = min(1.0, max(0.0, (s[S_MARGIN] - growth) / ratio))
+        governed += 1.0
+    out[SCALE] = scale
+    out[FAILURES] = prev[FAILURES]
+    out[RATIO] = ratio
+    out[GOVERNED] = governed
+    out[GROWTH] = growth
 
 
 @njit(cache=True)

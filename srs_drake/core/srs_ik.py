@@ -180,8 +180,18 @@ def solve_pose(c, R, p, psi, branch, hint, flags, out):
 
     branch: an index into BRANCHES, ALL_BRANCHES or HINT_BRANCH. hint (7 angles, read only
     with HAS_HINT in flags) resolves theta1 (theta5) at a shoulder (wrist) singularity.
-    Returns the number of solutions written, or a negative code. Long by design: one
-    closed-form kernel, kept in one piece so that its algebra reads top to bottom.
+    Returns the number of solutions written, or a negative code.
+
+    Long by design, the one function over 80 lines: one closed-form kernel, kept in one
+    piece so that its algebra reads top to bottom. Its stages share some forty scalar
+    locals (the pose in base and wrist coordinates, the columns of M Rz(psi), the seven
+    dot products of R47, the elbow's cos/sin, the singular-case angles), which compiled
+    helpers would take as argument lists of a dozen floats and hand back as tuples, for
+    no clearer reading and a risk of swapping two of them; and the kernel runs at 1 kHz
+    and millions of times in batches, where every call boundary numba cannot inline
+    costs. The shoulder loop (i2) and the wrist loop (i6) are the same ZYZ extraction on
+    different locals (theta1-3 from R03, theta5-7 from R47): the `duplicates` tool's known
+    pair in this module, kept written out for the same reasons.
     """
     sqrt, atan2 = math.sqrt, math.atan2
     r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]

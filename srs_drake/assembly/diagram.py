@@ -28,7 +28,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from srs_drake.assembly.arm_setup import check_arm, set_up_arm
-from srs_drake.assembly.methods import REGISTRY, Method, get_method
+from srs_drake.assembly.methods import Method, get_method
 from srs_drake.assembly.scenario import Scenario
 from srs_drake.core.kinematics import SrsArm
 from srs_drake.plant.arm_geometry import ArmGeometry
@@ -45,9 +45,6 @@ from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 from srs_drake.systems.task_pose_source import TaskPoseSource
 
 __all__ = ["BuiltDiagram", "DiagramAssembly", "build_diagram", "check_arm", "rvg_params"]
-
-# The registry under its old name, for the callers that still use it.
-PLANS = REGISTRY
 
 
 @dataclass
@@ -131,7 +128,6 @@ class DiagramAssembly:
         self.command = self.desired_acceleration = None
         self.extractor = None
         self.obstacle_ports: dict = {}  # what perception offers the method
-        self.qp = None
 
     def add(self, name, system):
         self.systems[name] = self.builder.AddNamedSystem(name, system)
@@ -315,12 +311,6 @@ class DiagramAssembly:
         process sends its outputs over LCM)."""
         self.reaction = self.method_spec.reaction(self)
         return self.reaction
-
-    def add_qp(self, obstacle_velocity: bool = False, drive: bool = False):
-        """The method's QP alone (the real arm's perception process); kept while that
-        process moves to add_reaction."""
-        self.qp = self.add_reaction()
-        self.use_joint_command(self.qp)
 
     def use_joint_command(self, source):
         """The pose command and desired acceleration come from source (a system that

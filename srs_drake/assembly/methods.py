@@ -68,12 +68,6 @@ class Method:
         return self.command == "joint"
 
     @property
-    def qp(self) -> bool:
-        """The method's system commands the joints (the QP peer): the real-arm processes'
-        word for joint_command."""
-        return self.joint_command
-
-    @property
     def shared_front_end(self) -> bool:
         return self.front_end in ("shared", "tracked")
 

@@ -206,7 +206,7 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
 
 def cmd_control(args, argv: list[str]) -> int:
     from srs_drake.assembly import real_arm
-    from srs_drake.assembly.diagram import PLANS
+    from srs_drake.assembly.methods import get_method
 
     _quiet_logging()
     s = _scenario(args)
@@ -222,7 +222,7 @@ def cmd_control(args, argv: list[str]) -> int:
             return e.exit_code
         return 0
     code, logs = 0, None
-    child = ChildProcess(argv, "perception") if PLANS[method].perceives else None
+    child = ChildProcess(argv, "perception") if get_method(method).perceives else None
     try:
         metrics, _, logs = real_arm.run_control(
             s, method, s.duration, args.move_to_task, child=child

@@ -20,12 +20,12 @@ The names the commands (tools.real_arm) and the tests use are re-exported here.
 
 from srs_drake.assembly.real_arm.controller_side import build_command, build_perception
 from srs_drake.assembly.real_arm.protocol import (
-    CONTROL_METHODS,
     FRAME_POLL,
     LINK_TIMEOUT_PERIODS,
     REACTION_PERIOD,
     RealArmError,
     check_control_method,
+    control_methods,
     dropped_messages,
     make_lcm,
     reaction_fields,
@@ -52,7 +52,7 @@ from srs_drake.assembly.real_arm.runtime import (
 )
 
 __all__ = [
-    "CONTROL_METHODS",
+    "control_methods",
     "FIFO_PRIORITY",
     "FRAME_POLL",
     "LINK_TIMEOUT_PERIODS",

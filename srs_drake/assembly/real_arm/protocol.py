@@ -8,21 +8,11 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.lcm import LcmInterfaceSystem
 
 from srs_drake.assembly.diagram import BuiltDiagram, DiagramAssembly
+from srs_drake.assembly.methods import REGISTRY
 from srs_drake.assembly.scenario import ScenarioError
 from srs_drake.core.pose import POSE_SIZE
 from srs_drake.plant.lcm_guard import guarded_subscriber
 
-# The methods `control` runs: what the 1 kHz loop and the perception process need.
-CONTROL_METHODS = (
-    "rvg",
-    "rvg-event",
-    "tip-only",
-    "rvg-plus",
-    "rvg-plus-event",
-    "qp",
-    "qp-vel",
-    "none",
-)
 # How often the perception process looks for a new frame (s).
 FRAME_POLL = 2e-3
 # ReactionGate: no reaction message for this many camera periods is a dead link.
@@ -40,10 +30,10 @@ class RealArmError(RuntimeError):
         self.exit_code = exit_code
 
 
-def reaction_fields(k: int, qp: bool = False) -> dict[str, int]:
-    """The vector the perception process sends (k obstacle points; the QP peer's joint
-    command too): one layout, read by both its sender and the command process's link."""
-    fields = {
+def reaction_fields(k: int) -> dict[str, int]:
+    """The vector the perception process sends (k obstacle points): one layout, read by
+    both its sender and the command process's link."""
+    return {
         "pose_target": POSE_SIZE,
         "camera_stale": 1,
         "obstacle_points": 3 * k,
@@ -51,16 +41,18 @@ def reaction_fields(k: int, qp: bool = False) -> dict[str, int]:
         "obstacle_remembered": k,
         "obstacle_velocity": 3 * k,
     }
-    if qp:
-        fields.update(desired_state=14, desired_acceleration=7)
-    return fields
+
+
+def control_methods() -> tuple[str, ...]:
+    """The methods `control` runs: the registry's realtime ones."""
+    return tuple(name for name, m in REGISTRY.items() if m.realtime)
 
 
 def check_control_method(method: str) -> None:
     """ScenarioError naming the methods `control` runs, before any process starts."""
-    if method not in CONTROL_METHODS:
+    if method not in control_methods():
         raise ScenarioError(
-            f"control runs the methods {', '.join(CONTROL_METHODS)}; got {method!r}"
+            f"control runs the methods {', '.join(control_methods())}; got {method!r}"
         )
 
 

@@ -97,7 +97,7 @@ def build_diagram(
     if meshcat is not None:
         from srs_drake.assembly.visualization import add_meshcat
 
-        add_meshcat(a, meshcat)
+        a.visualizer = add_meshcat(a, meshcat)
     return a.build()
 
 
@@ -147,25 +147,65 @@ class DiagramAssembly:
         self.instance, self.arm, self.geometry = setup.instance, setup.arm, setup.geometry
         self.state = self.plant.get_state_output_port(self.instance) if builder is None else None
 
-    def add_obstacles(self, clock=None):
-        """The scripted obstacles, on the simulator's time or on a clock port."""
+    def add_plant_model(self):
+        """The arm's plant for its kinematics and geometry only, outside this diagram (a
+        process that reads the arm's state from a robot); kept alive here."""
+        builder = DiagramBuilder()
+        self.add_plant(builder)
+        self.model_diagram = builder.Build()
+
+    def add_controller_plant(self):
+        """The controller's model of the arm (the plant without the floor)."""
+        self.controller_plant = make_controller_plant(self.model)
+        return self.controller_plant
+
+    def use_state(self, port):
+        """The arm's [q, v] comes from port (a robot's status) instead of the plant."""
+        self.state = port
+
+    def use_pose_command(self, port):
+        """The pose command the reaction reads comes from port (another process)."""
+        self.command = port
+
+    def use_obstacle_ports(self, ports: dict):
+        """What perception offers the method comes from these ports (another process)."""
+        self.obstacle_ports = dict(ports)
+
+    def add_obstacles(self, clock=None, in_scene: bool = True):
+        """The scripted obstacles, on the simulator's time or on a clock port; with
+        in_scene=False outside the plant's SceneGraph (their poses then cost no contact
+        query a Python call: the clearance to spheres is computed from the logs)."""
+        from pydrake.geometry import SceneGraph
+
         specs = self.s.obstacles or [self.s.obstacle]
+        scene = self.scene_graph if in_scene else SceneGraph()
         self.obstacle = self.add(
-            "scripted_obstacle",
-            ScriptedObstacle(self.scene_graph, specs, clock_input=clock is not None),
+            "scripted_obstacle", ScriptedObstacle(scene, specs, clock_input=clock is not None)
         )
         if clock is not None:
             self.builder.Connect(clock, self.obstacle.GetInputPort("clock"))
-        self.builder.Connect(
-            self.obstacle.GetOutputPort("geometry_pose"),
-            self.scene_graph.get_source_pose_port(self.obstacle.source_id),
+        if in_scene:
+            self.builder.Connect(
+                self.obstacle.GetOutputPort("geometry_pose"),
+                self.scene_graph.get_source_pose_port(self.obstacle.source_id),
+            )
+
+    def add_clearance_monitor(self):
+        """ClearanceMonitor: the ground-truth distance of the arm to the obstacles."""
+        self.monitor = self.add(
+            "clearance_monitor",
+            ClearanceMonitor(self.scene_graph, self.plant, self.instance, self.obstacle),
         )
+        self.builder.Connect(
+            self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
+        )
+        return self.monitor
 
     def add_joint_control(self):
         """The controller and, unless the method commands the joints itself, the
         CommandStream driving it."""
         s, m = self.s, self.method_spec
-        self.controller_plant = make_controller_plant(self.model)
+        self.add_controller_plant()
         self.controller = self.add(
             "impedance_controller",
             ImpedanceController(
@@ -178,13 +218,7 @@ class DiagramAssembly:
                 reference_period=s.arm.time_step if m.joint_command else s.votg.period,
             ),
         )
-        self.monitor = self.add(
-            "clearance_monitor",
-            ClearanceMonitor(self.scene_graph, self.plant, self.instance, self.obstacle),
-        )
-        self.builder.Connect(
-            self.scene_graph.get_query_output_port(), self.monitor.GetInputPort("geometry_query")
-        )
+        self.add_clearance_monitor()
         self.add_task()
         if not m.joint_command:
             self.add_stream(m.speed_scale)

@@ -7,9 +7,9 @@ import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 
 
-def add_meshcat(a, meshcat) -> None:
+def add_meshcat(a, meshcat):
     """A MeshcatVisualizer (illustration role, 32 Hz) and ReplayMarkers in the
-    DiagramAssembly a, on the pydrake Meshcat given."""
+    DiagramAssembly a, on the pydrake Meshcat given; returns the visualizer."""
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
     from srs_drake.systems.replay_markers import ReplayMarkers
@@ -33,7 +33,7 @@ def add_meshcat(a, meshcat) -> None:
         points, found = split.get_output_port(0), split.get_output_port(1)
     b.Connect(points, markers.GetInputPort("obstacle_points"))
     b.Connect(found, markers.GetInputPort("obstacle_found"))
-    a.visualizer = MeshcatVisualizer.AddToBuilder(
+    return MeshcatVisualizer.AddToBuilder(
         b,
         a.scene_graph,
         meshcat,

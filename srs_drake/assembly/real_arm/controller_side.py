@@ -25,7 +25,6 @@ import numpy as np
 from drake import lcmt_iiwa_status, lcmt_image_array, lcmt_scope
 from pydrake.manipulation import IiwaStatusReceiver
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmPublisherSystem
 from pydrake.systems.primitives import (
     Adder,
@@ -47,7 +46,6 @@ from srs_drake.assembly.real_arm.protocol import (
 from srs_drake.assembly.scenario import Scenario
 from srs_drake.core.perception import CameraIntrinsics, look_at
 from srs_drake.core.pose import POSE_SIZE, pack_pose
-from srs_drake.plant.arm_plant import make_controller_plant
 from srs_drake.plant.lcm_messages import POSE_COMMAND_CHANNEL, REACTION_CHANNEL
 from srs_drake.systems.command_safety import CommandSafety
 from srs_drake.systems.depth_image_receiver import DepthImageReceiver, ReceiverStatus
@@ -55,13 +53,6 @@ from srs_drake.systems.impedance_controller import ImpedanceController
 from srs_drake.systems.reaction_gate import ReactionGate
 from srs_drake.systems.vector_message_receiver import VectorMessageReceiver
 from srs_drake.systems.vector_message_sender import VectorMessageSender
-
-
-def _model_only(a: DiagramAssembly) -> None:
-    """The arm's plant for its kinematics and geometry, outside the simulated diagram."""
-    builder = DiagramBuilder()
-    a.add_plant(builder)
-    a.model_diagram = builder.Build()  # keeps the plant alive
 
 
 def _status_state(a: DiagramAssembly, lcm) -> None:
@@ -75,7 +66,7 @@ def _status_state(a: DiagramAssembly, lcm) -> None:
     mux = a.add("arm_state", Multiplexer([7, 7]))
     b.Connect(receiver.GetOutputPort("position_measured"), mux.get_input_port(0))
     b.Connect(receiver.GetOutputPort("velocity_estimated"), mux.get_input_port(1))
-    a.state = mux.get_output_port()
+    a.use_state(mux.get_output_port())
 
 
 # ------------------------------------------------------------------- perception
@@ -83,7 +74,7 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     """The perception process's diagram (see the module docstring)."""
     a = DiagramAssembly(s, method, 0.01)
     b = a.builder
-    _model_only(a)
+    a.add_plant_model()
     add_lcm(a, lcm)
     _status_state(a, lcm)
     c = s.camera
@@ -112,7 +103,7 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
         VectorMessageReceiver({"pose_command": POSE_SIZE}, task0, s.driver.status_period),
     )
     b.Connect(pose_sub.get_output_port(), link.GetInputPort("lcmt_scope"))
-    a.command = link.GetOutputPort("pose_command")
+    a.use_pose_command(link.GetOutputPort("pose_command"))
     k = s.reaction.num_points
     plan = a.method_spec
     fields = reaction_fields(k)
@@ -153,7 +144,7 @@ def build_command(
     configuration at the start (the first command)."""
     a = DiagramAssembly(s, method, 1e-3)
     b = a.builder
-    _model_only(a)
+    a.add_plant_model()
     add_lcm(a, lcm)
     d = s.driver
     feedforward = d.control_mode == "position_and_torque"
@@ -173,10 +164,10 @@ def build_command(
         ),
     )
     b.Connect(status.get_output_port(), safety.GetInputPort("lcmt_iiwa_status"))
-    a.state = safety.GetOutputPort("measured_state")
+    a.use_state(safety.GetOutputPort("measured_state"))
     a.add_task()
     plan = a.method_spec
-    a.controller_plant = make_controller_plant(a.model)
+    a.add_controller_plant()
     if plan.perceives:
         gate = _add_reaction_link(a, lcm, plan)
         target = gate.GetOutputPort("pose_target")
@@ -228,13 +219,14 @@ def _add_reaction_link(a: DiagramAssembly, lcm, plan):
     b.Connect(a.task.get_output_port(), gate.GetInputPort("task_pose"))
     for name in ("pose_target", "obstacle_found", "camera_stale", "age"):
         b.Connect(link.GetOutputPort(name), gate.GetInputPort(name))
-    a.obstacle_ports = {
+    ports = {
         "obstacle_points": link.GetOutputPort("obstacle_points"),
         "obstacle_found": gate.GetOutputPort("obstacle_found"),
     }
     if plan.tracked:
         for name in ("obstacle_remembered", "obstacle_velocity"):
-            a.obstacle_ports[name] = link.GetOutputPort(name)
+            ports[name] = link.GetOutputPort(name)
+    a.use_obstacle_ports(ports)
     a.log("reacting", gate.GetOutputPort("reacting"))
     a.log("pose_target", gate.GetOutputPort("pose_target"), d.status_period)
     a.log("obstacle_points", link.GetOutputPort("obstacle_points"), d.status_period)

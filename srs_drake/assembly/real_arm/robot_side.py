@@ -20,7 +20,6 @@ import dataclasses as dc
 
 import numpy as np
 from drake import lcmt_iiwa_command, lcmt_iiwa_status
-from pydrake.geometry import SceneGraph
 from pydrake.manipulation import (
     IiwaCommandReceiver,
     IiwaControlMode,
@@ -35,12 +34,9 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from srs_drake.assembly.diagram import BuiltDiagram, DiagramAssembly
 from srs_drake.assembly.real_arm.protocol import add_lcm, subscribe
 from srs_drake.assembly.scenario import Scenario
-from srs_drake.plant.arm_plant import make_controller_plant
-from srs_drake.systems.clearance_monitor import ClearanceMonitor
 from srs_drake.systems.depth_image_publisher import DepthImagePublisher
 from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.experiment_clock import ExperimentClock
-from srs_drake.systems.scripted_obstacle import ScriptedObstacle
 
 # What the driver sends back, every one of SimIiwaDriver's outputs IiwaStatusSender reads.
 _STATUS_FIELDS = (
@@ -79,12 +75,8 @@ def build_robot(s: Scenario, lcm, q_start=None, log_period: float = 1e-3) -> Bui
     a.add_task(clock=experiment_time)
     driver = _add_driver(a, lcm, command)
     if not spheres:
-        a.monitor = a.add(
-            "clearance_monitor",
-            ClearanceMonitor(a.scene_graph, a.plant, a.instance, a.obstacle),
-        )
-        b.Connect(a.scene_graph.get_query_output_port(), a.monitor.GetInputPort("geometry_query"))
-        a.log("clearance", a.monitor.GetOutputPort("clearance"), 0.01)
+        monitor = a.add_clearance_monitor()
+        a.log("clearance", monitor.GetOutputPort("clearance"), 0.01)
     # Sampled at the status period: the obstacle and the task are Python systems, and a
     # 1 kHz log of them would cost the loop a fifth of its time.
     for name, port in (
@@ -103,17 +95,10 @@ def _add_robot_obstacle(a: DiagramAssembly, experiment_time) -> bool:
     sphere (then it stays out of the plant's SceneGraph, see below)."""
     s = a.s
     spheres = all(o.shape == "sphere" for o in (s.obstacles or [s.obstacle]))
-    if spheres:
-        # The clearance to spheres is exact from the logs (metrics.true_clearance): the
-        # obstacle stays out of the plant's SceneGraph, whose every contact query would
-        # otherwise evaluate its pose (a Python call per plant step).
-        a.obstacle = a.add(
-            "scripted_obstacle",
-            ScriptedObstacle(SceneGraph(), s.obstacles or [s.obstacle], clock_input=True),
-        )
-        a.builder.Connect(experiment_time, a.obstacle.GetInputPort("clock"))
-    else:
-        a.add_obstacles(clock=experiment_time)
+    # The clearance to spheres is exact from the logs (metrics.true_clearance): they stay
+    # out of the plant's SceneGraph, whose every contact query would otherwise evaluate
+    # their pose (a Python call per plant step).
+    a.add_obstacles(clock=experiment_time, in_scene=not spheres)
     return spheres
 
 
@@ -129,8 +114,7 @@ def _add_driver(a: DiagramAssembly, lcm, command):
         else "position_and_torque",
         lcm_status_period=d.status_period,
     )
-    a.controller_plant = make_controller_plant(a.model)
-    driver = SimIiwaDriver.AddToBuilder(b, a.plant, a.instance, config, a.controller_plant)
+    driver = SimIiwaDriver.AddToBuilder(b, a.plant, a.instance, config, a.add_controller_plant())
     a.systems["sim_iiwa_driver"] = driver
     receiver = a.add("iiwa_command_receiver", IiwaCommandReceiver(7, mode))
     b.Connect(command.get_output_port(), receiver.GetInputPort("lcmt_iiwa_command"))

@@ -15,7 +15,7 @@ from srs_drake.plant.arm_description import ModelError
 from srs_drake.plant.arm_geometry import ArmGeometry
 from srs_drake.plant.arm_plant import add_arm_plant
 from srs_drake.plant.arm_preparation import prepare_arm
-from srs_drake.plant.arm_reader import read_srs_arm, warn_srs_offset
+from srs_drake.plant.arm_reader import read_prepared_arm
 
 
 @dataclass
@@ -40,12 +40,7 @@ def set_up_arm(s: Scenario, builder) -> ArmSetup:
     )
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
-    tip = plant.GetFrameByName(model.tip_frame_name, instance)
-    try:
-        arm = read_srs_arm(plant, instance, tip, model.srs_tolerance)
-    except ValueError as e:
-        raise ModelError("arm.model", f"{model.source}: {e}") from None
-    warn_srs_offset(arm, plant, instance, tip, model.source)
+    arm, tip = read_prepared_arm(plant, instance, model)
     q_task = np.asarray(s.arm.q_task, float)
     if not arm.within_limits(q_task):
         limits = ", ".join(f"{a:.3g}..{b:.3g}" for a, b in zip(arm.q_lower, arm.q_upper))

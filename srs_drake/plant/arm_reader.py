@@ -99,13 +99,21 @@ def load_srs_arm(
         )
     prepared = prepare_arm(description)
     plant, instance = plant_from_model_file(prepared)
+    return read_prepared_arm(plant, instance, prepared)[0]
+
+
+def read_prepared_arm(plant, instance, prepared) -> tuple[SrsArm, object]:
+    """(the SrsArm, its tip frame) of a prepared description added to plant as instance:
+    what every reader of a user's arm (a model file, a scenario's diagram) does the same
+    way, so that a model that is not S-R-S is refused in one line (ModelError naming
+    arm.model and the file) and a nearly S-R-S one warned about once."""
     tip = plant.GetFrameByName(prepared.tip_frame_name, instance)
     try:
         arm = read_srs_arm(plant, instance, tip, prepared.srs_tolerance)
     except ValueError as e:
         raise ModelError("arm.model", f"{prepared.source}: {e}") from None
     warn_srs_offset(arm, plant, instance, tip, prepared.source)
-    return arm
+    return arm, tip
 
 
 def warn_srs_offset(arm, plant, instance, tip_frame, source) -> None:

@@ -19,26 +19,11 @@ from srs_drake.core.votg import DEFAULT_TOLERANCE
 __all__ = ["LinearGroup", "OrientationGroup", "paper_algorithm1"]
 
 
-class LinearGroup:
-    """One vOTG instance on R^n (tip position, arm angle, or joints).
-
-    State: the command P, the last step V (per tick), the target and `moving`; P, V and
-    target read and write as lists (stored as arrays for the compiled step).
-    """
-
-    def __init__(self, position, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
-        self.dt = votg.check_positive("dt", dt)
-        self._P = np.array(votg.check_vector("position", position))
-        self.n = len(self._P)
-        self._target = self._P.copy()
-        self._V = np.zeros(self.n)
-        self.moving = False
-        self.set_limits(a_max, v_max)
-        self.tol = votg.check_tolerance(tol, self.a)
-
-    P = property(lambda self: self._P.tolist(), lambda self, x: _store(self._P, x))
-    V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
-    target = property(lambda self: self._target.tolist())
+class _Group:
+    """What the two groups share: their limits, and the tick around their compiled step
+    (_kernel: votg.linear_step on R^n, votg.rotation_step on SO(3)) on the command array
+    _x, the last step _V and the target, which stops once arrived. `command` is the
+    group's own name for the command (P, R)."""
 
     def set_limits(self, a_max, v_max=math.inf) -> None:
         """New limits from the next tick on; a faster motion brakes at a_max to v_max."""
@@ -46,6 +31,42 @@ class LinearGroup:
         self.v_max = votg.check_speed("v_max", v_max)
         self.a = self.a_max * self.dt * self.dt
         self.v = self.v_max * self.dt
+
+    def step(self, speed_scale: float = 1.0):
+        """One tick: (command, V, moving), V per tick (on SO(3): omega dt, rad per tick,
+        world frame). speed_scale (0, 1] scales V and v_max."""
+        if not self.moving:
+            self._V[:] = 0.0
+        else:
+            self.moving = self._kernel(
+                self._x, self._V, self._target, self.a, self.v, self.tol, speed_scale
+            )
+        return self.command, self.V, self.moving
+
+
+class LinearGroup(_Group):
+    """One vOTG instance on R^n (tip position, arm angle, or joints).
+
+    State: the command P, the last step V (per tick), the target and `moving`; P, V and
+    target read and write as lists (stored as arrays for the compiled step).
+    """
+
+    _kernel = staticmethod(votg.linear_step)
+
+    def __init__(self, position, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
+        self.dt = votg.check_positive("dt", dt)
+        self._x = np.array(votg.check_vector("position", position))
+        self.n = len(self._x)
+        self._target = self._x.copy()
+        self._V = np.zeros(self.n)
+        self.moving = False
+        self.set_limits(a_max, v_max)
+        self.tol = votg.check_tolerance(tol, self.a)
+
+    P = property(lambda self: self._x.tolist(), lambda self, x: _store(self._x, x))
+    command = P
+    V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
+    target = property(lambda self: self._target.tolist())
 
     def set_target(self, target) -> bool:
         """Stores a target; returns True (and sets moving) only if it changed."""
@@ -56,40 +77,32 @@ class LinearGroup:
         self.moving = True
         return True
 
-    def step(self, speed_scale: float = 1.0):
-        """One tick: (P, V, moving), V per tick. speed_scale (0, 1] scales V and v_max."""
-        if not self.moving:
-            self._V[:] = 0.0
-        else:
-            self.moving = votg.linear_step(
-                self._P, self._V, self._target, self.a, self.v, self.tol, speed_scale
-            )
-        return self.P, self.V, self.moving
-
     @property
     def velocity(self) -> list[float]:
         """Command velocity in unit/s."""
         return [x / self.dt for x in self.V]
 
 
-class OrientationGroup:
+class OrientationGroup(_Group):
     """One vOTG instance on SO(3): e = Log(R_target R^T) (world frame), R <- Exp(V) R.
 
     From rest the path is the geodesic (the remaining rotation keeps its axis); the stop
     lands exactly on R_target. Rotations are 9 floats, row-major.
     """
 
+    _kernel = staticmethod(votg.rotation_step)
+
     def __init__(self, R, a_max, dt=1e-3, v_max=math.inf, tol=DEFAULT_TOLERANCE):
         self.dt = votg.check_positive("dt", dt)
-        self._R = np.array(require_rotation("R", R))
-        self._target = self._R.copy()
+        self._x = np.array(require_rotation("R", R))
+        self._target = self._x.copy()
         self._V = np.zeros(3)
         self.moving = False
         self.set_limits(a_max, v_max)
         self.tol = votg.check_tolerance(tol, self.a)
 
-    set_limits = LinearGroup.set_limits
-    R = property(lambda self: tuple(self._R.tolist()), lambda self, x: _store(self._R, x))
+    R = property(lambda self: tuple(self._x.tolist()), lambda self, x: _store(self._x, x))
+    command = R
     V = property(lambda self: self._V.tolist(), lambda self, x: _store(self._V, x))
     target = property(lambda self: tuple(self._target.tolist()))
 
@@ -103,17 +116,7 @@ class OrientationGroup:
 
     def remaining(self) -> tuple[float, float, float]:
         """Rotation vector of R_target R^T (what is left to turn, world frame)."""
-        return votg.remaining_rotation(self._target, self._R)
-
-    def step(self, speed_scale: float = 1.0):
-        """One tick: (R, V, moving), V = omega dt (rad per tick, world frame)."""
-        if not self.moving:
-            self._V[:] = 0.0
-        else:
-            self.moving = votg.rotation_step(
-                self._R, self._V, self._target, self.a, self.v, self.tol, speed_scale
-            )
-        return self.R, self.V, self.moving
+        return votg.remaining_rotation(self._target, self._x)
 
     @property
     def angular_velocity(self) -> list[float]:

@@ -31,14 +31,13 @@ def record_states(names=("tip", "wrist", "elbow", "minor-risk")):
     """(the built diagram of the last run, [(q, qdot_prev, task_pose, points, found, v_o),
     ...]) from qp-vel simulations of the paper's scenarios."""
     from srs_drake.assembly.diagram import build_diagram
-    from srs_drake.assembly.scenario import Overrides, load_scenarios, resolve_scenarios_path
+    from srs_drake.assembly.scenario import Overrides, load_scenario
     from srs_drake.assembly.simulate import simulate
 
-    settings = [*TUNED_QP, f"reaction.num_points={NUM_POINTS}"]
-    scenarios = load_scenarios(resolve_scenarios_path(None), Overrides(settings))
+    settings = Overrides([*TUNED_QP, f"reaction.num_points={NUM_POINTS}"])
     states, built = [], None
     for name in names:
-        built = build_diagram(scenarios[name], method="qp-vel")
+        built = build_diagram(load_scenario(name, None, settings), method="qp-vel")
         qp = built.systems["qp_velocity_damper"].qp
         qp.solve = _recorder(qp.solve, states)  # on this instance only
         simulate(built, name, False)

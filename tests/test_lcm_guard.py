@@ -18,25 +18,15 @@ from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
-from srs_drake.plant.lcm_guard import MessageGuard, guarded_subscriber
+from srs_drake.plant.lcm_guard import STATUS_ARRAYS, MessageGuard, guarded_subscriber
 from srs_drake.plant.lcm_messages import encode_depth, iiwa_command, scope_message
 from srs_drake.systems.command_safety import STOPPED, CommandSafety, SafetyStatus
-
-_STATUS_ARRAYS = (
-    "joint_position_measured",
-    "joint_position_commanded",
-    "joint_position_ipo",
-    "joint_velocity_estimated",
-    "joint_torque_measured",
-    "joint_torque_commanded",
-    "joint_torque_external",
-)
 
 
 def _status(utime, q, joints=7):
     msg = lcmt_iiwa_status()
     msg.utime, msg.num_joints = int(utime), joints
-    for name in _STATUS_ARRAYS:
+    for name in STATUS_ARRAYS:
         setattr(msg, name, [0.0] * joints)
     msg.joint_position_measured = [float(x) for x in q[:joints]]
     return msg
@@ -67,7 +57,7 @@ def _bad_bodies(lcm_type, rng, n_random):
     nan = [math.nan, *np.zeros(6)]
     if lcm_type is lcmt_iiwa_status:
         bodies.append(_status(1, np.zeros(7), joints=6).encode())
-        for name in _STATUS_ARRAYS:
+        for name in STATUS_ARRAYS:
             msg = _status(1, np.zeros(7))
             setattr(msg, name, nan)
             bodies.append(msg.encode())

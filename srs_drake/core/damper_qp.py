@@ -36,6 +36,15 @@ SEGMENTS = ((0, 1, 2, 1), (1, 2, 4, 2), (2, 3, 6, 3))
 INF = 1e30
 
 
+def qp_budget(arm, params) -> tuple[np.ndarray, np.ndarray]:
+    """(v_max, a_max) of the QP peer: the arm's velocity limits, and its acceleration
+    limits or QpParams.acceleration when that is set (> 0)."""
+    v_max = np.asarray(arm.velocity_limits, float)
+    if params.acceleration > 0.0:
+        return v_max, np.full(7, float(params.acceleration))
+    return v_max, np.asarray(arm.acceleration_limits, float)
+
+
 class ArmAxes:
     """The joint axes of one S-R-S arm, its constants bound once: at(q) is (o (7, 3): a
     point on each joint axis, z (7, 3): each axis times sigma_i, both in the world frame;

@@ -35,7 +35,7 @@ _log = logging.getLogger("srs_drake")
 _WARNED: set[str] = set()
 
 NUM_JOINTS = 7
-_STATUS_ARRAYS = (
+STATUS_ARRAYS = (
     "joint_position_measured",
     "joint_position_commanded",
     "joint_position_ipo",
@@ -53,7 +53,7 @@ def _finite(values) -> bool:
 def _check_status(msg, size) -> str:
     if msg.num_joints != NUM_JOINTS:
         return f"has {msg.num_joints} joints, not {NUM_JOINTS}"
-    for name in _STATUS_ARRAYS:
+    for name in STATUS_ARRAYS:
         if not _finite(getattr(msg, name)):
             return f"has a non-finite {name}"
     return ""

@@ -40,7 +40,13 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.damper_qp import DaqpDamperQp, joint_box, tick_constants, tick_rows
+from srs_drake.core.damper_qp import (
+    DaqpDamperQp,
+    joint_box,
+    qp_budget,
+    tick_constants,
+    tick_rows,
+)
 from srs_drake.core.peer_settings import QpParams
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
 from srs_drake.core.srs_fk import branch_flags
@@ -78,12 +84,7 @@ class DamperQp:
         self.arm, self.p = arm, params
         self.radii = np.asarray(radii, float)
         self.k = int(num_points)
-        self.v_max = np.asarray(arm.velocity_limits, float)
-        self.a_max = (
-            np.full(7, float(params.acceleration))
-            if params.acceleration > 0.0
-            else np.asarray(arm.acceleration_limits, float)
-        )
+        self.v_max, self.a_max = qp_budget(arm, params)
         self.v_tip = (votg.position_v_max, votg.orientation_v_max)
         self._constants = tick_constants(
             arm, self.radii, self.v_max, self.a_max, params, self.v_tip, params.null_cost

@@ -14,12 +14,10 @@ from drake import lcmt_iiwa_command
 
 from srs_drake.assembly.metrics import (
     acceleration_ratios,
-    arm_metrics,
     command_failures,
-    contact_metrics,
+    ground_truth_metrics,
     joint_speed_ratio,
     read_logs,
-    true_clearance,
 )
 from srs_drake.assembly.real_arm.controller_side import build_command, build_perception
 from srs_drake.assembly.real_arm.protocol import RealArmError, dropped_messages, make_lcm
@@ -324,16 +322,11 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
 def robot_metrics(built, logs, duration) -> dict:
     """run's metrics from the robot's ground truth (the IK's failures are the
     controller's: not known here)."""
-    m = arm_metrics(built, logs)
-    clearance = true_clearance(built, logs)
-    logs["true_clearance"] = (logs["arm_state"][0], clearance[None, :])
-    out = {
+    shared, _ = ground_truth_metrics(built, logs)
+    del shared["ik_failures"]
+    return {
         "scenario": built.scenario.name,
         "method": "robot-sim",
         "duration_s": duration,
-        "min_clearance_m": float(clearance.min()),
-        **contact_metrics(built, logs, clearance),
-        "all_finite": m["finite"],
+        **shared,
     }
-    out.update({k: v for k, v in m.items() if k not in ("finite", "_deviations", "ik_failures")})
-    return out

@@ -6,6 +6,7 @@ import math
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from srs_drake.core.damper_qp import qp_budget
 from srs_drake.core.geometry import closest_point_on_segment
 from srs_drake.core.peer_settings import QpParams
 from srs_drake.core.pose import unpack_pose
@@ -33,12 +34,7 @@ class MathematicalProgramDamperQp:
         self.bodies = [by_start[i].child_body() for i in arm.position_indices]
         self.radii = radii
         self.k = int(num_points)
-        self.v_max = np.asarray(arm.velocity_limits, float)
-        self.a_max = (
-            np.full(7, float(params.acceleration))
-            if params.acceleration > 0.0
-            else np.asarray(arm.acceleration_limits, float)
-        )
+        self.v_max, self.a_max = qp_budget(arm, params)
         self.v_tip = (votg.position_v_max, votg.orientation_v_max)
         m = 3 * self.k
         self.n = 13 + m  # qdot (7), the task slack delta (6), the damper slacks sigma (m)

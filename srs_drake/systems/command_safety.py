@@ -16,6 +16,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from srs_drake.core.command_limits import limit_step
 from srs_drake.plant.lcm_guard import MessageGuard
 from srs_drake.plant.lcm_messages import iiwa_command
+from srs_drake.systems.named_state import NamedGroups
 
 _log = logging.getLogger("srs_drake")
 
@@ -51,7 +52,7 @@ class SafetyClock(NamedTuple):
     ticks: float  # ticks so far (every `every`-th publishes)
 
 
-class CommandSafety(LeafSystem):
+class CommandSafety(NamedGroups, LeafSystem):
     """Every `tick` (1 ms): takes the newest IIWA_STATUS (an LcmSubscriberSystem's Python
     message) as the measured state, and moves the joint command one step toward the
     desired position within the joint limits and the velocity and acceleration budget
@@ -161,12 +162,6 @@ class CommandSafety(LeafSystem):
     @property
     def period(self) -> float:
         return self._period
-
-    def _read(self, context, name) -> np.ndarray:
-        return context.get_discrete_state(self._groups[name]).value()
-
-    def _write(self, state, name, value) -> None:
-        state.get_mutable_discrete_state(self._groups[name]).SetFromVector(value)
 
     def _update(self, context, state):
         wall = time.perf_counter()

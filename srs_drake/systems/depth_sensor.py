@@ -13,6 +13,7 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from srs_drake.core.perception import CameraConfig, kinect_axial_sigma
 from srs_drake.systems.callback_timing import record, timed
+from srs_drake.systems.named_state import NamedGroups
 
 
 class DepthSensorStatus(NamedTuple):
@@ -63,7 +64,7 @@ class RngWords(NamedTuple):
         }
 
 
-class DepthSensor(LeafSystem):
+class DepthSensor(NamedGroups, LeafSystem):
     """Samples the rendered depth image every period (30 Hz) and holds it, with the
     Kinect v1's valid range (0.8-4.0 m; outside it, or where the renderer saw nothing, a
     pixel reads 0 = no return) and optional axial noise, pixel dropouts, dropped frames,
@@ -133,17 +134,6 @@ class DepthSensor(LeafSystem):
     @property
     def config(self) -> CameraConfig:
         return self._cfg
-
-    def _read(self, context, name) -> np.ndarray:
-        return context.get_discrete_state(self._groups[name]).value()
-
-    def _write(self, state, name, value) -> None:
-        state.get_mutable_discrete_state(self._groups[name]).SetFromVector(value)
-
-    def _mutable(self, state, name) -> np.ndarray:
-        """A writable view of a group in the update's state (an image is written in one
-        pass, with no copy on the way)."""
-        return state.get_mutable_discrete_state(self._groups[name]).get_mutable_value()
 
     @timed
     def _update(self, context, state):

@@ -11,6 +11,7 @@ from srs_drake.tools.commands.common import (
     DASK_OPTIONS,
     OVERRIDES,
     add_command,
+    describe,
     overrides,
     require_extra,
     stderr,
@@ -32,12 +33,7 @@ def _add_sweep(sub) -> None:
         sub,
         "sweep",
         help="a randomised campaign of every method on Dask (default: a local cluster)",
-        description="Runs CONFIG's campaign (a campaign YAML file, or the name of a shipped "
-        "one: campaign; --runs 20 for a quick look) on Dask distributed: a local cluster "
-        "of --workers processes, or the scheduler at --scheduler (its workers need "
-        "srs-drake installed). "
-        "Rows go to OUT/results.csv as they finish; running it again resumes, skipping "
-        "the rows already there. Then writes OUT/report.md, OUT/summary.json and the plots.",
+        description=describe(cmd_sweep),
         options=(
             (("config",), {"metavar": "CONFIG", "help": "campaign file or shipped campaign name"}),
             *DASK_OPTIONS,
@@ -79,13 +75,7 @@ def _add_oracle(sub) -> None:
         sub,
         "oracle",
         help="what each draw of a campaign allows at all: a certified trajectory per draw",
-        description="For each draw of the campaign in FOLDER (a sweep's output folder, of a "
-        "shipped campaign named like it or of --config), searches a joint trajectory within "
-        "the arm's budget that keeps clear of the obstacle, the floor and the arm itself "
-        "from one camera frame after the obstacle's first sight, certifies it by "
-        "re-simulation and bisects the extra reaction delay it tolerates. Writes "
-        "FOLDER/oracle.csv (resumable, on Dask like sweep), then the campaign's report "
-        "with every method's collisions split by it.",
+        description=describe(cmd_oracle),
         options=(
             (("folder",), {"metavar": "FOLDER", "help": "a campaign's output folder"}),
             (
@@ -124,6 +114,13 @@ def _say_counts(command: str, counts: dict, noun: str, table) -> None:
 
 
 def cmd_sweep(args) -> int:
+    """Runs CONFIG's campaign (a campaign YAML file, or the name of a shipped one:
+    campaign; --runs 20 for a quick look) on Dask distributed: a local cluster of
+    --workers processes, or the scheduler at --scheduler (its workers need srs-drake
+    installed). Rows go to OUT/results.csv as they finish; running it again resumes,
+    skipping the rows already there. Then writes OUT/report.md, OUT/summary.json and the
+    plots.
+    """
     from srs_drake.assembly.diagram import check_arm
     from srs_drake.tools.campaign import (
         CampaignError,
@@ -180,6 +177,14 @@ def cmd_tune(args) -> int:
 
 
 def cmd_oracle(args) -> int:
+    """For each draw of the campaign in FOLDER (a sweep's output folder, of a shipped
+    campaign named like it or of --config), searches a joint trajectory within the arm's
+    budget that keeps clear of the obstacle, the floor and the arm itself from one
+    camera frame after the obstacle's first sight, certifies it by re-simulation and
+    bisects the extra reaction delay it tolerates. Writes FOLDER/oracle.csv (resumable,
+    on Dask like sweep), then the campaign's report with every method's collisions split
+    by it.
+    """
     from srs_drake.tools.campaign import CampaignError, write_report
     from srs_drake.tools.campaign.oracle import folder_campaign, oracle_row, run_oracle
 

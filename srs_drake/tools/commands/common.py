@@ -24,6 +24,12 @@ DASK_OPTIONS = (
 )
 
 
+def describe(func) -> str:
+    """A command's description for --help: its handler's docstring (argparse reflows it),
+    so that what a command does is said once, where it is done."""
+    return " ".join(func.__doc__.split())
+
+
 def add_command(sub, name: str, *, options=(), func, **parser_kwargs):
     """One subcommand: its parser (help, description, epilog: as add_parser takes them),
     its options as (flags, keyword arguments) pairs, so that a shared option is one tuple

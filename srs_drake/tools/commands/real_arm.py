@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from srs_drake.tools.commands.common import OVERRIDES, SCENARIOS, add_command
+from srs_drake.tools.commands.common import OVERRIDES, SCENARIOS, add_command, describe
 
 LCM = (("--lcm",), {"metavar": "URL", "help": "the LCM URL (default: the scenario's lcm_url)"})
 DURATION = (("--duration",), {"type": float, "metavar": "S", "help": "override the duration (s)"})
@@ -28,11 +28,7 @@ def _add_robot_sim(sub, exit_codes: str) -> None:
         sub,
         "robot-sim",
         help="play the robot over LCM: the arm, Drake's simulated iiwa driver, the camera",
-        description="Simulates the robot side of a real arm in real time: the arm's plant "
-        "behind Drake's SimIiwaDriver (IIWA_STATUS out, IIWA_COMMAND in), the depth camera's "
-        "compressed images, the scripted obstacle, which starts with the first command; "
-        "--duration counts from then. Writes OUT/NAME/metrics.json and log.npz (ground "
-        "truth, like run).",
+        description=describe(_robot_sim),
         epilog=f"{exit_codes}, 3 no command arrived",
         options=(
             NAME,
@@ -60,10 +56,7 @@ def _add_control(sub, exit_codes: str) -> None:
         sub,
         "control",
         help="drive an arm over LCM (Drake's iiwa messages) with a depth camera",
-        description="The controller a user points at a real arm: IIWA_STATUS and the "
-        "camera's images in, IIWA_COMMAND out, in real time, with the scenario's method, "
-        "vOTG and IK and a safety layer (limits, per-step budget, status and camera "
-        "watchdogs). Perception runs in a process of its own. Prints its timing at the end.",
+        description=describe(_control),
         epilog=f"{exit_codes}, 3 stopped by a watchdog (no status)",
         options=(
             NAME,
@@ -85,13 +78,22 @@ def _add_control(sub, exit_codes: str) -> None:
 
 
 def _robot_sim(args) -> int:
-    """Imported when run, so that building the parser loads no real-arm code."""
+    """Simulates the robot side of a real arm in real time: the arm's plant behind Drake's
+    SimIiwaDriver (IIWA_STATUS out, IIWA_COMMAND in), the depth camera's compressed
+    images, the scripted obstacle, which starts with the first command; --duration
+    counts from then. Writes OUT/NAME/metrics.json and log.npz (ground truth, like run).
+    """
     from srs_drake.tools.real_arm import cmd_robot_sim
 
     return cmd_robot_sim(args, args.argv)
 
 
 def _control(args) -> int:
+    """The controller a user points at a real arm: IIWA_STATUS and the camera's images in,
+    IIWA_COMMAND out, in real time, with the scenario's method, vOTG and IK and a safety
+    layer (limits, per-step budget, status and camera watchdogs). Perception runs in a
+    process of its own. Prints its timing at the end.
+    """
     from srs_drake.tools.real_arm import cmd_control
 
     return cmd_control(args, args.argv)

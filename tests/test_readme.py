@@ -120,6 +120,31 @@ def paired_table() -> str:
     return _table(header, rows)
 
 
+def oracle_table() -> str:
+    """Per held-out campaign whose oracle is in: the draws avoidable within the budget,
+    by speed band, and each method's collisions on the avoidable ones."""
+    rows = []
+    for name in HELDOUT:
+        summary = _summary(name)
+        o = summary.get("oracle")
+        if o is None:
+            rows.append([name, "not computed yet", *("" for _ in LABELS)])
+            continue
+        bands = [f"{b['avoidable']} / {b['draws']}" for b in o["bands"].values()]
+        cells = [f"{bands[0]} (by speed band: {', '.join(bands[1:])})"]
+        for method in LABELS:
+            m = o["methods"].get(method)
+            avoidable = m["avoidable_draws"] if m else 0
+            cells.append(f"{m['collisions_on_avoidable']} / {avoidable}" if m else "-")
+        rows.append([name, *cells])
+    header = [
+        "campaign",
+        "draws avoidable",
+        *(f"{label} on avoidable" for label in LABELS.values()),
+    ]
+    return _table(header, rows)
+
+
 def budget_table() -> str:
     """The physical budget's peaks over every row of a method, per campaign."""
     rows = []
@@ -175,6 +200,7 @@ TABLES = {
     **{name: (lambda name=name: campaign_table(name)) for name in HELDOUT},
     "paired": paired_table,
     "budget": budget_table,
+    "oracle": oracle_table,
 }
 
 
@@ -205,7 +231,8 @@ def test_every_generated_table_is_what_its_source_says():
                     "python3 tests/test_readme.py rewrites it"
                 )
     assert found.get("headline") == "README.md", found
-    assert {*HELDOUT, "paired", "budget"} <= {k for k, v in found.items() if v == "benchmark.md"}
+    on_benchmark = {k for k, v in found.items() if v == "benchmark.md"}
+    assert {*HELDOUT, "paired", "budget", "oracle"} <= on_benchmark
     assert found.get("scenario-keys") == "cli.md", found
 
 

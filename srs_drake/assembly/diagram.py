@@ -346,10 +346,10 @@ class DiagramAssembly:
         self.reaction = self.method_spec.reaction(self)
         return self.reaction
 
-    def use_joint_command(self, source):
+    def use_joint_command(self, source, pose_command: str = "pose_command"):
         """The pose command and desired acceleration come from source (a system that
-        commands the joints itself), not from a command stream."""
-        self.command = source.GetOutputPort("pose_command")
+        commands the joints itself, or what relays its command), not a command stream."""
+        self.command = source.GetOutputPort(pose_command)
         self.desired_acceleration = source.GetOutputPort("desired_acceleration")
 
     def connect_obstacle(self, system):

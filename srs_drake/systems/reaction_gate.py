@@ -16,10 +16,13 @@ class ReactionGate(LeafSystem):
     """Passes the reaction that arrives from the perception process (its pose target and
     its obstacle points' found flags) while it is live: a message younger than `timeout`
     whose camera is not stale. Otherwise the pose target is the task pose and no
-    obstacle point is found: the arm keeps its task and does not react (a method that
-    commands the joints itself, run in the command process on the gated points, then
-    sees no obstacle and follows the task). One warning line when the link dies and one
-    when it returns (the camera's own outages are reported by the perception process).
+    obstacle point is found: the arm keeps its task and does not react. One warning line
+    when the link dies and one when it returns (the camera's own outages are reported by
+    the perception process). With hold_state (the QP peer, whose reaction is a joint
+    command: desired_state and desired_acceleration in and out) the fallback is that
+    state (the task's configuration at rest), which the command limiter approaches
+    within the budget; a live joint command is held to first order between messages
+    (q + v age).
 
     .. pydrake_system::
 
@@ -30,17 +33,22 @@ class ReactionGate(LeafSystem):
         - obstacle_found
         - camera_stale
         - age
+        - desired_state (with hold_state)
+        - desired_acceleration (with hold_state)
         output_ports:
         - pose_target
         - obstacle_found
         - reacting
+        - desired_state (with hold_state)
+        - desired_acceleration (with hold_state)
 
     reacting is 1 while the reaction is passed.
     """
 
-    def __init__(self, num_points: int, timeout: float, poll: float = 1e-3):
+    def __init__(self, num_points: int, timeout: float, poll: float = 1e-3, hold_state=None):
         super().__init__()
         self._timeout = float(timeout)
+        self._hold = None if hold_state is None else np.asarray(hold_state, float)
         self._task = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
         self._target = self.DeclareVectorInputPort("pose_target", POSE_SIZE)
         self._found = self.DeclareVectorInputPort("obstacle_found", num_points)
@@ -65,6 +73,18 @@ class ReactionGate(LeafSystem):
             lambda c, o: o.SetFromVector(c.get_discrete_state(self._flags).value()[:1]),
             deps,
         )
+        if self._hold is not None:  # a peer whose reaction is a joint command (the QP)
+            self._x_d = self.DeclareVectorInputPort("desired_state", 14)
+            self._a_d = self.DeclareVectorInputPort("desired_acceleration", 7)
+            self.DeclareVectorOutputPort(
+                "desired_state",
+                14,
+                self._calc_state,
+                deps | {self._x_d.ticket(), self._age.ticket()},
+            )
+            self.DeclareVectorOutputPort(
+                "desired_acceleration", 7, self._calc_acceleration, deps | {self._a_d.ticket()}
+            )
 
     def _update(self, context, discrete_state):
         reacting, lost = context.get_discrete_state(self._flags).value()
@@ -89,6 +109,21 @@ class ReactionGate(LeafSystem):
     def _calc_target(self, context, output):
         port = self._target if self._live(context) else self._task
         output.SetFromVector(port.Eval(context))
+
+    def _calc_state(self, context, output):
+        if not self._live(context):
+            output.SetFromVector(self._hold)
+            return
+        # A first-order hold between messages: the position moves on with the velocity
+        # the message carries, instead of in steps at the message rate.
+        x = np.array(self._x_d.Eval(context))
+        age = min(float(self._age.Eval(context)[0]), self._timeout)
+        x[:7] += x[7:] * max(age, 0.0)
+        output.SetFromVector(x)
+
+    def _calc_acceleration(self, context, output):
+        live = self._live(context)
+        output.SetFromVector(self._a_d.Eval(context) if live else np.zeros(7))
 
     def _calc_found(self, context, output):
         live = self._live(context)

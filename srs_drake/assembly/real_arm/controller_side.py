@@ -3,18 +3,16 @@ a real robot): the command process's diagram and the perception process's.
 
   command     CommandSafety (IIWA_STATUS in, the limited IIWA_COMMAND out, the status
               watchdog), the task, and the method's 1 kHz part: the CommandStream (vOTG +
-              IK) following ReactionGate's pose target, or, for a method that commands
-              the joints itself (the QP peer), its system on ReactionGate's obstacle
-              points, solved at its own period in this loop (a compiled tick of about
-              0.1 ms), so its command is never older than one period; optionally the
+              IK) following ReactionGate's pose target, or the QP peer's joint command
+              (solved in the perception process, beside the camera); optionally the
               impedance law's torque (less gravity, which the driver compensates) as the
               feed-forward. It publishes its pose command.
   perception  DepthImageReceiver (the camera watchdog), the front end (extractor, and
-              the tracker where the method uses it) and the RVG, on the status' arm
-              state and the command process's pose command; it publishes the reaction
-              (pose target, obstacle points, their velocities) for ReactionGate. A
-              process of its own so that the command loop never waits for an image (the
-              paper's split).
+              the tracker where the method uses it) and the RVG (or the QP peer), on the
+              status' arm state and the command process's pose command; it publishes
+              the reaction (pose target, obstacle points, the QP's joint command) for
+              ReactionGate. A process of its own so that the command loop never waits
+              for an image (the paper's split).
 The perception process's extractor and tracker look for a new frame every FRAME_POLL and
 process each once, as it arrives.
 """
@@ -106,10 +104,15 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     a.use_pose_command(link.GetOutputPort("pose_command"))
     k = s.reaction.num_points
     plan = a.method_spec
-    fields = reaction_fields(k)
+    fields = reaction_fields(k, plan.joint_command)
     sender = a.add("reaction_sender", VectorMessageSender(fields))
     ports = dict(a.obstacle_ports)
-    if plan.reacts:
+    if plan.joint_command:  # here, beside the camera, not in the 1 kHz loop
+        qp = a.add_reaction()
+        for name in ("desired_state", "desired_acceleration"):
+            ports[name] = qp.GetOutputPort(name)
+        ports["pose_target"] = a.task.get_output_port()
+    elif plan.reacts:
         rvg = a.add_reaction()
         ports["pose_target"] = rvg.GetOutputPort("pose_target")
         a.log("reaction", rvg.GetOutputPort("reaction"))
@@ -173,10 +176,9 @@ def build_command(
         target = gate.GetOutputPort("pose_target")
     else:
         target = a.task.get_output_port()
-    if plan.joint_command:  # on the gated points, at its own period, in this loop
-        source = a.add_reaction()
-        a.use_joint_command(source)
-        a.log("qp_status", source.GetOutputPort("status"), d.status_period)
+    if plan.joint_command:  # solved in the perception process; its command comes here
+        source = gate
+        a.use_joint_command(gate, pose_command="pose_target")
     else:
         a.add_stream()
         b.Connect(target, a.stream.GetInputPort("pose_target"))
@@ -206,7 +208,7 @@ def _add_reaction_link(a: DiagramAssembly, lcm, plan):
     gate."""
     s, b, d = a.s, a.builder, a.s.driver
     k = s.reaction.num_points
-    fields = reaction_fields(k)
+    fields = reaction_fields(k, plan.joint_command)
     size = sum(fields.values())
     initial = np.zeros(size)
     initial[:POSE_SIZE] = pack_pose(*a.task.pose(0.0))
@@ -214,10 +216,14 @@ def _add_reaction_link(a: DiagramAssembly, lcm, plan):
     poll = min(REACTION_PERIOD, d.status_period)
     link = a.add("reaction_link", VectorMessageReceiver(fields, initial, poll))
     b.Connect(sub.get_output_port(), link.GetInputPort("lcmt_scope"))
+    hold = np.concatenate([a.q_task, np.zeros(7)]) if plan.joint_command else None
     timeout = LINK_TIMEOUT_PERIODS * s.camera.period
-    gate = a.add("reaction_gate", ReactionGate(k, timeout, poll))
+    gate = a.add("reaction_gate", ReactionGate(k, timeout, poll, hold))
     b.Connect(a.task.get_output_port(), gate.GetInputPort("task_pose"))
-    for name in ("pose_target", "obstacle_found", "camera_stale", "age"):
+    names = ["pose_target", "obstacle_found", "camera_stale", "age"]
+    if plan.joint_command:
+        names += ["desired_state", "desired_acceleration"]
+    for name in names:
         b.Connect(link.GetOutputPort(name), gate.GetInputPort(name))
     ports = {
         "obstacle_points": link.GetOutputPort("obstacle_points"),

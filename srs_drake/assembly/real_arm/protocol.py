@@ -30,10 +30,11 @@ class RealArmError(RuntimeError):
         self.exit_code = exit_code
 
 
-def reaction_fields(k: int) -> dict[str, int]:
-    """The vector the perception process sends (k obstacle points): one layout, read by
-    both its sender and the command process's link."""
-    return {
+def reaction_fields(k: int, qp: bool = False) -> dict[str, int]:
+    """The vector the perception process sends (k obstacle points; with qp, the joint
+    command of a method that commands the joints): one layout, read by both its sender
+    and the command process's link."""
+    fields = {
         "pose_target": POSE_SIZE,
         "camera_stale": 1,
         "obstacle_points": 3 * k,
@@ -41,6 +42,9 @@ def reaction_fields(k: int) -> dict[str, int]:
         "obstacle_remembered": k,
         "obstacle_velocity": 3 * k,
     }
+    if qp:
+        fields.update(desired_state=14, desired_acceleration=7)
+    return fields
 
 
 def control_methods() -> tuple[str, ...]:

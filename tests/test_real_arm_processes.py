@@ -448,8 +448,9 @@ def test_paper_experiments_through_two_processes(tmp_path, name):
 @pytest.mark.parametrize("method", ["rvg-plus", "qp-vel"])
 def test_the_other_methods_through_two_processes(tmp_path, method):
     """rvg-plus and the QP peer (its compiled tick in the perception process) run the
-    same way, with the command loop on time and every command within the budget; rvg-plus avoids the elbow experiment's obstacle. (The QP peer's
-    clearance through the processes is reported in docs/real-arm.md, not asserted.)"""
+    same way, with the command loop on time and every command within the budget;
+    rvg-plus avoids the elbow experiment's obstacle. (The QP peer's clearance through the
+    processes is reported in docs/real-arm.md, not asserted.)"""
     pair = run_pair(tmp_path, "elbow", control=["--method", method])
     assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
     robot, timing = pair.robot_metrics(), pair.control_metrics()["timing"]

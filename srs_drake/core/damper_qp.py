@@ -45,6 +45,33 @@ def qp_budget(arm, params) -> tuple[np.ndarray, np.ndarray]:
     return v_max, np.asarray(arm.acceleration_limits, float)
 
 
+# numba's matrix products call BLAS through scipy, which the package does not need
+# otherwise: the kernels multiply their 3-vectors and 3x3 matrices by hand.
+@njit(cache=True)
+def _dot(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def _mat_vec(A, v):
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
+    return out
+
+
+@njit(cache=True)
+def _mat_mat(A, B):
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return out
+
+
 class ArmAxes:
     """The joint axes of one S-R-S arm, its constants bound once: at(q) is (o (7, 3): a
     point on each joint axis, z (7, 3): each axis times sigma_i, both in the world frame;
@@ -87,21 +114,21 @@ def _joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
         else:  # about y
             rot[0, 0], rot[0, 2], rot[2, 0], rot[2, 2], rot[1, 1] = c, s, -s, c, 1.0
             z[i] = sigma[i] * R[:, 1]
-        R = R @ rot
+        R = _mat_mat(R, rot)
         if i == 2:
             R03 = R.copy()
         elif i == 3:
             R04 = R.copy()
-    S = p_WB + R_WB @ np.array([0.0, 0.0, d_bs])
-    E = S + R03 @ np.array([a_se, 0.0, d_se])
-    W = E + R04 @ np.array([-a_ew, 0.0, d_ew])
-    T = W + R @ p_7T
+    S = p_WB + _mat_vec(R_WB, np.array([0.0, 0.0, d_bs]))
+    E = S + _mat_vec(R03, np.array([a_se, 0.0, d_se]))
+    W = E + _mat_vec(R04, np.array([-a_ew, 0.0, d_ew]))
+    T = W + _mat_vec(R, p_7T)
     o = np.empty((7, 3))
     for i in range(7):
         o[i] = S if i < 3 else (E if i == 3 else W)
     P = np.empty((4, 3))
     P[0], P[1], P[2], P[3] = S, E, W, T
-    return o, z, P, R @ R_7T
+    return o, z, P, _mat_mat(R, R_7T)
 
 
 @njit(cache=True)
@@ -138,11 +165,11 @@ def damper_rows(o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
                 SEGMENTS[seg][3],
             )
             ab = P[b] - P[a]
-            L2 = ab @ ab
-            t = 0.0 if L2 <= 0.0 else min(1.0, max(0.0, ((p - P[a]) @ ab) / L2))
+            L2 = _dot(ab, ab)
+            t = 0.0 if L2 <= 0.0 else min(1.0, max(0.0, _dot(p - P[a], ab) / L2))
             c = P[a] + t * ab
             gap = p - c
-            dist = math.sqrt(gap @ gap)
+            dist = math.sqrt(_dot(gap, gap))
             d = dist - radii[part]
             d_min = min(d_min, d)
             if d >= d_i or dist < 1e-9:
@@ -159,7 +186,7 @@ def damper_rows(o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
                 )
             bound = gain * (d - d_s) / (d_i - d_s)
             if use_velocity:
-                bound += n @ v_o[i]
+                bound += _dot(n, v_o[i])
             bounds[count] = bound
             count += 1
     return rows, bounds, count, d_min
@@ -190,7 +217,7 @@ def joint_box(q, qdot_prev, q_lower, q_upper, v_max, a_max, period, influence, s
 
 @njit(cache=True)
 def _clip_norm(v, limit):
-    norm = math.sqrt(v @ v)
+    norm = math.sqrt(_dot(v, v))
     return v * (limit / norm) if norm > limit else v
 
 
@@ -249,7 +276,7 @@ def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, 
         q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, np.ascontiguousarray(R_7T), R_WB, p_WB
     )
     J = tip_jacobian(o, z, P[3])
-    E = task_pose[3:12].reshape(3, 3) @ R_tip.T
+    E = _mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
     log = compiled_rotation_log(
         (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2], E[2, 0], E[2, 1], E[2, 2])
     )

@@ -31,18 +31,6 @@ class ReceiverStatus(NamedTuple):
     outages: float  # outages so far
 
 
-class HeldFrame(NamedTuple):
-    """The frame held and the clocks of the watchdog, a discrete state group in this
-    order."""
-
-    utime: float  # the frame's header.utime (-1: none yet)
-    arrival: float  # when it arrived (s, this clock)
-    time: float  # its capture time on this clock (s; -inf: none yet)
-    good: float  # 1 if it decoded
-    offset: float  # the smallest (arrival - utime) so far (s; inf: none yet)
-    wall_arrival: float  # the wall time (perf_counter) of the last arrival (NaN: none yet)
-
-
 class DepthImageReceiver(LeafSystem):
     """Takes the newest lcmt_image_array (from an LcmSubscriberSystem, Python messages)
     every `poll` seconds and, for each new frame (a new header.utime), decodes its depth
@@ -57,13 +45,6 @@ class DepthImageReceiver(LeafSystem):
     outage) the
     output becomes a blank frame (every pixel "no return": nothing to react to), `stale`
     is 1 and one warning line names the outage; the next frame ends it (one line).
-
-    State: two named discrete groups, "frame" (HeldFrame) and "status" (ReceiverStatus);
-    small, as it is copied at every poll. The image is not state: it is the decoding of
-    the input message whose utime the state holds, kept in a documented cache (`_memo`,
-    the last frame decoded, by utime) so that a poll and the output decode each frame
-    once. Also outside the Context: `_warned`, the kinds of bad frame already warned
-    about (one log line each; never read back into the state).
 
     .. pydrake_system::
 
@@ -85,40 +66,39 @@ class DepthImageReceiver(LeafSystem):
     ):
         super().__init__()
         self._wall = bool(wall_clock)
+        self._wall_arrival = None
         self._cfg = camera
         self._w, self._h = int(camera.width), int(camera.height)
         self._channel = channel
         self._msg = self.DeclareAbstractInputPort(
             "lcmt_image_array", AbstractValue.Make(lcmt_image_array())
         )
-        # No frame yet (utime -1); the start counts as an arrival for the watchdog.
-        frame = HeldFrame(-1.0, 0.0, -math.inf, 0.0, math.inf, math.nan)
-        self._groups = {
-            "frame": self.DeclareDiscreteState(BasicVector(list(frame))),
-            "status": self.DeclareDiscreteState(len(ReceiverStatus._fields)),
-        }
-        # The cache: (utime, decoded image) of the last frame decoded.
+        # Small discrete state only: an abstract state holding the image would be copied
+        # at every poll. The decoded image of the frame in `utime` is a memo (it can be
+        # decoded again from the input at any time).
+        self._s = self.DeclareDiscreteState(BasicVector(_initial()))
         self._memo: tuple[float, np.ndarray] | None = None
         self._warned: set[str] = set()
         self.DeclarePeriodicDiscreteUpdateEvent(poll, 0.0, self._update)
-        frame_ticket = {self.discrete_state_ticket(self._groups["frame"])}
-        status_ticket = self.discrete_state_ticket(self._groups["status"])
+        deps = {self.discrete_state_ticket(self._s)}
         self.DeclareAbstractOutputPort(
             "depth_image",
             lambda: AbstractValue.Make(ImageDepth32F(self._w, self._h)),
             self._calc_image,
-            frame_ticket | {status_ticket, self._msg.ticket()},
+            deps | {self._msg.ticket()},
         )
         self.DeclareVectorOutputPort(
-            "capture_time", 1, lambda c, o: o.SetFromVector([self._frame(c).time]), frame_ticket
+            "capture_time", 1, lambda c, o: o.SetFromVector([self._get(c)["time"]]), deps
         )
-        self.DeclareStateOutputPort("status", self._groups["status"])
+        self.DeclareVectorOutputPort(
+            "status",
+            len(ReceiverStatus._fields),
+            lambda c, o: o.SetFromVector([self._get(c)[f] for f in ReceiverStatus._fields]),
+            deps,
+        )
 
-    def _frame(self, context) -> HeldFrame:
-        return HeldFrame(*context.get_discrete_state(self._groups["frame"]).value())
-
-    def _status(self, context) -> ReceiverStatus:
-        return ReceiverStatus(*context.get_discrete_state(self._groups["status"]).value())
+    def _get(self, context) -> dict:
+        return dict(zip(_STATE, context.get_discrete_state(self._s).value()))
 
     def _decode(self, msg) -> np.ndarray:
         if self._memo is None or self._memo[0] != msg.header.utime:
@@ -126,15 +106,17 @@ class DepthImageReceiver(LeafSystem):
         return self._memo[1]
 
     def _update(self, context, discrete_state):
-        x, s = self._frame(context), self._status(context)
+        x = self._get(context)
+        old = dict(x)
         t = context.get_time()
         msg = self._msg.Eval(context)
         utime = float(msg.header.utime)
         now = time.perf_counter()
-        if math.isnan(x.wall_arrival):
-            x = x._replace(wall_arrival=now)  # the start counts as an arrival
-        if msg.num_images > 0 and utime != x.utime:
-            x = x._replace(utime=utime, arrival=t, wall_arrival=now)
+        if self._wall_arrival is None:
+            self._wall_arrival = now  # the start counts as an arrival
+        if msg.num_images > 0 and utime != x["utime"]:
+            x["utime"], x["arrival"] = utime, t
+            self._wall_arrival = now
             try:
                 self._decode(msg)
             except MessageError as e:
@@ -142,20 +124,21 @@ class DepthImageReceiver(LeafSystem):
                 if kind not in self._warned:
                     self._warned.add(kind)
                     _log.warning("camera %s: %s; frame not used", self._channel, e)
-                s = s._replace(bad_frames=s.bad_frames + 1)
-                x = x._replace(good=0.0)
+                x["bad_frames"] += 1
+                x["good"] = 0.0
             else:
-                offset = min(x.offset, t - utime * 1e-6)
-                x = x._replace(offset=offset, time=utime * 1e-6 + offset, good=1.0)
-                s = s._replace(frames=s.frames + 1)
-                if s.stale:
+                x["offset"] = min(x["offset"], t - utime * 1e-6)
+                x["time"] = utime * 1e-6 + x["offset"]
+                x["frames"] += 1
+                x["good"] = 1.0
+                if x["stale"]:
                     _log.warning(
                         "camera %s: depth frames again at t=%.3f s; reacting", self._channel, t
                     )
-                    s = s._replace(stale=0.0)
-        silent = now - x.wall_arrival if self._wall else t - x.arrival
-        if not s.stale and silent > STALE_PERIODS * self._cfg.period + 1e-9:
-            since = "since the start" if s.frames == 0 else f"for {silent:.3f} s"
+                    x["stale"] = 0.0
+        silent = now - self._wall_arrival if self._wall else t - x["arrival"]
+        if not x["stale"] and silent > STALE_PERIODS * self._cfg.period + 1e-9:
+            since = "since the start" if x["frames"] == 0 else f"for {silent:.3f} s"
             _log.warning(
                 "camera %s: no depth frame %s (%d camera periods): holding the task pose, "
                 "not reacting",
@@ -163,21 +146,33 @@ class DepthImageReceiver(LeafSystem):
                 since,
                 STALE_PERIODS,
             )
-            s = s._replace(stale=1.0, outages=s.outages + 1)
-        discrete_state.set_value(self._groups["frame"], list(x))
-        discrete_state.set_value(self._groups["status"], list(s))
+            x["stale"], x["outages"] = 1.0, x["outages"] + 1
+        if x != old:
+            discrete_state.get_mutable_vector(self._s).SetFromVector([x[k] for k in _STATE])
 
     def _calc_image(self, context, output):
-        x, s = self._frame(context), self._status(context)
+        x = self._get(context)
         data = np.asarray(output.get_mutable_value().mutable_data)[:, :, 0]
         data[:] = 0.0
-        if s.stale or not x.good:
+        if x["stale"] or not x["good"]:
             return
         msg = self._msg.Eval(context)
-        if float(msg.header.utime) == x.utime:
+        if float(msg.header.utime) == x["utime"]:
             try:
                 data[:] = self._decode(msg)
             except MessageError:
                 pass
-        elif self._memo is not None and self._memo[0] == x.utime:
+        elif self._memo is not None and self._memo[0] == x["utime"]:
             data[:] = self._memo[1]
+
+
+# The discrete state, in order: the frame held (its utime, arrival time and capture time on
+# this clock, whether it decoded), the clock offset, and ReceiverStatus' counts.
+_STATE = ("utime", "arrival", "time", "good", "offset", *ReceiverStatus._fields)
+
+
+def _initial() -> list[float]:
+    x = dict.fromkeys(_STATE, 0.0)
+    # No frame yet (utime -1); the start counts as an arrival for the watchdog.
+    x.update(utime=-1.0, time=-math.inf, offset=math.inf)
+    return [x[k] for k in _STATE]

@@ -32,10 +32,12 @@ def _cli(*args) -> list[str]:
 
 class Wire:
     """A third process's view of the wire: every good IIWA_COMMAND as it is published
-    (what a Noise publishes on the channel is not a command)."""
+    (what a Noise publishes on the channel is not a command); with status, also whether
+    an IIWA_STATUS came (`status_seen`)."""
 
-    def __init__(self, url: str):
+    def __init__(self, url: str, status: bool = False):
         self.commands: list[lcmt_iiwa_command] = []
+        self.status_seen = threading.Event()
         self._lcm = DrakeLcm(url)
         guard = MessageGuard("IIWA_COMMAND", lcmt_iiwa_command)
 
@@ -45,6 +47,8 @@ class Wire:
                 self.commands.append(msg)
 
         self._lcm.Subscribe("IIWA_COMMAND", take)
+        if status:
+            self._lcm.Subscribe("IIWA_STATUS", lambda data: self.status_seen.set())
         self._stop = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -318,8 +322,12 @@ def test_control_without_a_robot_gives_up_in_one_line(tmp_path):
 
 
 def test_control_gives_up_when_the_robot_dies_during_its_start_up(tmp_path):
+    """robot-sim killed 3 s after its start, or as soon as it reports (its first
+    IIWA_STATUS), whichever comes first: before control's first command either way, as
+    control commands only once a live status came and its loop is built. Whether control
+    heard the robot or not, it gives up with one line and sends nothing."""
     url = f"udpm://239.241.129.92:{next(_PORTS)}?ttl=0"
-    wire = Wire(url)
+    wire = Wire(url, status=True)
     robot = subprocess.Popen(
         _cli("robot-sim", "elbow", "--lcm", url, "--out", tmp_path / "robot"),
         stdout=subprocess.DEVNULL,
@@ -333,7 +341,7 @@ def test_control_gives_up_when_the_robot_dies_during_its_start_up(tmp_path):
         text=True,
     )
     try:
-        time.sleep(3.0)
+        wire.status_seen.wait(3.0)
         robot.kill()
         _, err = control.communicate(timeout=60)
     finally:

@@ -141,10 +141,12 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
 
 # ---------------------------------------------------------------------- command
 def build_command(
-    s: Scenario, method: str, lcm, q_start, move_to_task: bool = False
+    s: Scenario, method: str, lcm, q_start, move_to_task: bool = False, connect_timeout=None
 ) -> BuiltDiagram:
     """The command process's diagram (see the module docstring); q_start is the measured
-    configuration at the start (the first command)."""
+    configuration at the start (the first command); connect_timeout is CommandSafety's
+    wait for the first status from the loop's first tick (default driver.connect_timeout).
+    """
     a = DiagramAssembly(s, method, 1e-3)
     b = a.builder
     a.add_plant_model()
@@ -163,7 +165,7 @@ def build_command(
             feedforward=feedforward,
             channel=d.command_channel,
             status_channel=d.status_channel,
-            connect_timeout=d.connect_timeout,
+            connect_timeout=d.connect_timeout if connect_timeout is None else connect_timeout,
         ),
     )
     b.Connect(status.get_output_port(), safety.GetInputPort("lcmt_iiwa_status"))

@@ -35,6 +35,7 @@ from srs_drake.systems.command_safety import (
     STAGES,
     STATUS_TIMEOUT_PERIODS,
     STOPPED,
+    WAITING,
     SafetyStatus,
 )
 
@@ -55,10 +56,12 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
     if child is not None:
         child.wait_ready(listener.check)
     first = listener.fresh()
-    del listener  # its LCM closes
     q0 = np.asarray(first.joint_position_measured, float)
     lcm = make_lcm(s.lcm_url)
-    built = build_command(s, method, lcm, q0, move_to_task)
+    # The loop's own wait for its first status: the listener has just seen the robot, so
+    # none within START_SILENCE means it stopped (not driver.connect_timeout, longer than
+    # a run: the loop would end still waiting, as if it had run).
+    built = build_command(s, method, lcm, q0, move_to_task, StatusListener.START_SILENCE)
     check_start(s, built.arm, q0, move_to_task)
     safety = built.systems["command_safety"]
 
@@ -69,6 +72,10 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
 
     sim = realtime_simulator(built, stop)
     scheduling = realtime_priority()
+    # The robot may have stopped while the loop was built: it starts only on a live
+    # status (the listener raising if the robot stopped).
+    listener.fresh()
+    del listener  # its LCM closes
     sim.ResetStatistics()  # real time from now
     sim.AdvanceTo(duration)
     ctx = sim.get_context()
@@ -76,7 +83,7 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
     logs = read_logs(built, ctx)
     timing = _control_timing(built, safety, st, s.driver.status_period, scheduling)
     metrics = control_metrics(built, logs, st, timing, method, duration)
-    if st.stage == STOPPED:
+    if st.stage in (STOPPED, WAITING):  # waiting to the end: no status, nothing sent
         e = _stopped(s, st)
         e.metrics = metrics
         raise e
@@ -98,14 +105,14 @@ def _control_timing(built, safety, st: SafetyStatus, period: float, scheduling: 
 
 
 def _stopped(s: Scenario, st: SafetyStatus) -> RealArmError:
-    """The one line of a watchdog stop: no status ever (the robot stopped reporting
-    during the start-up), or the status stopping mid-run."""
+    """The one line of a watchdog stop: no status ever in the loop (the robot stopped
+    reporting during the start-up), or the status stopping mid-run."""
     d = s.driver
     if st.status_messages == 0:
         return RealArmError(
-            f"control: no {d.status_channel} on {s.lcm_url} within driver.connect_timeout "
-            f"{d.connect_timeout:g} s of the control loop's start (the robot stopped "
-            "reporting during the start-up); nothing was sent",
+            f"control: no {d.status_channel} on {s.lcm_url} within "
+            f"{StatusListener.START_SILENCE:g} s of the control loop's start (the robot "
+            "stopped reporting during the start-up); nothing was sent",
             3,
         )
     return RealArmError(

@@ -163,9 +163,14 @@ class StatusListener:
             )
 
     def fresh(self):
-        """The newest status once one is fresh (check() raising meanwhile)."""
+        """The newest status once a live one came (check() raising meanwhile): one that
+        arrived after every status waiting in the socket was handled. A status is timed
+        when it is handled, and those that waited through the start-up (its warm-up does
+        not handle them) may be from a robot that has stopped since."""
+        self.check()  # handles those waiting
+        since = time.monotonic()
         while True:
-            self.check()
-            if self.latest is not None and time.monotonic() - self.arrival < 0.1:
-                return self.latest
             self._lcm.HandleSubscriptions(5)
+            self.check()
+            if self.latest is not None and self.arrival > since:
+                return self.latest

@@ -391,6 +391,8 @@ class DiagramAssembly:
             self.log("ik_status", self.stream.GetOutputPort("ik_status"))
         if "qp_velocity_damper" in self.systems:
             self.log("qp_status", self.systems["qp_velocity_damper"].GetOutputPort("status"))
+        if "path_barrier" in self.systems:
+            self.log("barrier_status", self.systems["path_barrier"].GetOutputPort("status"))
         self.log("obstacle_center", self.obstacle.GetOutputPort("p_WO"))
         self.log("task_pose", self.task.get_output_port())
         # Sampled every 10 ms: the exact clearance at every plant step is computed from the

@@ -14,7 +14,9 @@ A method is what reacts to the perceived obstacle. Each entry says:
   speed_scale  ProximitySpeedScale between the IK's governor and the vOTG (stop-only);
   realtime   whether `srs-drake control` runs it on a real arm;
   tunes      the scenario sections its tuning may set (method_settings are checked
-             against them).
+             against them);
+  own_section  a scenario section no other method reads (left out of the fingerprint of
+             a campaign that does not run the method).
 Adding a method is one `register(Method(...))` with its reaction function, plus its
 system; tests/test_methods.py does so with a toy method in the test alone.
 """
@@ -44,6 +46,10 @@ class Method:
     # and which of rvg_plus's fixes it switches on ("all", one fix's name, or None).
     rvg_changes: tuple[tuple[str, object], ...] = ()
     fixes: str | None = None
+    # A scenario section only this method reads: left out of a campaign's fingerprint
+    # when the campaign does not run it, so that folders recorded before the section
+    # existed stay their campaigns.
+    own_section: str | None = None
 
     def __post_init__(self):
         if self.front_end not in FRONT_ENDS:
@@ -177,6 +183,30 @@ def _add_qp_vel(a):
     return add_qp(a, obstacle_velocity=True)
 
 
+def add_path_barrier(a):
+    """PathBarrier (srs-drake's joint-acceleration barrier with the arm-angle plan) on
+    the shared, tracked front end; it commands the joint controller itself."""
+    from srs_drake.systems.path_barrier import PathBarrier
+
+    s, b = a.s, a.builder
+    barrier = a.add(
+        "path_barrier",
+        PathBarrier(
+            a.arm,
+            a.q_task,
+            s.barrier,
+            radii=a.geometry.capsule_radii(),
+            num_points=s.reaction.num_points,
+            votg=s.votg,
+            time_step=s.arm.time_step,
+        ),
+    )
+    b.Connect(a.state, barrier.GetInputPort("arm_state"))
+    b.Connect(a.task.get_output_port(), barrier.GetInputPort("task_pose"))
+    a.connect_obstacle(barrier)
+    return barrier
+
+
 _RVG_TUNES = ("reaction", "rvg_plus")
 for _m in (
     Method(
@@ -229,6 +259,18 @@ for _m in (
         command="joint",
         reaction=_add_qp_vel,
         tunes=("qp",),
+    ),
+    Method(
+        "path-barrier",
+        "path barrier (ours)",
+        "joint accelerations within the budget from a QP whose braking-distance barrier "
+        "rows keep each link off the obstacle's predicted path, the floor and the base; "
+        "the arm angle planned by the analytic IK",
+        front_end="tracked",
+        command="joint",
+        reaction=add_path_barrier,
+        tunes=("barrier",),
+        own_section="barrier",
     ),
     Method(
         "rvg-plus",

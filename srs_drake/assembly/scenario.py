@@ -13,6 +13,7 @@ from pathlib import Path
 
 from srs_drake.assembly.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.assembly.methods import method_names
+from srs_drake.core.barrier_qp import BarrierParams
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.obstacle_path import ObstacleSpec
@@ -74,6 +75,8 @@ class Scenario:
     stop_only: StopOnlyConfig = dc.field(default_factory=StopOnlyConfig)
     # The QP peer (methods qp, qp-vel).
     qp: QpParams = dc.field(default_factory=QpParams)
+    # srs-drake's path barrier (method path-barrier).
+    barrier: BarrierParams = dc.field(default_factory=BarrierParams)
     # The RVG's fixes beyond the paper (methods rvg-plus, rvg-plus-event, rvg+<fix>).
     rvg_plus: RvgPlusParams = dc.field(default_factory=RvgPlusParams)
     # The perception front end every method but the paper's rvg shares (and the numbers
@@ -109,6 +112,7 @@ _SECTIONS = (
     "extractor",
     "stop_only",
     "qp",
+    "barrier",
     "rvg_plus",
     "front_end",
     "driver",

@@ -8,7 +8,7 @@ import time
 import traceback
 from pathlib import Path
 
-from srs_drake.assembly.methods import method_names
+from srs_drake.assembly.methods import get_method, method_names
 from srs_drake.assembly.scenario import (
     Overrides,
     Scenario,
@@ -51,13 +51,18 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
 
 
 def fingerprint(config: CampaignConfig) -> dict:
-    """What the rows depend on: the whole config but the number of runs and the keys only
-    a real arm reads (the LCM bus, the driver, the camera's channel), and the sampler's
-    version (a folder of rows drawn by another sampler is refused)."""
+    """What the rows depend on: the whole config but the number of runs, the keys only
+    a real arm reads (the LCM bus, the driver, the camera's channel) and the sections of
+    methods the campaign does not run (Method.own_section), and the sampler's version (a
+    folder of rows drawn by another sampler is refused)."""
     d = dc.asdict(config)
     d.pop("runs")
     for key in ("source", "name", "lcm_url", "driver"):
         d["scenario"].pop(key, None)
+    for name in method_names():  # a method's own section, where it does not run
+        own = get_method(name).own_section
+        if own and name not in config.methods:
+            d["scenario"].pop(own, None)
     d["scenario"]["camera"].pop("channel", None)
     d["sampler_version"] = SAMPLER_VERSION
     return d

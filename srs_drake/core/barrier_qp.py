@@ -1,0 +1,519 @@
+"""The path barrier's tick: joint accelerations within the arm's budget from a dense QP
+whose barrier rows keep each arm segment off the obstacle's predicted path, the floor and
+the arm's base column, compiled and solved by DAQP with a persistent workspace.
+
+The problem of one tick (decision y = [qdd (7), delta (6), sigma (m)]):
+
+    min  1/2 lambda |qdd|^2 + 1/2 mu |qdd - qdd_null|^2 + 1/2 w |delta|^2
+         + 1/2 sum_j w_j sigma_j^2
+    s.t. J qdd + delta = a_task - Jdot v             (the tip's acceleration task)
+         g_j qdd + sigma_j >= b_j, sigma_j >= 0      (barrier row j, when active)
+         lo <= qdd <= hi                             (the acceleration, speed and joint
+                                                      limit box)
+
+with q the measured configuration and v the commanded joint velocity.
+
+Barrier rows. For an arm segment (shoulder-elbow, elbow-wrist, wrist-tip, each a capsule
+of the arm's collision radius) and another body (a perceived obstacle point's predicted
+path, the floor, the base column), d is their surface distance, n the unit normal from
+the other body's closest point to the segment's closest point c, and g = n^T J_c(q) the
+row of c's translational Jacobian along n, so that d_dot = g v and
+d_ddot = g qdd + n^T (Jdot_c v). A link closing at speed u needs u^2 / (2 a_n) to stop,
+a_n the acceleration the box can give c along n (a share `braking_share` of
+sum_i |g_i| a_max,i, the rest left to the task and the other rows). So the closing speed
+allowed at distance d is
+
+    u_max(d) = min(gamma (d - d_s), sqrt(2 a_n (d - d_s)))      (d >= d_s)
+    d_dot_min(d) = -u_max(d), and gamma (d_s - d) > 0 below d_s (move apart),
+
+linear near d_s (no chattering at the boundary), the braking parabola further out; and
+the row asks the closing speed to return above it at rate kappa:
+g qdd >= kappa (d_dot_min(d) - d_dot) - n^T (Jdot_c v). A row exists while d is below
+the influence distance d_i.
+
+The obstacle's predicted path. A perceived point p with tracked velocity u (bounded by
+`obstacle_speed_max`) sweeps the segment from p (where it was last seen) to
+p + u (latency + horizon) over the perception latency and the horizon. Its distance to an
+arm segment is the distance between two segments, so the normal is perpendicular to the
+path where the path passes the link: a link in the way is pushed out of the path, not
+along it (receding along the path cannot outrun an obstacle that is faster than the
+link). The path moves with the point: d_dot = g v - n^T u (n is across the path where
+the closest point is inside it, so only its ends' motion counts); as the obstacle stops
+its path shrinks to the point. The obstacle reaches a path point at parameter t only
+after tau = t (latency + horizon) - latency: the link has that long to get clear, so the
+row counts the distance as d + escape_speed tau (the part of a path that crosses the arm
+far ahead of the obstacle, often never reached since obstacles stop, does not spend the
+budget before the near part). No row asks for more than the box can give along n
+(sum_i |g_i| a_max,i): an impossible row would take the budget from those that can hold.
+
+The floor (z = floor_height + floor_margin) and the base column (from the base to the
+shoulder) are the known world: rows for the elbow, wrist and tip against the floor, and
+for the forearm and hand segments against the base column, with a larger slack weight
+than the obstacle rows (the obstacle's rows yield first when not all can hold).
+
+Jdot v terms by a central second difference of the material points (and of J v for the
+tip) along v: exact to O(eps^2), three kinematics calls instead of a derivative.
+
+The box: |qdd| <= a_max; the speed after one period within v_max; and each joint's
+braking distance to its limits (less joint_margin): the speed allowed toward a limit at
+distance r is sqrt(2 braking_share a_max r).
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from srs_drake.core.checks import Parameters
+from srs_drake.core.damper_qp import INF, SEGMENTS, _dot, _joint_axes, _mat_mat, tip_jacobian
+from srs_drake.core.so3 import compiled_rotation_log
+
+
+@dataclass
+class BarrierParams(Parameters):
+    """The path barrier's settings (the scenario's `barrier` keys; method path-barrier)."""
+
+    period: float = 0.002  # s: a QP every 2 ms (500 Hz)
+    plan_period: float = 0.02  # s: the arm angle re-planned every 20 ms
+    influence_distance: float = 0.5  # d_i (m): a row exists below it
+    safety_distance: float = 0.09  # d_s (m): the boundary (a seen point's body beyond it)
+    approach_gain: float = 4.0  # gamma (1/s): closing speed allowed per metre near d_s
+    braking_share: float = 0.5  # the share of the box's acceleration a row may count on
+    recovery_gain: float = 50.0  # kappa (1/s): how fast a row restores its speed bound
+    horizon: float = 0.4  # s: how far ahead a point's path is predicted
+    latency: float = 0.06  # s: perception latency added to the horizon
+    obstacle_speed_max: float = 3.0  # m/s: the tracked speed is bounded by it
+    # m/s: a path point the obstacle reaches only after tau counts escape_speed x tau
+    # farther (the link has that long to get clear).
+    escape_speed: float = 0.0
+    task_gain: float = 4.0  # 1/s: tip velocity wanted = gain x pose error (saturated)
+    task_damping: float = 20.0  # 1/s: tip acceleration = damping x velocity error
+    null_gain: float = 2.0  # 1/s: joint velocity toward the planned configuration
+    null_damping: float = 10.0  # 1/s
+    velocity_cost: float = 0.01  # lambda (on |qdd|^2)
+    null_cost: float = 0.05  # mu
+    task_cost: float = 100.0  # w: the tip's task slack
+    slack_cost: float = 1e4  # the obstacle rows' slack
+    world_slack_cost: float = 1e6  # the floor and base rows' slack
+    floor_height: float = 0.0  # m: the floor's top (the scene's floor is at z = 0)
+    floor_margin: float = 0.02  # m: kept above it beyond the capsule radius
+    joint_margin: float = 0.05  # rad: kept from each joint limit
+    # The arm-angle plan: candidates every 2 pi / psi_candidates around the current arm
+    # angle, each scored by its elbow's clearance of the predicted paths (capped at
+    # clear_enough) less psi_cost per radian from the task's arm angle and
+    # psi_change_cost per radian from the last plan.
+    psi_candidates: int = 36
+    clear_enough: float = 0.15  # m
+    psi_cost: float = 0.03  # m per rad from the task's arm angle
+    psi_change_cost: float = 0.08  # m per rad from the last plan
+    psi_hysteresis: float = 0.05  # m: a new plan must score this much better
+    # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
+    # method obeys).
+    acceleration: float = 0.0
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+        positive = (
+            "period",
+            "plan_period",
+            "influence_distance",
+            "approach_gain",
+            "recovery_gain",
+            "obstacle_speed_max",
+            "horizon",
+            "task_gain",
+            "task_damping",
+            "null_damping",
+            "task_cost",
+            "slack_cost",
+            "world_slack_cost",
+            "clear_enough",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            self.require(math.isfinite(value) and value > 0.0, name, "must be > 0")
+        for name in (
+            "safety_distance",
+            "latency",
+            "null_gain",
+            "velocity_cost",
+            "null_cost",
+            "floor_margin",
+            "joint_margin",
+            "escape_speed",
+            "psi_cost",
+            "psi_change_cost",
+            "psi_hysteresis",
+            "acceleration",
+        ):
+            value = getattr(self, name)
+            self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")
+        self.require(math.isfinite(self.floor_height), "floor_height", "must be finite")
+        self.require(0.0 < self.braking_share <= 1.0, "braking_share", "must be in (0, 1]")
+        self.require(
+            self.safety_distance < self.influence_distance,
+            "safety_distance",
+            "must be below influence_distance",
+        )
+        self.require(self.psi_candidates >= 2, "psi_candidates", "must be >= 2")
+
+
+# Barrier rows after the 3 k obstacle rows: elbow, wrist and tip against the floor, then
+# the forearm and the hand against the base column.
+WORLD_ROWS = 5
+# The finite-difference step (s) of the Jdot v terms.
+_EPS = 1e-3
+
+
+@njit(cache=True)
+def _clamp01(x):
+    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+@njit(cache=True)
+def segment_closest(p1, q1, p2, q2):
+    """The closest points of segments [p1, q1] and [p2, q2] as parameters (s, t):
+    c1 = p1 + s (q1 - p1), c2 = p2 + t (q2 - p2); degenerate segments are points."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    tiny = 1e-14
+    if a <= tiny and e <= tiny:
+        return 0.0, 0.0
+    if a <= tiny:
+        return 0.0, _clamp01(f / e)
+    c = _dot(d1, r)
+    if e <= tiny:
+        return _clamp01(-c / a), 0.0
+    b = _dot(d1, d2)
+    denom = a * e - b * b
+    s = _clamp01((b * f - c * e) / denom) if denom > tiny * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, _clamp01(-c / a)
+    elif t > 1.0:
+        t, s = 1.0, _clamp01((b - c) / a)
+    return s, t
+
+
+@njit(cache=True)
+def segment_distance(p1, q1, p2, q2):
+    """The distance between two segments."""
+    s, t = segment_closest(p1, q1, p2, q2)
+    g = p1 + s * (q1 - p1) - (p2 + t * (q2 - p2))
+    return math.sqrt(_dot(g, g))
+
+
+@njit(cache=True)
+def _row(o, z, joint, c, n):
+    """n^T J_c for the material point c of the link after `joint`: (7,)."""
+    g = np.zeros(7)
+    for j in range(joint + 1):
+        r = c - o[j]
+        zj = z[j]
+        g[j] = (
+            n[0] * (zj[1] * r[2] - zj[2] * r[1])
+            + n[1] * (zj[2] * r[0] - zj[0] * r[2])
+            + n[2] * (zj[0] * r[1] - zj[1] * r[0])
+        )
+    return g
+
+
+@njit(cache=True)
+def _allowed_rate(d, d_s, gamma, a_n):
+    """d_dot_min(d): the least d_dot the barrier allows at distance d (module docstring)."""
+    if d < d_s:
+        return gamma * (d_s - d)
+    room = d - d_s
+    return -min(gamma * room, math.sqrt(2.0 * a_n * room))
+
+
+@njit(cache=True)
+def obstacle_paths(points, found, v_o, speed_max, reach):
+    """Each perceived point's predicted path (k, 2, 3): from the point to the point moved
+    by its velocity (bounded by speed_max) for `reach` seconds; found points only."""
+    k = points.shape[0]
+    paths = np.zeros((k, 2, 3))
+    for i in range(k):
+        if not found[i]:
+            continue
+        u = v_o[i]
+        speed = math.sqrt(_dot(u, u))
+        if speed > speed_max:
+            u = u * (speed_max / speed)
+        paths[i, 0] = points[i]
+        paths[i, 1] = points[i] + reach * u
+    return paths
+
+
+@njit(cache=True)
+def elbow_clearance(P, radii, paths, found, floor_z):
+    """The least surface distance of the upper arm and the forearm's half at the elbow
+    (points P: S, E, W, T; the parts the arm angle moves) to the predicted paths, and
+    the elbow's height above floor_z (both m)."""
+    best = np.inf
+    mid = 0.5 * (P[1] + P[2])  # the forearm's half at the wrist moves little with psi
+    for i in range(paths.shape[0]):
+        if not found[i]:
+            continue
+        d = segment_distance(P[0], P[1], paths[i, 0], paths[i, 1]) - radii[1]
+        best = min(best, d, segment_distance(P[1], mid, paths[i, 0], paths[i, 1]) - radii[2])
+    return best, P[1, 2] - max(radii[1], radii[2]) - floor_z
+
+
+def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
+    """The constants of barrier_tick as one float array: the S-R-S chain (as
+    damper_qp.tick_constants), the capsule radii (4), q_lower, q_upper, v_max, a_max, then
+    BarrierParams' numbers in the order barrier_tick reads them."""
+    return np.concatenate(
+        [
+            np.asarray(arm.sigma, float),
+            [arm.d_bs, arm.a_se, arm.d_se, arm.a_ew, arm.d_ew],
+            np.asarray(arm.p_7T, float),
+            np.asarray(arm.R_7T, float).ravel(),
+            np.asarray(arm.R_WB, float).ravel(),
+            np.asarray(arm.p_WB, float),
+            np.asarray(radii, float),
+            np.asarray(arm.q_lower, float),
+            np.asarray(arm.q_upper, float),
+            np.asarray(v_max, float),
+            np.asarray(a_max, float),
+            [
+                p.influence_distance,
+                p.safety_distance,
+                p.approach_gain,
+                p.braking_share,
+                p.recovery_gain,
+                p.latency + p.horizon,
+                p.obstacle_speed_max,
+                p.task_gain,
+                p.task_damping,
+                v_tip[0],
+                v_tip[1],
+                p.null_gain,
+                p.null_damping,
+                p.null_cost,
+                p.period,
+                p.floor_height + p.floor_margin,
+                p.joint_margin,
+                p.latency,
+                p.escape_speed,
+            ],
+        ]
+    ).astype(float)
+
+
+@njit(cache=True)
+def _chain(q, c):
+    return _joint_axes(
+        q,
+        c[0:7],
+        c[7],
+        c[8],
+        c[9],
+        c[10],
+        c[11],
+        c[12:15],
+        np.ascontiguousarray(c[15:24]).reshape(3, 3),
+        np.ascontiguousarray(c[24:33]).reshape(3, 3),
+        c[33:36],
+    )
+
+
+@njit(cache=True)
+def _clip_norm(x, limit):
+    norm = math.sqrt(_dot(x, x))
+    return x * (limit / norm) if norm > limit else x
+
+
+@njit(cache=True)
+def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
+    """Everything of one tick but the solve, written into DAQP's arrays (DaqpBarrierQp's
+    problem): the tip's task, the null-space reference, the barrier rows and the qdd box.
+    c from barrier_constants. Returns (count of active rows, the least obstacle path
+    distance, the least world distance)."""
+    radii, q_lower, q_upper = c[36:40], c[40:47], c[47:54]
+    v_max, a_max = c[54:61], c[61:68]
+    d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
+    task_gain, task_damping, v_p, v_r = c[75], c[76], c[77], c[78]
+    null_gain, null_damping, mu, period, floor_z, joint_margin = c[79:85]
+    latency, escape_speed = c[85], c[86]
+    o, z, P, R_tip = _chain(q, c)
+    o_p, z_p, P_p, _ = _chain(q + _EPS * v, c)
+    o_m, z_m, P_m, _ = _chain(q - _EPS * v, c)
+    J = tip_jacobian(o, z, P[3])
+    J_p = tip_jacobian(o_p, z_p, P_p[3])
+    J_m = tip_jacobian(o_m, z_m, P_m[3])
+    # Jdot v: the angular part from J v's central difference, the linear part the tip's
+    # second difference (both along v).
+    bias = np.empty(6)
+    for r in range(3):
+        s_p, s_m = 0.0, 0.0
+        for i in range(7):
+            s_p += J_p[r, i] * v[i]
+            s_m += J_m[r, i] * v[i]
+        bias[r] = (s_p - s_m) / (2.0 * _EPS)
+        bias[3 + r] = (P_p[3, r] - 2.0 * P[3, r] + P_m[3, r]) / (_EPS * _EPS)
+    tip_velocity = np.zeros(6)
+    for r in range(6):
+        for i in range(7):
+            tip_velocity[r] += J[r, i] * v[i]
+    E = _mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
+    log = compiled_rotation_log(
+        (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2], E[2, 0], E[2, 1], E[2, 2])
+    )
+    v_des = np.empty(6)
+    v_des[:3] = _clip_norm(task_gain * np.array([log[0], log[1], log[2]]), v_r)
+    v_des[3:] = _clip_norm(task_gain * (task_pose[0:3] - P[3]), v_p)
+    a_task = task_damping * (v_des - tip_velocity) - bias
+    v_null = np.minimum(np.maximum(null_gain * (q_ref - q), -v_max), v_max)
+    qdd_null = null_damping * (v_null - v)
+
+    # The box: acceleration, speed after one period, braking distance to each limit.
+    lo, hi = np.empty(7), np.empty(7)
+    for i in range(7):
+        lo_i = max(-a_max[i], (-v_max[i] - v[i]) / period)
+        hi_i = min(a_max[i], (v_max[i] - v[i]) / period)
+        brake = 2.0 * share * a_max[i]
+        room = q_upper[i] - joint_margin - q[i]
+        allowed = math.sqrt(brake * room) if room > 0.0 else gamma * room
+        hi_i = min(hi_i, kappa * (allowed - v[i]))
+        room = q[i] - q_lower[i] - joint_margin
+        allowed = -math.sqrt(brake * room) if room > 0.0 else -gamma * room
+        lo_i = max(lo_i, kappa * (allowed - v[i]))
+        hi_i = min(max(hi_i, -a_max[i]), a_max[i])
+        lo_i = min(max(lo_i, -a_max[i]), hi_i)
+        lo[i], hi[i] = lo_i, hi_i
+
+    k = points.shape[0]
+    m = 3 * k + WORLD_ROWS
+    n = f.shape[0]
+    f[:7] = -mu * qdd_null
+    A[:6, :7] = J
+    bu[:7], bl[:7] = hi, lo
+    bu[n : n + 6] = a_task
+    bl[n : n + 6] = a_task
+    A[6:, :7] = 0.0
+    bl[n + 6 :] = -INF
+    bu[n + 6 :] = INF
+    paths = obstacle_paths(points, found, v_o, speed_max, reach)
+    count, d_obstacle, d_world = 0, np.inf, np.inf
+    base = c[33:36]
+    up = np.array([0.0, 0.0, 1.0])
+    for row in range(m):
+        floor_row = 3 * k <= row < 3 * k + 3
+        if row < 3 * k:  # point i's path against segment seg
+            i, seg = row // 3, row % 3
+            if not found[i]:
+                continue
+            s, t = segment_closest(
+                P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], paths[i, 0], paths[i, 1]
+            )
+            other = paths[i, 0] + t * (paths[i, 1] - paths[i, 0])
+            radius = radii[SEGMENTS[seg][3]]
+        elif floor_row:  # the elbow, the wrist, the tip: each the start of a segment
+            seg = row - 3 * k + 1 if row - 3 * k < 2 else 2
+            s = 0.0 if row - 3 * k < 2 else 1.0
+            part = SEGMENTS[seg][3]
+            radius = max(radii[part], radii[part - 1]) if s == 0.0 else radii[part]
+        else:  # the forearm, the hand against the base column (base to shoulder)
+            seg = row - 3 * k - 2
+            s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], base, P[0])
+            other = base + t * (P[0] - base)
+            radius = radii[SEGMENTS[seg][3]] + radii[0]
+        a_idx, b_idx, joint = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][2]
+        if floor_row and row == 3 * k:
+            joint = 2  # the elbow point moves with the shoulder's joints only
+        point = P[a_idx] + s * (P[b_idx] - P[a_idx])
+        if floor_row:
+            nrm, d = up, point[2] - floor_z - radius
+        else:
+            gap = point - other
+            dist = math.sqrt(_dot(gap, gap))
+            if dist < 1e-9:
+                continue  # on the other body's axis: no normal
+            nrm, d = gap / dist, dist - radius
+        if row < 3 * k:
+            d_obstacle = min(d_obstacle, d)
+            # The obstacle reaches this point of its path only after tau: the link has
+            # that long to get clear, worth escape_speed x tau of distance now.
+            tau = max(0.0, t * reach - latency)
+            d = d + escape_speed * tau
+        else:
+            d_world = min(d_world, d)
+        if d >= d_i:
+            continue
+        g = _row(o, z, joint, point, nrm)
+        point_p = P_p[a_idx] + s * (P_p[b_idx] - P_p[a_idx])
+        point_m = P_m[a_idx] + s * (P_m[b_idx] - P_m[a_idx])
+        accel = (point_p - 2.0 * point + point_m) / (_EPS * _EPS)
+        a_n, rate = 0.0, 0.0
+        for j in range(7):
+            a_n += abs(g[j]) * a_max[j]
+            rate += g[j] * v[j]
+        if row < 3 * k:  # the path's end moves with the point (interior: n is across it)
+            rate -= _dot(nrm, (paths[i, 1] - paths[i, 0]) / reach)
+        bound = kappa * (_allowed_rate(d, d_s, gamma, share * a_n) - rate) - _dot(nrm, accel)
+        # Never ask more than the box can give along n: an impossible row would spend the
+        # budget on itself, not on the rows that can still hold.
+        bound = min(bound, a_n - _dot(nrm, accel))
+        A[6 + row, :7] = g
+        bl[n + 6 + row] = bound
+        count += 1
+    return count, d_obstacle, d_world
+
+
+class DaqpBarrierQp:
+    """The barrier QP (module docstring) over y = [qdd (7), delta (6), sigma (m)] in one
+    persistent DAQP workspace, m = 3 k + WORLD_ROWS, one slot per possible row (an
+    inactive row unbounded): row j is g_j qdd + sigma_j >= b_j. The Hessian is diagonal
+    and constant (factored once): the obstacle rows' slack weighs `slack_cost`, the
+    world rows' `world_slack_cost` (larger: the floor and the base hold first)."""
+
+    EQUALITY = 5  # DAQP's sense: active and immutable
+
+    def __init__(
+        self, num_points, velocity_cost, null_cost, task_cost, slack_cost, world_slack_cost
+    ):
+        import daqp
+
+        k = int(num_points)
+        self.m = 3 * k + WORLD_ROWS
+        self.n = 13 + self.m
+        self._H = np.diag(
+            np.r_[
+                np.full(7, float(velocity_cost + null_cost)),
+                np.full(6, float(task_cost)),
+                np.full(3 * k, float(slack_cost)),
+                np.full(WORLD_ROWS, float(world_slack_cost)),
+            ]
+        )
+        self._f = np.zeros(self.n)
+        rows = 6 + self.m
+        self._A = np.zeros((rows, self.n))
+        self._A[:6, 7:13] = np.eye(6)
+        self._A[6:, 13:] = np.eye(self.m)
+        self._upper = np.full(self.n + rows, INF)
+        self._lower = np.full(self.n + rows, -INF)
+        self._lower[13 : self.n] = 0.0  # sigma >= 0
+        self._sense = np.zeros(self.n + rows, dtype=np.int32)
+        self._sense[self.n : self.n + 6] = self.EQUALITY
+        self._model = daqp.Model()
+        self._ready = False
+
+    @property
+    def problem(self) -> tuple:
+        """The arrays barrier_tick fills: (f, A, upper, lower)."""
+        return self._f, self._A, self._upper, self._lower
+
+    def solve(self):
+        """Solves the problem as barrier_tick left it: (qdd, sigma, ok)."""
+        if not self._ready:
+            self._model.setup(self._H, self._f, self._A, self._upper, self._lower, self._sense)
+            self._ready = True
+        else:
+            self._model.update(f=self._f, A=self._A, bupper=self._upper, blower=self._lower)
+        y, _, exitflag, _ = self._model.solve()
+        y = np.asarray(y, float)
+        ok = exitflag > 0 and math.isfinite(float(y @ y))
+        return y[:7], y[13:], ok

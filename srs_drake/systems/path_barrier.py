@@ -1,0 +1,307 @@
+"""PathBarrier: srs-drake's controller at the physical limit (method path-barrier).
+
+Two rates, one system:
+- the arm-angle plan, every `plan_period`: the analytic IK gives, for the task's tip pose,
+  one configuration per arm angle psi; candidates are walked outward from the current
+  arm angle in both directions (a direction ends where the elbow's clearance of the
+  obstacle's predicted paths would fall below what it is now, or below the safety
+  distance, so the plan never asks the elbow to swing through the obstacle), each scored
+  by that clearance (capped at clear_enough) less psi_cost per radian from the task's arm
+  angle and psi_change_cost per radian from the last plan; the best is the planned
+  configuration q_ref (the last plan kept unless another scores psi_hysteresis better).
+  The elbow swings, the tip keeps its pose;
+- the barrier filter, every `period`: joint accelerations within the arm's acceleration,
+  speed and joint-limit budget from the QP of core.barrier_qp (the tip's pose task, a pull
+  toward q_ref, and braking-distance barrier rows against each obstacle point's predicted
+  path, the floor and the base column), integrated every plant step into the impedance
+  controller's desired state and acceleration. If the solver fails, the command brakes
+  within the budget (counted).
+
+The obstacle comes from the shared front end's tracker: its points, their use flags and
+velocities. Nothing but the tip's task, the arm's limits and the known world (the floor
+at floor_height, the arm's own base) is assumed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from srs_drake.core.barrier_qp import (
+    BarrierParams,
+    DaqpBarrierQp,
+    barrier_constants,
+    barrier_tick,
+    elbow_clearance,
+    obstacle_paths,
+)
+from srs_drake.core.damper_qp import ArmAxes, qp_budget
+from srs_drake.core.ik_common import IkError
+from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
+from srs_drake.core.srs_fk import branch_flags
+from srs_drake.systems.callback_timing import timed
+
+
+class BarrierStatus(NamedTuple):
+    """The fields of PathBarrier's status port, in port order."""
+
+    solves: float
+    infeasible: float  # solves that failed: the command braked
+    rows: float  # active barrier rows in the last solve
+    min_distance: float  # least distance to a predicted obstacle path (m; inf: none)
+    min_world: float  # least distance to the floor or the base column (m)
+    relaxed: float  # solves in which a barrier row had to yield (its slack > 0)
+    psi_plan: float  # the planned arm angle (rad)
+
+
+def _wrap(x: float) -> float:
+    return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class ArmAnglePlan:
+    """The arm-angle plan (module docstring): plan(q, task_pose, points, found, v_o,
+    psi_last) -> (psi, q_ref)."""
+
+    def __init__(self, arm, radii, params: BarrierParams):
+        self.arm, self.p = arm, params
+        self.radii = np.asarray(radii, float)
+        self.axes = ArmAxes(arm)
+        self._floor = params.floor_height + params.floor_margin
+        lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
+        self._lo, self._hi = lo + params.joint_margin, hi - params.joint_margin
+
+    def _candidate(self, R, p, psi, branch, q, paths, found):
+        """(clearance, q) of the task pose at arm angle psi; None if out of reach, beyond
+        the joint limits or with the elbow on the floor."""
+        try:
+            q_c = np.asarray(self.arm.ik_on_branch(R, p, psi, branch, q))
+        except (IkError, ArithmeticError):
+            return None
+        if not (np.all(np.isfinite(q_c)) and np.all(q_c >= self._lo) and np.all(q_c <= self._hi)):
+            return None
+        _, _, P, _ = self.axes.at(q_c)
+        clearance, height = elbow_clearance(P, self.radii, paths, found, self._floor)
+        if height < 0.0:
+            return None
+        return clearance, q_c
+
+    def plan(self, q, task_pose, points, found, v_o, psi_last):
+        p_task, R_task, psi_task = unpack_pose(task_pose)
+        q = np.asarray(q, float)
+        branch = branch_flags(self.arm, q)
+        found = np.asarray(found, bool)
+        if not found.any():
+            hit = self._candidate(R_task, p_task, psi_task, branch, q, np.zeros((0, 2, 3)), found)
+            return (psi_task, hit[1]) if hit else (psi_task, q)
+        P = self.p
+        paths = obstacle_paths(points, found, v_o, P.obstacle_speed_max, P.latency + P.horizon)
+        try:
+            psi_now = self.arm.arm_angle(q)
+        except ArithmeticError:
+            psi_now = psi_task
+
+        def score(psi, clearance):
+            return (
+                min(clearance, P.clear_enough)
+                - P.psi_cost * abs(_wrap(psi - psi_task))
+                - P.psi_change_cost * abs(_wrap(psi - psi_last))
+            )
+
+        here = self._candidate(R_task, p_task, psi_now, branch, q, paths, found)
+        if here is None:  # the task pose is not held at the current arm angle: the task's
+            hit = self._candidate(R_task, p_task, psi_task, branch, q, paths, found)
+            return (psi_task, hit[1]) if hit else (psi_task, q)
+        floor = min(here[0], P.safety_distance)
+        best = (score(psi_now, here[0]), psi_now, here[1])
+        kept = None
+        step = 2.0 * math.pi / P.psi_candidates
+        for direction in (1.0, -1.0):
+            for j in range(1, P.psi_candidates // 2 + 1):
+                psi = _wrap(psi_now + direction * j * step)
+                hit = self._candidate(R_task, p_task, psi, branch, q, paths, found)
+                if hit is None or hit[0] < floor:
+                    break
+                value = score(psi, hit[0])
+                if value > best[0]:
+                    best = (value, psi, hit[1])
+                if abs(_wrap(psi - psi_last)) < 0.5 * step:
+                    kept = (value, psi, hit[1])
+        if kept is not None and kept[0] > best[0] - P.psi_hysteresis:
+            best = kept
+        return best[1], best[2]
+
+
+class PathBarrier(LeafSystem):
+    """The path barrier as a system (module docstring).
+
+    .. pydrake_system::
+
+        name: PathBarrier
+        input_ports:
+        - arm_state
+        - task_pose
+        - obstacle_points
+        - obstacle_found
+        - obstacle_velocity
+        output_ports:
+        - desired_state
+        - desired_acceleration
+        - pose_command
+        - status
+
+    arm_state [q, v] (14); obstacle_points 3 k, obstacle_found k and obstacle_velocity
+    3 k (the tracker's); desired_state [q_d, v_d], desired_acceleration a_d; pose_command
+    the tip pose and arm angle of q_d (13); status the fields of BarrierStatus.
+    """
+
+    def __init__(self, arm, q0, params: BarrierParams, *, radii, num_points, votg, time_step):
+        super().__init__()
+        params.validate()
+        self._arm, self._p, self._h = arm, params, float(time_step)
+        self._k = k = int(num_points)
+        self._radii = np.asarray(radii, float)
+        self.v_max, self.a_max = qp_budget(arm, params)
+        v_tip = (votg.position_v_max, votg.orientation_v_max)
+        self._constants = barrier_constants(arm, radii, self.v_max, self.a_max, params, v_tip)
+        self._qp = DaqpBarrierQp(
+            k,
+            params.velocity_cost,
+            params.null_cost,
+            params.task_cost,
+            params.slack_cost,
+            params.world_slack_cost,
+        )
+        self._plan = ArmAnglePlan(arm, radii, params)
+        q0 = np.asarray(q0, float)
+        try:
+            psi0 = arm.arm_angle(q0)
+        except ArithmeticError:
+            psi0 = 0.0
+        status0 = [0.0, 0.0, 0.0, math.inf, math.inf, 0.0]  # BarrierStatus but psi_plan
+        self._groups = {
+            "q_d": self.DeclareDiscreteState(BasicVector(q0.copy())),
+            "v_d": self.DeclareDiscreteState(BasicVector(np.zeros(7))),
+            "a_d": self.DeclareDiscreteState(BasicVector(np.zeros(7))),
+            "qdd": self.DeclareDiscreteState(BasicVector(np.zeros(7))),
+            "q_ref": self.DeclareDiscreteState(BasicVector(q0.copy())),
+            "status": self.DeclareDiscreteState(BasicVector(status0)),
+            # Its own group: the plan and the solve may both update at one time.
+            "psi_plan": self.DeclareDiscreteState(BasicVector([psi0])),
+        }
+        self._state = self.DeclareVectorInputPort("arm_state", 14)
+        self._task = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
+        self._points = self.DeclareVectorInputPort("obstacle_points", 3 * k)
+        self._found = self.DeclareVectorInputPort("obstacle_found", k)
+        self._velocity = self.DeclareVectorInputPort("obstacle_velocity", 3 * k)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.plan_period, 0.0, self._replan)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._solve)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._integrate)
+        g = self._groups
+        self.DeclareVectorOutputPort(
+            "desired_state",
+            14,
+            self._calc_desired,
+            {self.discrete_state_ticket(g["q_d"]), self.discrete_state_ticket(g["v_d"])},
+        )
+        self.DeclareStateOutputPort("desired_acceleration", g["a_d"])
+        self.DeclareVectorOutputPort(
+            "pose_command", POSE_SIZE, self._calc_pose, {self.discrete_state_ticket(g["q_d"])}
+        )
+        self.DeclareVectorOutputPort(
+            "status",
+            len(BarrierStatus._fields),
+            self._calc_status,
+            {self.discrete_state_ticket(g["status"]), self.discrete_state_ticket(g["psi_plan"])},
+        )
+
+    def _calc_status(self, context, output):
+        g = self._groups
+        status = context.get_discrete_state(g["status"]).value()
+        psi = context.get_discrete_state(g["psi_plan"]).value()
+        output.SetFromVector(np.concatenate([status, psi]))
+
+    def _inputs(self, context):
+        k = self._k
+        x = np.asarray(self._state.Eval(context))
+        points = np.asarray(self._points.Eval(context)).reshape(k, 3)
+        found = np.asarray(self._found.Eval(context)) > 0.5
+        v_o = np.asarray(self._velocity.Eval(context)).reshape(k, 3)
+        return x, points, found, v_o
+
+    def _calc_desired(self, context, output):
+        g = self._groups
+        q = context.get_discrete_state(g["q_d"]).value()
+        v = context.get_discrete_state(g["v_d"]).value()
+        output.SetFromVector(np.concatenate([q, v]))
+
+    def _calc_pose(self, context, output):
+        q = context.get_discrete_state(self._groups["q_d"]).value()
+        R, p = self._arm.tip_pose_matrix(q)
+        try:
+            psi = self._arm.arm_angle(q)
+        except ArithmeticError:
+            psi = 0.0
+        output.SetFromVector(pack_pose(p, R, psi))
+
+    @timed
+    def _replan(self, context, state):
+        g = self._groups
+        x, points, found, v_o = self._inputs(context)
+        if not np.all(np.isfinite(x)):
+            return
+        psi_last = context.get_discrete_state(g["psi_plan"]).value()[0]
+        psi, q_ref = self._plan.plan(x[:7], self._task.Eval(context), points, found, v_o, psi_last)
+        state.set_value(g["q_ref"], q_ref)
+        state.set_value(g["psi_plan"], [psi])
+
+    @timed
+    def _solve(self, context, state):
+        g = self._groups
+        x, points, found, v_o = self._inputs(context)
+        v = context.get_discrete_state(g["v_d"]).value().copy()
+        status = BarrierStatus(*context.get_discrete_state(g["status"]).value(), 0.0)
+        ok, rows, d_obs, d_world, relaxed = False, 0, math.inf, math.inf, False
+        if np.all(np.isfinite(x)):
+            q_ref = context.get_discrete_state(g["q_ref"]).value()
+            rows, d_obs, d_world = barrier_tick(
+                x[:7],
+                v,
+                np.asarray(self._task.Eval(context), float),
+                np.asarray(q_ref, float),
+                points,
+                found,
+                v_o,
+                self._constants,
+                *self._qp.problem,
+            )
+            qdd, sigma, ok = self._qp.solve()
+            relaxed = bool(ok and rows and sigma.max() > 1e-6)
+        if not ok:  # brake toward rest within the budget
+            qdd = np.clip(-v / self._p.period, -self.a_max, self.a_max)
+        state.set_value(g["qdd"], qdd)
+        state.set_value(
+            g["status"],
+            [
+                status.solves + 1,
+                status.infeasible + (not ok),
+                rows,
+                d_obs,
+                d_world,
+                status.relaxed + relaxed,
+            ],
+        )
+
+    def _integrate(self, context, state):
+        """The held acceleration integrated into v_d and q_d (the speed kept within
+        v_max)."""
+        g, h = self._groups, self._h
+        q_d = context.get_discrete_state(g["q_d"]).value()
+        v_d = context.get_discrete_state(g["v_d"]).value()
+        a = context.get_discrete_state(g["qdd"]).value()
+        v_next = np.clip(v_d + a * h, -self.v_max, self.v_max)
+        state.set_value(g["a_d"], (v_next - v_d) / h)
+        state.set_value(g["v_d"], v_next)
+        state.set_value(g["q_d"], q_d + v_next * h)

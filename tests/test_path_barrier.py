@@ -1,0 +1,216 @@
+"""The path barrier's kernels (core.barrier_qp) and its system (systems.path_barrier)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from srs_drake.core.barrier_qp import (
+    WORLD_ROWS,
+    BarrierParams,
+    DaqpBarrierQp,
+    barrier_constants,
+    barrier_tick,
+    obstacle_paths,
+    segment_closest,
+    segment_distance,
+)
+from srs_drake.core.checks import ParameterError
+from srs_drake.core.damper_qp import ArmAxes, qp_budget
+from srs_drake.core.pose import pack_pose
+from srs_drake.core.pose_otg import VotgConfig
+
+RADII = np.array([0.08, 0.07, 0.06, 0.05])
+
+
+def _brute_segment_distance(p1, q1, p2, q2, n=2001):
+    """min over a fine grid of s of the exact point-to-segment distance (convex in s)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    x = p1 + s * (q1 - p1)
+    d2 = q2 - p2
+    L2 = d2 @ d2
+    t = np.clip(((x - p2) @ d2) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(n)
+    y = p2 + t[:, None] * d2
+    return np.linalg.norm(x - y, axis=1).min()
+
+
+def test_segment_distance_matches_a_fine_search_on_random_segments():
+    rng = np.random.default_rng(11)
+    for case in range(3000):
+        p1, q1, p2, q2 = rng.normal(size=(4, 3))
+        if case % 10 == 0:  # parallel segments
+            q2 = p2 + (q1 - p1) * rng.uniform(-2, 2)
+        if case % 17 == 0:  # a degenerate one
+            q1 = p1.copy()
+        d = segment_distance(p1, q1, p2, q2)
+        brute = _brute_segment_distance(p1, q1, p2, q2)
+        # the grid overestimates by at most half a step of the first segment
+        assert d <= brute + 1e-9
+        assert brute - d <= 0.5 * np.linalg.norm(q1 - p1) / 2000 + 1e-9
+        s, t = segment_closest(p1, q1, p2, q2)
+        assert 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0
+
+
+def test_paths_run_ahead_of_each_found_point_with_a_bounded_speed():
+    points = np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 1.0]])
+    v = np.array([[0.0, -10.0, 0.0], [1.0, 0.0, 0.0]])
+    paths = obstacle_paths(points, np.array([True, False]), v, 3.0, 0.5)
+    assert np.allclose(paths[0, 0], points[0])
+    assert np.allclose(paths[0, 1], points[0] + [0.0, -1.5, 0.0])  # 3 m/s for 0.5 s
+    assert not paths[1].any()
+
+
+@pytest.fixture(scope="module")
+def built():
+    from srs_drake.assembly.diagram import build_diagram
+    from srs_drake.assembly.scenario import load_scenario
+
+    return build_diagram(load_scenario("elbow"), method="path-barrier")
+
+
+@pytest.fixture(scope="module")
+def arm(built):
+    return built.arm
+
+
+def _problem(arm, params=None, k=2):
+    params = params or BarrierParams()
+    v_max, a_max = qp_budget(arm, params)
+    votg = VotgConfig()
+    c = barrier_constants(
+        arm, RADII, v_max, a_max, params, (votg.position_v_max, votg.orientation_v_max)
+    )
+    return c, DaqpBarrierQp(k, 0.01, 0.05, 100.0, 1e4, 1e6), a_max, v_max
+
+
+def test_barrier_rows_are_the_normal_speed_of_the_closest_points(arm):
+    """Each active row g = n^T J_c: g v equals the finite-difference rate of the closest
+    point along n, on random configurations and velocities."""
+    rng = np.random.default_rng(5)
+    c, qp, _, _ = _problem(arm)
+    axes = ArmAxes(arm)
+    checked = 0
+    for _ in range(300):
+        q = rng.uniform(arm.q_lower * 0.8, arm.q_upper * 0.8)
+        v = rng.normal(scale=0.5, size=7)
+        _, _, P, R = axes.at(q)
+        task = pack_pose(P[3], R, 0.0)
+        # a point near a random segment, still
+        seg = rng.integers(3)
+        a, b = P[seg], P[seg + 1]
+        point = a + rng.uniform(0.2, 0.8) * (b - a) + rng.normal(scale=0.15, size=3)
+        pts = np.array([point, point])
+        found = np.array([True, False])
+        f, A, bu, bl = qp.problem
+        barrier_tick(q, v, task, q, pts, found, np.zeros((2, 3)), c, f, A, bu, bl)
+        n = f.shape[0]
+        for row in range(3):
+            if bl[n + 6 + row] <= -1e29:
+                continue
+            g = A[6 + row, :7]
+            h = 1e-6
+            dist = []
+            for sign in (1.0, -1.0):
+                _, _, Ph, _ = axes.at(q + sign * h * v)
+                dist.append(segment_distance(Ph[row], Ph[row + 1], point, point))
+            rate = (dist[0] - dist[1]) / (2 * h)
+            assert g @ v == pytest.approx(rate, abs=1e-5 * (1 + abs(rate)))
+            checked += 1
+    assert checked > 200
+
+
+def test_the_qdd_box_keeps_acceleration_speed_and_braking_room(arm):
+    rng = np.random.default_rng(8)
+    p = BarrierParams()
+    c, qp, a_max, v_max = _problem(arm, p)
+    axes = ArmAxes(arm)
+    for _ in range(2000):
+        q = rng.uniform(arm.q_lower, arm.q_upper)
+        v = rng.uniform(-v_max, v_max)
+        _, _, P, R = axes.at(q)
+        f, A, bu, bl = qp.problem
+        barrier_tick(
+            q,
+            v,
+            pack_pose(P[3], R, 0.0),
+            q,
+            np.zeros((2, 3)),
+            np.zeros(2, bool),
+            np.zeros((2, 3)),
+            c,
+            f,
+            A,
+            bu,
+            bl,
+        )
+        lo, hi = bl[:7], bu[:7]
+        assert np.all(lo <= hi + 1e-12)
+        assert np.all(np.abs(lo) <= a_max + 1e-9) and np.all(np.abs(hi) <= a_max + 1e-9)
+        # where the box has room, the speed after one period stays within the limits
+        room = hi - lo > 1e-9
+        assert np.all(v[room] + hi[room] * p.period <= v_max[room] + 1e-9)
+        assert np.all(v[room] + lo[room] * p.period >= -v_max[room] - 1e-9)
+
+
+def test_a_link_in_a_paths_way_is_pushed_across_the_path(arm):
+    """An obstacle point coming straight at the elbow along -y: the solved acceleration
+    moves the elbow away from the path, and every active barrier row holds."""
+    p = BarrierParams()
+    c, qp, _, _ = _problem(arm, p, k=1)
+    q = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
+    o, z, P, R = ArmAxes(arm).at(q)
+    E = P[1]
+    point = E + np.array([0.02, 0.35, 0.0])
+    u = np.array([[0.0, -1.0, 0.0]])
+    f, A, bu, bl = qp.problem
+    count, d_obs, _ = barrier_tick(
+        q,
+        np.zeros(7),
+        pack_pose(P[3], R, 0.0),
+        q,
+        point[None],
+        np.array([True]),
+        u,
+        c,
+        f,
+        A,
+        bu,
+        bl,
+    )
+    assert count >= 1 and d_obs < p.influence_distance
+    qdd, sigma, ok = qp.solve()
+    assert ok and np.all(np.isfinite(qdd))
+    # the elbow's acceleration: away from the path (which runs along y through x = E_x +
+    # 0.02), i.e. toward -x
+    h = 1e-3
+    _, _, P2, _ = ArmAxes(arm).at(q + 0.5 * qdd * h * h)
+    accel = (P2[1] - E) / (0.5 * h * h)
+    assert accel[0] < -0.1
+    assert sigma.shape == (3 + WORLD_ROWS,)
+
+
+def test_bad_settings_name_the_field():
+    with pytest.raises(ParameterError, match="braking_share"):
+        BarrierParams(braking_share=0.0)
+    with pytest.raises(ParameterError, match="safety_distance"):
+        BarrierParams(safety_distance=0.5, influence_distance=0.4)
+    with pytest.raises(ParameterError, match="horizon"):
+        BarrierParams(horizon=math.nan)
+
+
+@pytest.mark.slow
+def test_on_the_elbow_experiment_the_elbow_swings_and_the_tip_keeps_its_pose():
+    """The paper's elbow experiment: the obstacle parks on the elbow. The path barrier's
+    arm-angle plan swings the elbow out of its way (no collision, at least 5 cm of
+    clearance where the arm without avoidance is hit) while the tip stays within 2 cm of
+    its task, and the command stays within the budget with every value finite."""
+    from srs_drake.assembly.scenario import load_scenario
+    from srs_drake.assembly.simulate import run_method
+
+    built, logs, m = run_method(load_scenario("elbow"), "path-barrier", progress=False)
+    assert m["all_finite"] and not m["collided"]
+    assert m["min_clearance_m"] >= 0.05
+    assert m["max_tip_position_deviation_m"] <= 0.02
+    assert m["max_arm_angle_excursion_rad"] >= 0.3  # it is the arm angle that moved
+    assert m["max_commanded_acceleration_ratio"] <= 1.0 + 1e-9
+    assert m["max_joint_speed_ratio"] <= 1.0 + 1e-6

@@ -14,7 +14,7 @@ runs: 216
 seed: 2026
 # rvg+<fix>: the paper's RVG with one fix of rvg-plus alone (the ablation).
 methods: [rvg, rvg-event, tip-only, stop-only, none, qp, qp-vel, rvg-plus, rvg-plus-event,
-          rvg+memory, rvg+never-freeze, rvg+early, rvg+near-filter]
+          rvg+memory, rvg+never-freeze, rvg+early, rvg+near-filter, path-barrier]
 start_pose_spread: 0.3
 task_amplitude: 0.08
 task_speed: 0.08

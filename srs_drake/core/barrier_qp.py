@@ -66,7 +66,7 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core.checks import Parameters
-from srs_drake.core.damper_qp import INF, SEGMENTS, _dot, _joint_axes, _mat_mat, tip_jacobian
+from srs_drake.core.damper_qp import INF, SEGMENTS, joint_axes, mat_mat, tip_jacobian, vec_dot
 from srs_drake.core.so3 import compiled_rotation_log
 
 
@@ -176,16 +176,16 @@ def segment_closest(p1, q1, p2, q2):
     """The closest points of segments [p1, q1] and [p2, q2] as parameters (s, t):
     c1 = p1 + s (q1 - p1), c2 = p2 + t (q2 - p2); degenerate segments are points."""
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, f = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    a, e, f = vec_dot(d1, d1), vec_dot(d2, d2), vec_dot(d2, r)
     tiny = 1e-14
     if a <= tiny and e <= tiny:
         return 0.0, 0.0
     if a <= tiny:
         return 0.0, _clamp01(f / e)
-    c = _dot(d1, r)
+    c = vec_dot(d1, r)
     if e <= tiny:
         return _clamp01(-c / a), 0.0
-    b = _dot(d1, d2)
+    b = vec_dot(d1, d2)
     denom = a * e - b * b
     s = _clamp01((b * f - c * e) / denom) if denom > tiny * a * e else 0.0
     t = (b * s + f) / e
@@ -201,7 +201,7 @@ def segment_distance(p1, q1, p2, q2):
     """The distance between two segments."""
     s, t = segment_closest(p1, q1, p2, q2)
     g = p1 + s * (q1 - p1) - (p2 + t * (q2 - p2))
-    return math.sqrt(_dot(g, g))
+    return math.sqrt(vec_dot(g, g))
 
 
 @njit(cache=True)
@@ -238,7 +238,7 @@ def obstacle_paths(points, found, v_o, speed_max, reach):
         if not found[i]:
             continue
         u = v_o[i]
-        speed = math.sqrt(_dot(u, u))
+        speed = math.sqrt(vec_dot(u, u))
         if speed > speed_max:
             u = u * (speed_max / speed)
         paths[i, 0] = points[i]
@@ -305,7 +305,7 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
 
 @njit(cache=True)
 def _chain(q, c):
-    return _joint_axes(
+    return joint_axes(
         q,
         c[0:7],
         c[7],
@@ -322,7 +322,7 @@ def _chain(q, c):
 
 @njit(cache=True)
 def _clip_norm(x, limit):
-    norm = math.sqrt(_dot(x, x))
+    norm = math.sqrt(vec_dot(x, x))
     return x * (limit / norm) if norm > limit else x
 
 
@@ -358,7 +358,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     for r in range(6):
         for i in range(7):
             tip_velocity[r] += J[r, i] * v[i]
-    E = _mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
+    E = mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
     log = compiled_rotation_log(
         (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2], E[2, 0], E[2, 1], E[2, 2])
     )
@@ -429,7 +429,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
             nrm, d = up, point[2] - floor_z - radius
         else:
             gap = point - other
-            dist = math.sqrt(_dot(gap, gap))
+            dist = math.sqrt(vec_dot(gap, gap))
             if dist < 1e-9:
                 continue  # on the other body's axis: no normal
             nrm, d = gap / dist, dist - radius
@@ -452,11 +452,11 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
             a_n += abs(g[j]) * a_max[j]
             rate += g[j] * v[j]
         if row < 3 * k:  # the path's end moves with the point (interior: n is across it)
-            rate -= _dot(nrm, (paths[i, 1] - paths[i, 0]) / reach)
-        bound = kappa * (_allowed_rate(d, d_s, gamma, share * a_n) - rate) - _dot(nrm, accel)
+            rate -= vec_dot(nrm, (paths[i, 1] - paths[i, 0]) / reach)
+        bound = kappa * (_allowed_rate(d, d_s, gamma, share * a_n) - rate) - vec_dot(nrm, accel)
         # Never ask more than the box can give along n: an impossible row would spend the
         # budget on itself, not on the rows that can still hold.
-        bound = min(bound, a_n - _dot(nrm, accel))
+        bound = min(bound, a_n - vec_dot(nrm, accel))
         A[6 + row, :7] = g
         bl[n + 6 + row] = bound
         count += 1

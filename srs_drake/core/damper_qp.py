@@ -48,7 +48,7 @@ def qp_budget(arm, params) -> tuple[np.ndarray, np.ndarray]:
 # numba's matrix products call BLAS through scipy, which the package does not need
 # otherwise: the kernels multiply their 3-vectors and 3x3 matrices by hand.
 @njit(cache=True)
-def _dot(a, b):
+def vec_dot(a, b):
     s = 0.0
     for i in range(a.shape[0]):
         s += a[i] * b[i]
@@ -64,7 +64,7 @@ def _mat_vec(A, v):
 
 
 @njit(cache=True)
-def _mat_mat(A, B):
+def mat_mat(A, B):
     out = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
@@ -96,11 +96,11 @@ class ArmAxes:
         return self._constants
 
     def at(self, q):
-        return _joint_axes(np.asarray(q, float), *self._constants)
+        return joint_axes(np.asarray(q, float), *self._constants)
 
 
 @njit(cache=True)
-def _joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
+def joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
     R = R_WB.copy()
     R03, R04 = np.eye(3), np.eye(3)
     z = np.empty((7, 3))
@@ -114,7 +114,7 @@ def _joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
         else:  # about y
             rot[0, 0], rot[0, 2], rot[2, 0], rot[2, 2], rot[1, 1] = c, s, -s, c, 1.0
             z[i] = sigma[i] * R[:, 1]
-        R = _mat_mat(R, rot)
+        R = mat_mat(R, rot)
         if i == 2:
             R03 = R.copy()
         elif i == 3:
@@ -128,7 +128,7 @@ def _joint_axes(q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB):
         o[i] = S if i < 3 else (E if i == 3 else W)
     P = np.empty((4, 3))
     P[0], P[1], P[2], P[3] = S, E, W, T
-    return o, z, P, _mat_mat(R, R_7T)
+    return o, z, P, mat_mat(R, R_7T)
 
 
 @njit(cache=True)
@@ -165,11 +165,11 @@ def damper_rows(o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
                 SEGMENTS[seg][3],
             )
             ab = P[b] - P[a]
-            L2 = _dot(ab, ab)
-            t = 0.0 if L2 <= 0.0 else min(1.0, max(0.0, _dot(p - P[a], ab) / L2))
+            L2 = vec_dot(ab, ab)
+            t = 0.0 if L2 <= 0.0 else min(1.0, max(0.0, vec_dot(p - P[a], ab) / L2))
             c = P[a] + t * ab
             gap = p - c
-            dist = math.sqrt(_dot(gap, gap))
+            dist = math.sqrt(vec_dot(gap, gap))
             d = dist - radii[part]
             d_min = min(d_min, d)
             if d >= d_i or dist < 1e-9:
@@ -186,7 +186,7 @@ def damper_rows(o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
                 )
             bound = gain * (d - d_s) / (d_i - d_s)
             if use_velocity:
-                bound += _dot(n, v_o[i])
+                bound += vec_dot(n, v_o[i])
             bounds[count] = bound
             count += 1
     return rows, bounds, count, d_min
@@ -217,7 +217,7 @@ def joint_box(q, qdot_prev, q_lower, q_upper, v_max, a_max, period, influence, s
 
 @njit(cache=True)
 def _clip_norm(v, limit):
-    norm = math.sqrt(_dot(v, v))
+    norm = math.sqrt(vec_dot(v, v))
     return v * (limit / norm) if norm > limit else v
 
 
@@ -272,11 +272,11 @@ def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, 
     radii, q_lower, q_upper, v_max, a_max = c[36:40], c[40:47], c[47:54], c[54:61], c[61:68]
     d_i, d_s, gain, task_gain, v_p, v_r = c[68], c[69], c[70], c[71], c[72], c[73]
     null_gain, period, j_i, j_s, j_g, mu = c[74], c[75], c[76], c[77], c[78], c[79]
-    o, z, P, R_tip = _joint_axes(
+    o, z, P, R_tip = joint_axes(
         q, sigma, d_bs, a_se, d_se, a_ew, d_ew, p_7T, np.ascontiguousarray(R_7T), R_WB, p_WB
     )
     J = tip_jacobian(o, z, P[3])
-    E = _mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
+    E = mat_mat(np.ascontiguousarray(task_pose[3:12]).reshape(3, 3), R_tip.T.copy())
     log = compiled_rotation_log(
         (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2], E[2, 0], E[2, 1], E[2, 2])
     )

@@ -46,6 +46,12 @@ class DepthImageReceiver(LeafSystem):
     output becomes a blank frame (every pixel "no return": nothing to react to), `stale`
     is 1 and one warning line names the outage; the next frame ends it (one line).
 
+    The state is small (the frame's utime, times and counts); the images are two caches, each
+    a function of one message alone: `_memo`, the newest frame decoded, and `_held`, the
+    frame the state held when a newer one was decoded. A system evaluated after this one in
+    the same poll (the extractor) reads the state from before the poll's update, so it asks
+    for the held frame while `_memo` already holds the next one: it gets it from `_held`.
+
     .. pydrake_system::
 
         name: DepthImageReceiver
@@ -74,10 +80,11 @@ class DepthImageReceiver(LeafSystem):
             "lcmt_image_array", AbstractValue.Make(lcmt_image_array())
         )
         # Small discrete state only: an abstract state holding the image would be copied
-        # at every poll. The decoded image of the frame in `utime` is a memo (it can be
-        # decoded again from the input at any time).
+        # at every poll. The decoded images are caches, (utime, image): the newest decode,
+        # and the frame the state held when the newest was decoded (see the docstring).
         self._s = self.DeclareDiscreteState(BasicVector(_initial()))
         self._memo: tuple[float, np.ndarray] | None = None
+        self._held: tuple[float, np.ndarray] | None = None
         self._warned: set[str] = set()
         self.DeclarePeriodicDiscreteUpdateEvent(poll, 0.0, self._update)
         deps = {self.discrete_state_ticket(self._s)}
@@ -115,6 +122,8 @@ class DepthImageReceiver(LeafSystem):
         if self._wall_arrival is None:
             self._wall_arrival = now  # the start counts as an arrival
         if msg.num_images > 0 and utime != x["utime"]:
+            if self._memo is not None and self._memo[0] == x["utime"]:
+                self._held = self._memo  # still this poll's output, until the state moves on
             x["utime"], x["arrival"] = utime, t
             self._wall_arrival = now
             try:
@@ -162,8 +171,11 @@ class DepthImageReceiver(LeafSystem):
                 data[:] = self._decode(msg)
             except MessageError:
                 pass
-        elif self._memo is not None and self._memo[0] == x["utime"]:
-            data[:] = self._memo[1]
+        else:
+            for cached in (self._memo, self._held):
+                if cached is not None and cached[0] == x["utime"]:
+                    data[:] = cached[1]
+                    break
 
 
 # The discrete state, in order: the frame held (its utime, arrival time and capture time on

@@ -186,7 +186,7 @@ def test_a_link_in_a_paths_way_is_pushed_across_the_path(arm):
     _, _, P2, _ = ArmAxes(arm).at(q + 0.5 * qdd * h * h)
     accel = (P2[1] - E) / (0.5 * h * h)
     assert accel[0] < -0.1
-    assert sigma.shape == (3 + WORLD_ROWS,)
+    assert sigma.shape == (6 + WORLD_ROWS,)
 
 
 def test_bad_settings_name_the_field():

@@ -46,6 +46,11 @@ far ahead of the obstacle, often never reached since obstacles stop, does not sp
 budget before the near part). No row asks for more than the box can give along n
 (sum_i |g_i| a_max,i): an impossible row would take the budget from those that can hold.
 
+Beside each path row, a row against the point itself (point_rows): its normal from the
+point, its velocity u in the closing speed (d_dot = g v - n^T u). Where the obstacle
+stops at the arm (as it often does) moving away from where it is helps; where it flies
+on, moving out of its path does: the QP weighs both.
+
 The floor (z = floor_height + floor_margin) and the base column (from the base to the
 shoulder) are the known world: rows for the elbow, wrist and tip against the floor, and
 for the forearm and hand segments against the base column, with a larger slack weight
@@ -66,7 +71,15 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core.checks import Parameters
-from srs_drake.core.damper_qp import INF, SEGMENTS, joint_axes, mat_mat, tip_jacobian, vec_dot
+from srs_drake.core.damper_qp import (
+    INF,
+    SEGMENTS,
+    DaqpTaskQp,
+    joint_axes,
+    mat_mat,
+    tip_jacobian,
+    vec_dot,
+)
 from srs_drake.core.so3 import compiled_rotation_log
 
 
@@ -87,6 +100,10 @@ class BarrierParams(Parameters):
     # m/s: a path point the obstacle reaches only after tau counts escape_speed x tau
     # farther (the link has that long to get clear).
     escape_speed: float = 0.0
+    # Rows against each perceived point itself too (its normal, its velocity in the
+    # closing speed), beside its path's: away from where the obstacle is as well as out of
+    # where it goes.
+    point_rows: bool = True
     task_gain: float = 4.0  # 1/s: tip velocity wanted = gain x pose error (saturated)
     task_damping: float = 20.0  # 1/s: tip acceleration = damping x velocity error
     null_gain: float = 2.0  # 1/s: joint velocity toward the planned configuration
@@ -159,7 +176,8 @@ class BarrierParams(Parameters):
         self.require(self.psi_candidates >= 2, "psi_candidates", "must be >= 2")
 
 
-# Barrier rows after the 3 k obstacle rows: elbow, wrist and tip against the floor, then
+# Barrier rows after the 6 k obstacle rows (3 k against the points' paths, 3 k against the
+# points): elbow, wrist and tip against the floor, then
 # the forearm and the hand against the base column.
 WORLD_ROWS = 5
 # The finite-difference step (s) of the Jdot v terms.
@@ -298,6 +316,7 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
                 p.joint_margin,
                 p.latency,
                 p.escape_speed,
+                float(p.point_rows),
             ],
         ]
     ).astype(float)
@@ -337,7 +356,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
     task_gain, task_damping, v_p, v_r = c[75], c[76], c[77], c[78]
     null_gain, null_damping, mu, period, floor_z, joint_margin = c[79:85]
-    latency, escape_speed = c[85], c[86]
+    latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
     o, z, P, R_tip = _chain(q, c)
     o_p, z_p, P_p, _ = _chain(q + _EPS * v, c)
     o_m, z_m, P_m, _ = _chain(q - _EPS * v, c)
@@ -386,7 +405,8 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
         lo[i], hi[i] = lo_i, hi_i
 
     k = points.shape[0]
-    m = 3 * k + WORLD_ROWS
+    obs = 6 * k  # path rows, then point rows
+    m = obs + WORLD_ROWS
     n = f.shape[0]
     f[:7] = -mu * qdd_null
     A[:6, :7] = J
@@ -401,28 +421,27 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     base = c[33:36]
     up = np.array([0.0, 0.0, 1.0])
     for row in range(m):
-        floor_row = 3 * k <= row < 3 * k + 3
-        if row < 3 * k:  # point i's path against segment seg
-            i, seg = row // 3, row % 3
-            if not found[i]:
+        floor_row = obs <= row < obs + 3
+        if row < obs:  # point i's path (then the point itself) against segment seg
+            i, seg = (row % (3 * k)) // 3, row % 3
+            if not found[i] or (row >= 3 * k and not point_rows):
                 continue
-            s, t = segment_closest(
-                P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], paths[i, 0], paths[i, 1]
-            )
-            other = paths[i, 0] + t * (paths[i, 1] - paths[i, 0])
+            end = paths[i, 1] if row < 3 * k else paths[i, 0]
+            s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], paths[i, 0], end)
+            other = paths[i, 0] + t * (end - paths[i, 0])
             radius = radii[SEGMENTS[seg][3]]
         elif floor_row:  # the elbow, the wrist, the tip: each the start of a segment
-            seg = row - 3 * k + 1 if row - 3 * k < 2 else 2
-            s = 0.0 if row - 3 * k < 2 else 1.0
+            seg = row - obs + 1 if row - obs < 2 else 2
+            s = 0.0 if row - obs < 2 else 1.0
             part = SEGMENTS[seg][3]
             radius = max(radii[part], radii[part - 1]) if s == 0.0 else radii[part]
         else:  # the forearm, the hand against the base column (base to shoulder)
-            seg = row - 3 * k - 2
+            seg = row - obs - 2
             s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], base, P[0])
             other = base + t * (P[0] - base)
             radius = radii[SEGMENTS[seg][3]] + radii[0]
         a_idx, b_idx, joint = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][2]
-        if floor_row and row == 3 * k:
+        if floor_row and row == obs:
             joint = 2  # the elbow point moves with the shoulder's joints only
         point = P[a_idx] + s * (P[b_idx] - P[a_idx])
         if floor_row:
@@ -433,7 +452,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
             if dist < 1e-9:
                 continue  # on the other body's axis: no normal
             nrm, d = gap / dist, dist - radius
-        if row < 3 * k:
+        if row < obs:
             d_obstacle = min(d_obstacle, d)
             # The obstacle reaches this point of its path only after tau: the link has
             # that long to get clear, worth escape_speed x tau of distance now.
@@ -451,7 +470,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
         for j in range(7):
             a_n += abs(g[j]) * a_max[j]
             rate += g[j] * v[j]
-        if row < 3 * k:  # the path's end moves with the point (interior: n is across it)
+        if row < obs:  # the path's end moves with the point (interior: n is across it)
             rate -= vec_dot(nrm, (paths[i, 1] - paths[i, 0]) / reach)
         bound = kappa * (_allowed_rate(d, d_s, gamma, share * a_n) - rate) - vec_dot(nrm, accel)
         # Never ask more than the box can give along n: an impossible row would spend the
@@ -463,57 +482,18 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     return count, d_obstacle, d_world
 
 
-class DaqpBarrierQp:
-    """The barrier QP (module docstring) over y = [qdd (7), delta (6), sigma (m)] in one
-    persistent DAQP workspace, m = 3 k + WORLD_ROWS, one slot per possible row (an
-    inactive row unbounded): row j is g_j qdd + sigma_j >= b_j. The Hessian is diagonal
-    and constant (factored once): the obstacle rows' slack weighs `slack_cost`, the
-    world rows' `world_slack_cost` (larger: the floor and the base hold first)."""
-
-    EQUALITY = 5  # DAQP's sense: active and immutable
+class DaqpBarrierQp(DaqpTaskQp):
+    """The barrier QP (module docstring), a DaqpTaskQp over y = [qdd (7), delta (6),
+    sigma (m)], m = 6 k + WORLD_ROWS, one slot per possible row (an inactive row
+    unbounded): row j is g_j qdd + sigma_j >= b_j. The obstacle rows' slack weighs
+    `slack_cost`, the world rows' `world_slack_cost` (larger: the floor and the base hold
+    first). solve() returns (qdd, sigma, ok)."""
 
     def __init__(
         self, num_points, velocity_cost, null_cost, task_cost, slack_cost, world_slack_cost
     ):
-        import daqp
-
         k = int(num_points)
-        self.m = 3 * k + WORLD_ROWS
-        self.n = 13 + self.m
-        self._H = np.diag(
-            np.r_[
-                np.full(7, float(velocity_cost + null_cost)),
-                np.full(6, float(task_cost)),
-                np.full(3 * k, float(slack_cost)),
-                np.full(WORLD_ROWS, float(world_slack_cost)),
-            ]
-        )
-        self._f = np.zeros(self.n)
-        rows = 6 + self.m
-        self._A = np.zeros((rows, self.n))
-        self._A[:6, 7:13] = np.eye(6)
-        self._A[6:, 13:] = np.eye(self.m)
-        self._upper = np.full(self.n + rows, INF)
-        self._lower = np.full(self.n + rows, -INF)
-        self._lower[13 : self.n] = 0.0  # sigma >= 0
-        self._sense = np.zeros(self.n + rows, dtype=np.int32)
-        self._sense[self.n : self.n + 6] = self.EQUALITY
-        self._model = daqp.Model()
-        self._ready = False
-
-    @property
-    def problem(self) -> tuple:
-        """The arrays barrier_tick fills: (f, A, upper, lower)."""
-        return self._f, self._A, self._upper, self._lower
-
-    def solve(self):
-        """Solves the problem as barrier_tick left it: (qdd, sigma, ok)."""
-        if not self._ready:
-            self._model.setup(self._H, self._f, self._A, self._upper, self._lower, self._sense)
-            self._ready = True
-        else:
-            self._model.update(f=self._f, A=self._A, bupper=self._upper, blower=self._lower)
-        y, _, exitflag, _ = self._model.solve()
-        y = np.asarray(y, float)
-        ok = exitflag > 0 and math.isfinite(float(y @ y))
-        return y[:7], y[13:], ok
+        costs = np.r_[
+            np.full(6 * k, float(slack_cost)), np.full(WORLD_ROWS, float(world_slack_cost))
+        ]
+        super().__init__(velocity_cost + null_cost, task_cost, costs, 1.0)

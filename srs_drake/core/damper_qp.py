@@ -300,39 +300,35 @@ def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, 
     return rows, bounds, count, d_min, lower, upper
 
 
-class DaqpDamperQp:
-    """The damper QP over y = [qdot (7), delta (6), sigma (3k)] in one persistent DAQP
-    workspace:
+class DaqpTaskQp:
+    """A dense QP over y = [x (7), delta (6), sigma (m)] in one persistent DAQP workspace,
+    the form both reactive QPs share (the QP peer's over joint velocities, the path
+    barrier's over joint accelerations):
 
-        min 1/2 (lambda + mu) |qdot|^2 - mu qdot_ref^T qdot + 1/2 w |delta|^2
-            + 1/2 w_s |sigma|^2
-        s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
-             A qdot - sigma <= ub (the active damper rows; the others unbounded)
+        min 1/2 y^T diag(h) y + f^T y
+        s.t. J x + delta = task (6 equalities), simple bounds on y,
+             rows_j x + slack_sign sigma_j within [lower_j, upper_j] (unused rows unbounded)
 
-    H is constant (DAQP factors it once, at setup); each tick tick_rows writes f, the
-    constraint rows and the bounds into `problem`, and DAQP starts from the last tick's
-    active set. solve() returns (qdot, sigma, ok)."""
+    h is constant (DAQP factors it once, at setup); each tick the caller writes f, the
+    rows and the bounds into `problem`, and DAQP starts from the last tick's active set.
+    sigma >= 0 is set here; solve() returns (x, sigma, ok)."""
 
     EQUALITY = 5  # DAQP's sense: active and immutable
 
-    def __init__(self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost):
+    def __init__(self, x_cost, task_cost, slack_costs, slack_sign: float):
         import daqp
 
-        self.m = 3 * int(num_points)
+        slack_costs = np.asarray(slack_costs, float)
+        self.m = slack_costs.shape[0]
         self.n = 13 + self.m
-        self._mu = float(null_cost)
         self._H = np.diag(
-            np.r_[
-                np.full(7, float(velocity_cost + null_cost)),
-                np.full(6, float(slack_cost)),
-                np.full(self.m, float(damper_slack_cost)),
-            ]
+            np.r_[np.full(7, float(x_cost)), np.full(6, float(task_cost)), slack_costs]
         )
         self._f = np.zeros(self.n)
         rows = 6 + self.m
         self._A = np.zeros((rows, self.n))
         self._A[:6, 7:13] = np.eye(6)
-        self._A[6:, 13:] = -np.eye(self.m)
+        self._A[6:, 13:] = slack_sign * np.eye(self.m)
         self._upper = np.full(self.n + rows, INF)
         self._lower = np.full(self.n + rows, -INF)
         self._lower[13 : self.n] = 0.0  # sigma >= 0
@@ -343,11 +339,11 @@ class DaqpDamperQp:
 
     @property
     def problem(self) -> tuple:
-        """The arrays tick_rows fills: (f, A, upper, lower)."""
+        """The arrays a tick fills: (f, A, upper, lower)."""
         return self._f, self._A, self._upper, self._lower
 
     def solve(self):
-        """Solves the problem as tick_rows left it: (qdot, sigma, ok)."""
+        """Solves the problem as the tick left it: (x, sigma, ok)."""
         if not self._ready:
             self._model.setup(self._H, self._f, self._A, self._upper, self._lower, self._sense)
             self._ready = True
@@ -357,3 +353,21 @@ class DaqpDamperQp:
         y = np.asarray(y, float)
         ok = exitflag > 0 and math.isfinite(float(y @ y))
         return y[:7], y[13:], ok
+
+
+class DaqpDamperQp(DaqpTaskQp):
+    """The damper QP (a DaqpTaskQp) over y = [qdot (7), delta (6), sigma (3k)]:
+
+        min 1/2 (lambda + mu) |qdot|^2 - mu qdot_ref^T qdot + 1/2 w |delta|^2
+            + 1/2 w_s |sigma|^2
+        s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
+             A qdot - sigma <= ub (the active damper rows; the others unbounded)
+
+    tick_rows writes f, the constraint rows and the bounds into `problem`; solve() returns
+    (qdot, sigma, ok)."""
+
+    def __init__(self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost):
+        m = 3 * int(num_points)
+        super().__init__(
+            velocity_cost + null_cost, slack_cost, np.full(m, float(damper_slack_cost)), -1.0
+        )

@@ -48,9 +48,10 @@ from srs_drake.core.damper_qp import (
     tick_rows,
 )
 from srs_drake.core.peer_settings import QpParams
-from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
+from srs_drake.core.pose import POSE_SIZE, unpack_pose
 from srs_drake.core.srs_fk import branch_flags
 from srs_drake.systems.callback_timing import timed
+from srs_drake.systems.joint_command_ports import declare_joint_command_outputs
 
 
 class QpStatus(NamedTuple):
@@ -234,36 +235,12 @@ class QpVelocityDamper(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._solve)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._integrate)
         g = self._groups
-        self.DeclareVectorOutputPort(
-            "desired_state",
-            14,
-            self._calc_desired,
-            {self.discrete_state_ticket(g["q_d"]), self.discrete_state_ticket(g["v_d"])},
-        )
-        self.DeclareStateOutputPort("desired_acceleration", g["a_d"])
-        self.DeclareVectorOutputPort(
-            "pose_command", POSE_SIZE, self._calc_pose, {self.discrete_state_ticket(g["q_d"])}
-        )
+        declare_joint_command_outputs(self, arm, g)
         self.DeclareStateOutputPort("status", g["status"])
 
     @property
     def qp(self) -> DamperQp:
         return self._qp
-
-    def _calc_desired(self, context, output):
-        g = self._groups
-        q = context.get_discrete_state(g["q_d"]).value()
-        v = context.get_discrete_state(g["v_d"]).value()
-        output.SetFromVector(np.concatenate([q, v]))
-
-    def _calc_pose(self, context, output):
-        q = context.get_discrete_state(self._groups["q_d"]).value()
-        R, p = self._arm.tip_pose_matrix(q)
-        try:
-            psi = self._arm.arm_angle(q)
-        except ArithmeticError:
-            psi = 0.0
-        output.SetFromVector(pack_pose(p, R, psi))
 
     @timed
     def _solve(self, context, state):

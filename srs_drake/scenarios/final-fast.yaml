@@ -1,0 +1,46 @@
+# `srs-drake sweep final-fast --out diagrams/final-fast`: the pre-registered final judgement of the
+# path barrier (docs/benchmark.md). The heldout-fast set-up on the seed int(hash[:8], 16) + 2
+# = 169451820, hash the freeze commit 0a19a12abdce3ade6ed12f5932b65954a6b3a652 ("Freeze:
+# path-barrier"), written after it, so that no design choice saw these draws. Every
+# method with its frozen parameters (diagrams/tuning/frozen.yaml,
+# diagrams/tuning-barrier/frozen.yaml); none runs as it is.
+description: "Final judgement, fast approaches (0.5-1.6 m/s): path-barrier, NEO, rvg-plus, none"
+runs: 216
+seed: 169451820
+methods: [path-barrier, qp-vel, rvg-plus, none]
+start_pose_spread: 0.3
+task_amplitude: 0.08
+task_speed: 0.08
+obstacle_radius: 0.05
+speed: [0.5, 1.6]
+approach_distance: 1.2
+hold: 0.1
+park: 1.0
+after: 0.5
+target_range: [0.2, 1.0]
+scenario:
+  reaction:
+    attraction: 0.2
+  camera:
+    width: 320
+    height: 240
+    noise: true
+method_settings:
+  rvg-plus:  # objective 2.2300
+    - "reaction.attraction=0.3372216480780631"
+    - "reaction.k_psi=2.8296416399885618"
+    - "reaction.k_theta=2.402568717128095"
+    - "reaction.rho=0.21227859196980053"
+    - "rvg_plus.contact_horizon=0.32809573268363523"
+  qp-vel:  # objective 0.2479
+    - "qp.damper_gain=0.824230100118927"
+    - "qp.influence_distance=0.5230975222462603"
+    - "qp.null_gain=1.5996710023115677"
+    - "qp.safety_distance=0.08514566027579193"
+    - "qp.task_gain=1.439536430356549"
+  path-barrier:  # objective 0.2835
+    - "barrier.approach_gain=9.348386697927907"
+    - "barrier.horizon=0.11407423275046391"
+    - "barrier.influence_distance=0.380836827130399"
+    - "barrier.safety_distance=0.06467305680931962"
+    - "barrier.task_gain=5.058551264312509"

@@ -75,6 +75,8 @@ def plot_campaign(rows: list[dict], summary: dict, out_dir) -> list[Path]:
     the RVG methods)."""
     out_dir = Path(out_dir)
     methods = list(summary)
+    if not methods:  # no row yet (--limit 0): nothing to draw
+        return []
     labels = [method_label(m) for m in methods]
     figures = [
         ("collision_rate.png", _plot_rates(summary, methods, labels)),

@@ -1,4 +1,4 @@
-# `srs-drake sweep final-iiwa --out diagrams/final-iiwa`: the pre-registered final judgement of the
+# `srs-drake sweep final-iiwa`: the pre-registered final judgement of the
 # path barrier (docs/benchmark.md). The heldout-iiwa set-up on the seed int(hash[:8], 16) + 3
 # = 169451821, hash the freeze commit 0a19a12abdce3ade6ed12f5932b65954a6b3a652 ("Freeze:
 # path-barrier"), written after it, so that no design choice saw these draws. Every

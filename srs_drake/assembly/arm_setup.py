@@ -32,11 +32,11 @@ class ArmSetup:
 
 
 def set_up_arm(s: Scenario, builder) -> ArmSetup:
-    """The scenario's arm (with the floor) added to builder, read as an S-R-S arm, its
-    default positions q_task; ModelError if it cannot be used."""
+    """The scenario's arm (with the floor and its static boxes) added to builder, read as
+    an S-R-S arm, its default positions q_task; ModelError if it cannot be used."""
     model = prepare_arm(s.arm)
     plant, scene_graph, instance = add_arm_plant(
-        builder, time_step=s.arm.time_step, model=model, q0=None, floor=True
+        builder, time_step=s.arm.time_step, model=model, q0=None, floor=True, boxes=s.boxes
     )
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")

@@ -249,27 +249,40 @@ class DiagramAssembly:
         self.desired_acceleration = self.stream.GetOutputPort("desired_acceleration")
 
     def add_perception(self):
-        """The rendered camera, DepthSensor and the front end."""
+        """The rendered cameras, a DepthSensor each, and the front end (one camera: the
+        systems rgbd_sensor and depth_sensor; camera k > 0 adds rgbd_sensor_k and
+        depth_sensor_k)."""
         s, b = self.s, self.builder
-        camera, intr, R_WC, p_WC = add_depth_camera(
-            b, self.scene_graph, s.camera, name="rgbd_sensor"
-        )
-        self.systems["rgbd_sensor"] = camera
-        sensor = self.add("depth_sensor", DepthSensor(s.camera))
-        b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+        views = []
+        for k, config in enumerate(s.all_cameras()):
+            suffix = f"_{k}" if k else ""
+            camera, intr, R_WC, p_WC = add_depth_camera(
+                b, self.scene_graph, config, name=f"rgbd_sensor{suffix}"
+            )
+            self.systems[f"rgbd_sensor{suffix}"] = camera
+            sensor = self.add(f"depth_sensor{suffix}", DepthSensor(config))
+            b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
+            views.append((sensor, intr, R_WC, p_WC, config))
+        sensor, intr, R_WC, p_WC, _ = views[0]
         self.add_front_end(
             sensor.GetOutputPort("depth_image"),
             sensor.GetOutputPort("capture_time"),
             intr,
             R_WC,
             p_WC,
+            more_cameras=[
+                (other.GetOutputPort("depth_image"), i, R, p, c) for other, i, R, p, c in views[1:]
+            ],
         )
 
-    def add_front_end(self, depth_image, capture_time, intr, R_WC, p_WC, poll: float = 0.0):
+    def add_front_end(
+        self, depth_image, capture_time, intr, R_WC, p_WC, poll: float = 0.0, more_cameras=()
+    ):
         """The extractor (and the tracker, if the method's plan says so) on a depth image
         port and its capture time; obstacle_ports are what the method reads. poll > 0:
         frames arrive when they arrive (over LCM); extractor and tracker check every poll
-        seconds for a new one."""
+        seconds for a new one. more_cameras: (depth image port, intrinsics, R_WC, p_WC,
+        CameraConfig) of each further camera, fused by the extractor."""
         s, b = self.s, self.builder
         g = self.geometry
         # A mesh arm: a capsule per link; primitives: one per part (base, upper arm,
@@ -286,7 +299,7 @@ class DiagramAssembly:
                 intr,
                 R_WC,
                 p_WC,
-                s.camera,
+                s.first_camera(),
                 s.extractor,
                 s.reaction.num_points,
                 g.capsule_radii(),
@@ -294,8 +307,12 @@ class DiagramAssembly:
                 g.surface_distance if near else None,
                 poll=poll,
                 front_end=s.front_end,
+                boxes=s.boxes,
+                more_cameras=[(i, R, p, c) for _, i, R, p, c in more_cameras],
             ),
         )
+        for k, (port, *_) in enumerate(more_cameras, start=1):
+            b.Connect(port, self.extractor.GetInputPort(f"depth_image_{k}"))
         if poll > 0.0:
             b.Connect(capture_time, self.extractor.GetInputPort("capture_time"))
             capture_time = self.extractor.GetOutputPort("frame_time")
@@ -308,7 +325,7 @@ class DiagramAssembly:
         if m.tracked:
             tracker = self.add(
                 "obstacle_tracker",
-                ObstacleTracker(s.front_end, s.reaction.num_points, s.camera.period, poll),
+                ObstacleTracker(s.front_end, s.reaction.num_points, s.first_camera().period, poll),
             )
             for name in ("obstacle_points", "obstacle_found"):
                 b.Connect(self.extractor.GetOutputPort(name), tracker.GetInputPort(name))

@@ -34,4 +34,5 @@ METRIC_KEYS = (
     "camera_frames",
     "rvg_updates",
     "realtime_factor",
+    "min_box_clearance_m",
 )

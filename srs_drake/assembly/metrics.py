@@ -82,8 +82,8 @@ def ground_truth_metrics(built: BuiltDiagram, logs) -> tuple[dict, tuple]:
     every state is finite (all_finite) and the arm's motion (arm_metrics, ARM_METRIC_KEYS);
     and the tip's deviations from the task pose, which return_time reads."""
     m = arm_metrics(built, logs)
-    clearance = true_clearance(built, logs)
-    logs["true_clearance"] = (logs["arm_state"][0], clearance[None, :])
+    t, clearance = true_clearance(built, logs)
+    logs["true_clearance"] = (t, clearance[None, :])
     deviations = m.pop("_deviations")
     finite = m.pop("finite")
     return {
@@ -119,17 +119,20 @@ def measured_acceleration_ratio(arm, t, v) -> float:
 
 def contact_metrics(built: BuiltDiagram, logs, obstacle_clearance) -> dict:
     """The least clearance to the obstacle, the floor and the arm's own links (m), whether
-    any was penetrated, and which ("obstacle", "floor", "self", comma-separated)."""
-    from srs_drake.plant.arm_contact import floor_clearance, self_contact
+    any was penetrated, and which ("obstacle", "floor", "box" (a static box of the
+    scenario's), "self", comma-separated)."""
+    from srs_drake.plant.arm_contact import box_clearance, floor_clearance, self_contact
 
     q = logs["arm_state"][1][:7].T
     floor = float(floor_clearance(built.geometry, q).min())
+    boxes = float(box_clearance(built.model, q, built.scenario.boxes).min())
     own = float(self_contact(built.model, built.scenario.arm.q_task).min_distance(q[::10]).min())
     hit = [
         name
         for name, d in (
             ("obstacle", float(obstacle_clearance.min())),
             ("floor", floor),
+            ("box", boxes),
             ("self", own),
         )
         if d < 0.0
@@ -137,6 +140,7 @@ def contact_metrics(built: BuiltDiagram, logs, obstacle_clearance) -> dict:
     return {
         "min_floor_clearance_m": floor,
         "min_self_distance_m": own,
+        "min_box_clearance_m": boxes,
         "collided": bool(hit),
         "collided_with": ",".join(hit),
     }
@@ -195,15 +199,17 @@ def return_time(built: BuiltDiagram, logs, deviations, onset=None) -> float:
     return float(t[i_back] - t[i_left])
 
 
-def true_clearance(built: BuiltDiagram, logs) -> np.ndarray:
-    """The exact clearance at every logged plant step (m): the least over the obstacles."""
-    specs = built.systems["scripted_obstacle"].specs
-    if any(spec.shape != "sphere" for spec in specs):  # capsules: the monitor's 10 ms samples
-        return logs["clearance"][1][0]
+def true_clearance(built: BuiltDiagram, logs) -> tuple[np.ndarray, np.ndarray]:
+    """(times, clearance): the exact clearance (m), the least over the obstacles, at every
+    logged plant step; with a capsule among them (a person's arm is three), at the
+    monitor's 10 ms samples."""
+    specs = built.systems["scripted_obstacle"].bodies
+    if any(spec.shape != "sphere" for spec in specs):
+        return logs["clearance"][0], logs["clearance"][1][0]
     q = logs["arm_state"][1][:7].T
     centers = logs["obstacle_center"][1].T
     geometry = built.geometry
-    return np.min(
+    return logs["arm_state"][0], np.min(
         [
             geometry.clearance(q, centers[:, 3 * i : 3 * i + 3], sp.radius)
             for i, sp in enumerate(specs)
@@ -220,7 +226,7 @@ def reaction_onset(built: BuiltDiagram, logs) -> np.ndarray:
     RVG uses the scenario's modes (its range is where the RVG would react)."""
     params = rvg_params(built.scenario, built.method_spec or built.method)
     d_cut = params.cutoff_distance()
-    specs = built.systems["scripted_obstacle"].specs
+    specs = built.systems["scripted_obstacle"].bodies  # capsules: by their centres
     fk = built.arm.fk_batch(logs["arm_state"][1][:7].T)
     centers = logs["obstacle_center"][1].T
     onset = np.zeros(centers.shape[0], bool)

@@ -16,7 +16,7 @@ from srs_drake.assembly.methods import method_names
 from srs_drake.core.barrier_qp import BarrierParams
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.obstacle_memory import FrontEndParams
-from srs_drake.core.obstacle_path import ObstacleSpec
+from srs_drake.core.obstacle_path import BoxSpec, ObstacleSpec
 from srs_drake.core.peer_settings import QpParams, StopOnlyConfig
 from srs_drake.core.perception import CameraConfig, ExtractorParams
 from srs_drake.core.pose_otg import VotgConfig
@@ -63,10 +63,16 @@ class Scenario:
     obstacle: ObstacleSpec = dc.field(default_factory=ObstacleSpec)
     # Several obstacles: when given, these replace `obstacle`.
     obstacles: list[ObstacleSpec] = dc.field(default_factory=list)
+    # Static boxes the arm knows about (a table beside it): rendered, dropped from what
+    # perception reports, a collision like the floor's when entered.
+    boxes: list[BoxSpec] = dc.field(default_factory=list)
     # The RVG: the paper's parameters, the extensions, its period, points and trigger.
     reaction: RvgParams = dc.field(default_factory=RvgParams)
     votg: VotgConfig = dc.field(default_factory=VotgConfig)
     camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    # Several depth cameras (synchronised: one period): when given, these replace
+    # `camera`, whose keys are then left at their defaults.
+    cameras: list[CameraConfig] = dc.field(default_factory=list)
     extractor: ExtractorParams = dc.field(default_factory=ExtractorParams)
     # The avoidance method of the main run, and the one `srs-drake run` compares with
     # (a registered method: assembly.methods).
@@ -88,6 +94,24 @@ class Scenario:
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""
     source: str = ""
+
+    def all_cameras(self) -> "list[CameraConfig]":
+        """The depth cameras: `cameras`, or the one `camera`."""
+        return list(self.cameras) or [self.camera]
+
+    def one_camera(self) -> CameraConfig:
+        """The camera of a process that takes one (the real-arm processes): ScenarioError
+        if the scenario has several."""
+        if len(self.cameras) > 1:
+            raise ScenarioError(
+                f"{self.source}: scenario '{self.name}': 'cameras' has {len(self.cameras)} "
+                "cameras; the real-arm processes take one"
+            )
+        return self.first_camera()
+
+    def first_camera(self) -> CameraConfig:
+        """The first camera (whose period every camera shares)."""
+        return self.all_cameras()[0]
 
 
 # Keys that moved to the section that is their one home: a file or --set naming the old
@@ -141,11 +165,18 @@ def validate_scenario(s: Scenario, where: str) -> None:
         if not getattr(s.arm, key) > 0.0:
             bad(f"arm.{key}", "must be > 0")
     sections = [(key, getattr(s, key)) for key in _SECTIONS] + obstacles_with_keys(s)
+    sections += [(f"boxes[{i}]", box) for i, box in enumerate(s.boxes)]
+    sections += [(f"cameras[{i}]", camera) for i, camera in enumerate(s.cameras)]
     for key, section in sections:
         try:
             section.validate()
         except ParameterError as e:
             bad(f"{key}.{e.field}", e.reason)
+    if s.cameras and s.camera != CameraConfig():
+        bad("camera", "and cameras are both given: put the first camera's keys in cameras[0]")
+    for i, camera in enumerate(s.cameras):
+        if camera.period != s.cameras[0].period:
+            bad(f"cameras[{i}].period", "must equal cameras[0].period (synchronised cameras)")
     near, margin = s.front_end.near_margin, s.extractor.self_margin
     if not near <= margin:  # the near filter works inside the extractor's margin
         bad(

@@ -216,24 +216,27 @@ class ExtractorParams(Parameters):
 
 
 class _RayCache:
-    """World-frame rays R_WC [(u - cx) / fx, (v - cy) / fy, 1] of every used pixel, for
-    one camera and stride: a point is then p_W = z ray + p_WC."""
+    """World-frame rays R_WC [(u - cx) / fx, (v - cy) / fy, 1] of every used pixel, per
+    camera and stride (the last few kept: a process sees one to a few cameras): a point
+    is then p_W = z ray + p_WC."""
+
+    KEEP = 8
 
     def __init__(self):
-        self._key = None
-        self._rays = None
+        self._rays = {}
 
     def rays(self, intr: CameraIntrinsics, stride: int, R_WC: np.ndarray):
         key = (intr, stride, R_WC.tobytes())
-        if key != self._key:
+        if key not in self._rays:
             v, u = np.mgrid[0 : intr.height : stride, 0 : intr.width : stride]
             ray_C = np.stack(
                 [(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(u.shape)], axis=-1
             )
             ray_W = ray_C @ R_WC.T
-            self._rays = tuple(np.ascontiguousarray(ray_W[..., i]) for i in range(3))
-            self._key = key
-        return self._rays
+            if len(self._rays) >= self.KEEP:
+                self._rays.pop(next(iter(self._rays)))
+            self._rays[key] = tuple(np.ascontiguousarray(ray_W[..., i]) for i in range(3))
+        return self._rays[key]
 
 
 _RAYS = _RayCache()
@@ -307,16 +310,38 @@ def extract_obstacles(
     camera: CameraConfig | None = None,
     num_clusters: int = 1,
     near: NearFilter | None = None,
+    boxes=(),
 ):
     """Obstacle points closest to the arm from one depth image (h, w) in metres.
 
     Drops invalid pixels (0, NaN, inf, outside [z_min, z_max]), the static scene (outside
-    the workspace box), and the arm's own pixels (within its capsules plus the margin);
-    then reports the k nearest clusters: for each, its point nearest to the arm and that
-    point's distance to the arm's surface. Returns (points (k', 3), distances (k',)),
-    nearest first; empty when nothing survives. near: the near self-filter of this frame
-    (None: the margin rule alone).
+    the workspace box, and within self_margin of a known static box: `boxes`, each with
+    a signed_distance of points, e.g. obstacle_path.BoxSpec), and the arm's own pixels
+    (within its capsules plus the margin); then reports the k nearest clusters: for each,
+    its point nearest to the arm and that point's distance to the arm's surface. Returns
+    (points (k', 3), distances (k',)), nearest first; empty when nothing survives. near:
+    the near self-filter of this frame (None: the margin rule alone).
     """
+    params = params or ExtractorParams()
+    p_W, dist = camera_points(depth, intr, R_WC, p_WC, arm, params, camera, near, boxes)
+    return nearest_clusters(p_W, dist, params, num_clusters)
+
+
+def camera_points(
+    depth: np.ndarray,
+    intr: CameraIntrinsics,
+    R_WC,
+    p_WC,
+    arm: ArmCapsules,
+    params: ExtractorParams | None = None,
+    camera: CameraConfig | None = None,
+    near: NearFilter | None = None,
+    boxes=(),
+):
+    """The obstacle's points in one depth image, world frame, and their distances to the
+    arm's capsules: (points (n, 3), distances (n,)), every filter of extract_obstacles
+    applied (none when fewer than min_points survive one). Several cameras' points are
+    fused by concatenating them before nearest_clusters."""
     params = params or ExtractorParams()
     camera = camera or CameraConfig()
     s = params.stride
@@ -333,13 +358,23 @@ def extract_obstacles(
     valid, n = _workspace_points(
         d, rx, ry, rz, p_WC, z_lo, z_hi, box, arm.a, arm.b, arm.r, p_W, dist
     )
+    none = np.zeros((0, 3)), np.zeros(0)
     if valid < params.min_points or n < params.min_points:
-        return np.zeros((0, 3)), np.zeros(0)
+        return none
     p_W, dist = p_W[:n], dist[:n]
+    for known in boxes:
+        off = known.signed_distance(p_W) > params.self_margin
+        p_W, dist = p_W[off], dist[off]
     keep = self_filter(p_W, dist, params, near)
     p_W, dist = p_W[keep], dist[keep]
     if p_W.shape[0] < params.min_points:
-        return np.zeros((0, 3)), np.zeros(0)
+        return none
+    return p_W, dist
+
+
+def nearest_clusters(p_W: np.ndarray, dist: np.ndarray, params: ExtractorParams, num_clusters=1):
+    """The k nearest clusters of obstacle points p_W (n, 3) at arm distances dist (n,):
+    for each, its point nearest to the arm and that distance, nearest first."""
     points, distances = [], []
     r2 = params.cluster_radius**2
     for _ in range(num_clusters):

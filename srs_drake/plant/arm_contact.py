@@ -1,4 +1,5 @@
-"""What else an arm can hit besides the obstacle: the floor and its own links.
+"""What else an arm can hit besides the obstacle: the floor, the scenario's static boxes
+and its own links.
 
 Both are measured on the logged configurations after a run (like the obstacle's
 clearance), for every method the same way:
@@ -7,6 +8,9 @@ clearance), for every method the same way:
   collision geometry, over the shapes that a joint beyond the first moves (the base, and
   what turns about joint 1's vertical axis, never changes its height; the base stands on
   the floor by design). Exact for spheres, cylinders and capsules; hulls by their vertices.
+- box_clearance (BoxContact): the least signed distance of the arm's collision shapes to
+  the scenario's static boxes (core.obstacle_path.BoxSpec), from SceneGraph's distance
+  queries on a probe plant of the arm with the boxes welded to the world.
 - SelfContact: the least signed distance between two of the arm's collision shapes,
   from SceneGraph's distance queries on a probe plant of the arm, except the pairs that
   touch by design: shapes of links at most two arm joints apart (around the spherical
@@ -51,6 +55,79 @@ def shape_heights(geometry, q, T=None) -> np.ndarray:
             z = c + (shape.polytope.vertices @ Rz.T).min(axis=0)
         out.append(z)
     return np.stack(out, axis=1) if out else np.zeros((T.shape[0], 0))
+
+
+class BoxContact:
+    """The least signed distance between the arm's collision shapes and the scenario's
+    static boxes, from SceneGraph's distance queries on a probe plant of the arm with
+    the boxes welded to the world (exact for every shape pair Drake measures)."""
+
+    def __init__(self, model, boxes):
+        from pydrake.geometry import (
+            Box,
+            CollisionFilterDeclaration,
+            GeometrySet,
+            ProximityProperties,
+            Role,
+        )
+        from pydrake.math import RigidTransform, RotationMatrix
+        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+        from pydrake.systems.framework import DiagramBuilder
+
+        builder = DiagramBuilder()
+        plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+        instance = model.add_to(plant)
+        for k, box in enumerate(boxes):
+            X = RigidTransform(RotationMatrix(box.rotation()), np.asarray(box.position, float))
+            plant.RegisterCollisionGeometry(
+                plant.world_body(), X, Box(*box.size), f"box_{k}", ProximityProperties()
+            )
+        plant.Finalize()
+        self._diagram = builder.Build()
+        self._ctx = self._diagram.CreateDefaultContext()
+        self._plant, self._sg, self._instance = plant, sg, instance
+        self._plant_ctx = plant.GetMyMutableContextFromRoot(self._ctx)
+        self._sg_ctx = sg.GetMyContextFromRoot(self._ctx)
+        inspector = sg.model_inspector()
+        arm = [
+            g
+            for b in plant.GetBodyIndices(instance)
+            for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity)
+        ]
+        sg.collision_filter_manager(self._sg_ctx).Apply(
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm))
+        )
+
+    def min_distance(self, q: np.ndarray, beyond: float = 10.0) -> np.ndarray:
+        """Per configuration of q (N, 7): the least signed distance to a box (m), or
+        `beyond` where every box is farther."""
+        q = np.atleast_2d(q)
+        out = np.full(len(q), beyond)
+        for k, qk in enumerate(q):
+            self._plant.SetPositions(self._plant_ctx, self._instance, qk)
+            query = self._sg.get_query_output_port().Eval(self._sg_ctx)
+            for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
+                out[k] = min(out[k], r.distance)
+        return out
+
+
+def box_clearance(model, q: np.ndarray, boxes) -> np.ndarray:
+    """Per configuration of q (N, 7): the least signed distance of the arm (its
+    PreparedArm `model`) to the boxes (m), inf without boxes."""
+    if not boxes:
+        return np.full(np.atleast_2d(q).shape[0], np.inf)
+    return box_contact(model, boxes).min_distance(q)
+
+
+_BOX_CONTACTS: dict = {}
+
+
+def box_contact(model, boxes) -> BoxContact:
+    """The arm's BoxContact for these boxes, built the first time this process asks."""
+    key = (model.file, tuple((tuple(b.size), tuple(b.position), tuple(b.rpy_deg)) for b in boxes))
+    if key not in _BOX_CONTACTS:
+        _BOX_CONTACTS[key] = BoxContact(model, boxes)
+    return _BOX_CONTACTS[key]
 
 
 class SelfContact:

@@ -11,14 +11,17 @@ from srs_drake.plant.arm_preparation import prepare_arm
 from srs_drake.plant.models import ARM
 
 
-def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, floor: bool = False):
+def add_arm_plant(
+    builder, time_step: float = 1e-3, model: str = ARM, q0=None, floor: bool = False, boxes=()
+):
     """Adds the arm (discrete, gravity on, no contact needed) with a SceneGraph.
 
     Sampled output ports are off so that the closed loop is a difference equation
     (Linearize needs it), and the arm's self-collisions are filtered (AutoDiffXd has no
     cylinder-cylinder queries, and an S-R-S arm's links touch only through their joints).
-    floor adds a floor for the camera to see (visual only). Returns (plant, scene_graph,
-    instance).
+    floor adds a floor for the camera to see (visual only), boxes the scenario's static
+    boxes (core.obstacle_path.BoxSpec, visual only: their clearance is measured from the
+    logs, as the floor's). Returns (plant, scene_graph, instance).
     """
     config = MultibodyPlantConfig(
         time_step=time_step, discrete_contact_approximation="sap", use_sampled_output_ports=False
@@ -29,6 +32,10 @@ def add_arm_plant(builder, time_step: float = 1e-3, model: str = ARM, q0=None, f
         from srs_drake.plant.scene import add_floor
 
         add_floor(plant)
+    if boxes:
+        from srs_drake.plant.scene import add_boxes
+
+        add_boxes(plant, boxes)
     plant.Finalize()
     if q0 is not None:
         plant.SetDefaultPositions(instance, q0)

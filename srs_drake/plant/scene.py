@@ -1,4 +1,5 @@
-"""The simulated scene around the arm: a floor, the renderer and the depth camera."""
+"""The simulated scene around the arm: a floor, static boxes, the renderer and the depth
+camera."""
 
 from __future__ import annotations
 
@@ -26,6 +27,15 @@ def add_floor(plant, size: float = 6.0) -> None:
     plant.RegisterVisualGeometry(
         plant.world_body(), X, Box(size, size, 0.02), "floor", np.array([0.55, 0.55, 0.5, 1.0])
     )
+
+
+def add_boxes(plant, boxes) -> None:
+    """The scenario's static boxes (BoxSpec), welded to the world, rendered and shown;
+    before plant.Finalize()."""
+    for k, box in enumerate(boxes):
+        X = RigidTransform(RotationMatrix(box.rotation()), np.asarray(box.position, float))
+        color = np.array([0.62, 0.45, 0.3, 1.0])
+        plant.RegisterVisualGeometry(plant.world_body(), X, Box(*box.size), f"box_{k}", color)
 
 
 def add_depth_camera(builder, scene_graph, camera: CameraConfig | None = None, name="kinect"):

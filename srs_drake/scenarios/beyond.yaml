@@ -101,3 +101,36 @@ elbow-stop-only:
   duration: 6.0
   obstacle: *elbow
   baseline: stop-only
+
+human-reach:
+  description: "A person beside the arm reaches for its elbow (fingertip peak 1.1 m/s, minimum jerk), holds 1.5 s and pulls back; a table stands at the arm's other side (the known world: rendered, not an obstacle, a collision if hit). The shared front end and srs-drake's path barrier; baseline: no avoidance."
+  duration: 7.0
+  method: path-barrier
+  obstacle:
+    shape: human_arm
+    human_arm:
+      shoulder: [0.25, 0.58, 1.12]
+      target: [0.237, 0.0, 0.707]
+      start: 0.5
+      duration: 0.9
+      hold: 1.5
+      swivel_deg: 20.0
+  boxes:
+    - size: [0.6, 0.5, 0.04]
+      position: [0.45, -0.8, 0.43]
+
+hidden-two-cameras:
+  description: "The hidden scenario with a second depth camera on the opposite side of the arm (both 30 Hz, synchronised): what the first camera cannot see behind the forearm, the second does."
+  duration: 6.0
+  obstacle:
+    radius: 0.05
+    waypoints:
+      - [0.0, 0.312, 0.74, 0.564]
+      - [0.3, 0.312, 0.74, 0.564]
+      - [2.633, 0.312, 0.04, 0.564]
+  reaction:
+    attraction: 0.2
+  cameras:
+    - {}
+    - position: [-1.3, 0.0, 1.2]
+      target: [0.35, 0.0, 0.6]

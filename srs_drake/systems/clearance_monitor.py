@@ -42,7 +42,7 @@ class ClearanceMonitor(LeafSystem):
             frame = plant.GetBodyFrameIdOrThrow(b)
             for g in inspector.GetGeometries(frame, Role.kProximity):
                 self._arm.append((g, arm_shape(inspector, g)))
-        self._obstacles = list(zip(obstacle.geometry_ids, obstacle.specs))
+        self._obstacles = list(zip(obstacle.geometry_ids, obstacle.bodies))
         # An arm of spheres, cylinders and capsules only: SceneGraph's point query is exact
         # on them (it agrees with the functions below to 2e-16) and one C++ call.
         self._arm_ids = {g for g, _ in self._arm}

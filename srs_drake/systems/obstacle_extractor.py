@@ -17,7 +17,8 @@ from srs_drake.core.perception import (
     CameraIntrinsics,
     ExtractorParams,
     NearFilter,
-    extract_obstacles,
+    camera_points,
+    nearest_clusters,
 )
 from srs_drake.systems.callback_timing import timed
 
@@ -50,6 +51,7 @@ class ObstacleExtractor(LeafSystem):
         name: ObstacleExtractor
         input_ports:
         - depth_image
+        - depth_image_1 (with more_cameras)
         - arm_state
         output_ports:
         - obstacle_points
@@ -65,7 +67,13 @@ class ObstacleExtractor(LeafSystem):
     mesh arm) replaces those four capsules; surface_distance (a function of q and points
     giving their distances to the arm's collision geometry, ArmGeometry.surface_distance)
     switches the near self-filter on, with the numbers of front_end (FrontEndParams, the
-    scenario's front_end section: their one home; its defaults if None).
+    scenario's front_end section: their one home; its defaults if None). boxes: the
+    scenario's static boxes (their pixels are the known world, not an obstacle).
+
+    more_cameras: further cameras, each (intrinsics, R_WC, p_WC, CameraConfig), with an
+    input port depth_image_k (k = 1, 2, ...) each; every image is filtered of the arm and
+    the known world on its own, and their points are fused in the world frame before the
+    clusters are formed. The cameras are synchronised: they share the first one's period.
 
     With poll > 0 (frames that arrive when they arrive, over LCM from a camera of its
     own) the extractor checks every poll seconds instead and processes each new frame
@@ -87,6 +95,8 @@ class ObstacleExtractor(LeafSystem):
         surface_distance=None,
         poll: float = 0.0,
         front_end: FrontEndParams | None = None,
+        boxes=(),
+        more_cameras=(),
     ):
         super().__init__()
         self._arm = arm
@@ -94,6 +104,15 @@ class ObstacleExtractor(LeafSystem):
         self._R_WC = np.asarray(R_WC, float)
         self._p_WC = np.asarray(p_WC, float)
         self._camera = camera or CameraConfig()
+        self._boxes = tuple(boxes)
+        self._views = [(intrinsics, self._R_WC, self._p_WC, self._camera)] + [
+            (i, np.asarray(R, float), np.asarray(p, float), c) for i, R, p, c in more_cameras
+        ]
+        for _, _, _, c in self._views[1:]:
+            if c.period != self._camera.period:
+                raise ValueError(
+                    f"the cameras must share one period, got {c.period} and {self._camera.period}"
+                )
         self._params = params or ExtractorParams()
         self._k = int(num_points)
         if self._k < 1:
@@ -113,9 +132,13 @@ class ObstacleExtractor(LeafSystem):
                 BasicVector(np.zeros(len(ExtractorStatus._fields)))
             ),
         }
-        self._depth = self.DeclareAbstractInputPort(
-            "depth_image", AbstractValue.Make(ImageDepth32F(intrinsics.width, intrinsics.height))
-        )
+        self._depth = [
+            self.DeclareAbstractInputPort(
+                "depth_image" if k == 0 else f"depth_image_{k}",
+                AbstractValue.Make(ImageDepth32F(intr.width, intr.height)),
+            )
+            for k, (intr, _, _, _) in enumerate(self._views)
+        ]
         self._arm_state = self.DeclareVectorInputPort("arm_state", 14)
         if poll > 0.0:
             self._capture = self.DeclareVectorInputPort("capture_time", 1)
@@ -151,24 +174,32 @@ class ObstacleExtractor(LeafSystem):
             self._warned.add(kind)
             _log.warning("ObstacleExtractor: %s; treated as no obstacle", message)
 
-    def depth_array(self, image) -> np.ndarray | None:
-        """The (h, w) depth array of a frame, or None (with one warning) if unusable."""
+    def depth_array(self, image, intrinsics: CameraIntrinsics | None = None) -> np.ndarray | None:
+        """The (h, w) depth array of a frame (of the first camera, or of the camera with
+        these intrinsics), or None (with one warning) if unusable."""
+        intr = intrinsics or self._intr
         if not isinstance(image, ImageDepth32F):
             self._warn_once(
                 "type", f"the depth image is a {type(image).__name__}, not ImageDepth32F"
             )
             return None
-        if (image.width(), image.height()) != (self._intr.width, self._intr.height):
+        if (image.width(), image.height()) != (intr.width, intr.height):
             self._warn_once(
                 "size",
                 f"the depth image is {image.width()}x{image.height()}, "
-                f"not {self._intr.width}x{self._intr.height}",
+                f"not {intr.width}x{intr.height}",
             )
             return None
         return np.asarray(image.data)[:, :, 0]
 
     def extract(self, depth: np.ndarray, q) -> tuple[np.ndarray, np.ndarray]:
-        """The extraction on one depth array with the arm at q (as the update does)."""
+        """The extraction on one depth array of the first camera with the arm at q."""
+        return self.extract_all([depth], q)
+
+    def extract_all(self, depths, q) -> tuple[np.ndarray, np.ndarray]:
+        """The extraction on one depth array per camera (None: that camera gave no usable
+        frame) with the arm at q (as the update does): each camera's points filtered on
+        their own, then fused."""
         if self._link_capsules is not None:
             capsules = self._link_capsules(q)
         else:
@@ -181,17 +212,17 @@ class ObstacleExtractor(LeafSystem):
 
             fe = self._front_end
             near = NearFilter(fe.near_margin, fe.link_distance, exact)
-        return extract_obstacles(
-            depth,
-            self._intr,
-            self._R_WC,
-            self._p_WC,
-            capsules,
-            self._params,
-            self._camera,
-            self._k,
-            near,
-        )
+        parts = [
+            camera_points(depth, intr, R, p, capsules, self._params, cam, near, self._boxes)
+            for depth, (intr, R, p, cam) in zip(depths, self._views)
+            if depth is not None
+        ]
+        if len(parts) == 1:
+            p_W, dist = parts[0]
+        else:
+            p_W = np.concatenate([p for p, _ in parts]) if parts else np.zeros((0, 3))
+            dist = np.concatenate([d for _, d in parts]) if parts else np.zeros(0)
+        return nearest_clusters(p_W, dist, self._params, self._k)
 
     def _on_poll(self, context, discrete_state):
         t = float(self._capture.Eval(context)[0])
@@ -209,14 +240,19 @@ class ObstacleExtractor(LeafSystem):
             status.frames_with_obstacle,
         )
         q = np.asarray(self._arm_state.Eval(context))[:7]
-        depth = self.depth_array(self._depth.Eval(context))
+        depths = [
+            self.depth_array(port.Eval(context), view[0])
+            for port, view in zip(self._depth, self._views)
+        ]
         points, dists = np.zeros((0, 3)), np.zeros(0)
-        if depth is None:
+        if any(depth is None for depth in depths):
             bad += 1
-        elif not np.isfinite(depth).any() or not depth.any():
-            self._warn_once("empty", "a depth frame has no valid pixel (all NaN, inf or 0)")
-        elif np.all(np.isfinite(q)):
-            points, dists = self.extract(depth, q)
+        for k, depth in enumerate(depths):
+            if depth is not None and (not np.isfinite(depth).any() or not depth.any()):
+                self._warn_once("empty", "a depth frame has no valid pixel (all NaN, inf or 0)")
+                depths[k] = None
+        if any(depth is not None for depth in depths) and np.all(np.isfinite(q)):
+            points, dists = self.extract_all(depths, q)
         k, n = self._k, points.shape[0]
         p, found, distance = np.zeros(3 * k), np.zeros(k), np.full(k, np.inf)
         p[0 : 3 * n] = points.ravel()

@@ -1,7 +1,5 @@
 """ScriptedObstacle: obstacles moved along timed waypoints, as a SceneGraph source."""
 
-import math
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
@@ -15,15 +13,18 @@ from pydrake.geometry import (
     Rgba,
     Sphere,
 )
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-OBSTACLE_LABEL_BASE = 100  # render label of obstacle k: 100 + k (the arm's are body indices)
+from srs_drake.core.obstacle_path import obstacle_bodies
+
+OBSTACLE_LABEL_BASE = 100  # render label of obstacle body k: 100 + k (the arm's: body indices)
 
 
 class ScriptedObstacle(LeafSystem):
-    """Moves obstacles along timed waypoints; SceneGraph renders them (perception role,
-    label 100 + k) and Meshcat shows them (illustration role). They have no proximity
+    """Moves obstacles along timed waypoints (a person's arm: its three capsules along
+    its reach); SceneGraph renders them (perception role, label 100 + k for body k) and
+    Meshcat shows them (illustration role). They have no proximity
     role, so they never touch the arm's dynamics; ClearanceMonitor measures the true
     clearance from their shapes.
 
@@ -36,7 +37,8 @@ class ScriptedObstacle(LeafSystem):
         - geometry_pose
         - p_WO
 
-    p_WO is the centre of every obstacle (3 n), for logging and metrics. With
+    p_WO is the centre of every obstacle body (3 n for n bodies: one per sphere or
+    capsule, three per person's arm), for logging and metrics. With
     clock_input=True the paths follow an input port `clock` (1: the experiment's time,
     e.g. ExperimentClock's) instead of the simulator's time.
     """
@@ -50,13 +52,10 @@ class ScriptedObstacle(LeafSystem):
             raise ValueError("ScriptedObstacle needs at least one obstacle")
         for spec in self._specs:
             spec.validate()
-        self._rotations = [
-            RollPitchYaw(*(math.radians(a) for a in s.rpy_deg)).ToRotationMatrix()
-            for s in self._specs
-        ]
+        self._bodies = obstacle_bodies(self._specs)
         self._source_id = scene_graph.RegisterSource("scripted_obstacle")
         self._frame_ids, self._geometry_ids = [], []
-        for k, spec in enumerate(self._specs):
+        for k, spec in enumerate(self._bodies):
             frame_id = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"obstacle_{k}"))
             shape = (
                 Sphere(spec.radius) if spec.shape == "sphere" else Capsule(spec.radius, spec.length)
@@ -78,7 +77,7 @@ class ScriptedObstacle(LeafSystem):
             {time_ticket},
         )
         self.DeclareVectorOutputPort(
-            "p_WO", 3 * len(self._specs), self._calc_centres, {time_ticket}
+            "p_WO", 3 * len(self._bodies), self._calc_centres, {time_ticket}
         )
 
     @property
@@ -91,7 +90,13 @@ class ScriptedObstacle(LeafSystem):
 
     @property
     def specs(self):
+        """The scenario's obstacles."""
         return self._specs
+
+    @property
+    def bodies(self):
+        """Their rigid bodies, in the order of geometry_ids and p_WO (core.obstacle_path)."""
+        return self._bodies
 
     def _time(self, context) -> float:
         return context.get_time() if self._clock is None else float(self._clock.Eval(context)[0])
@@ -99,9 +104,10 @@ class ScriptedObstacle(LeafSystem):
     def _calc_poses(self, context, output):
         t = self._time(context)
         poses = output.get_mutable_value()
-        for spec, R, frame_id in zip(self._specs, self._rotations, self._frame_ids):
-            poses.set_value(frame_id, RigidTransform(R, spec.position(t)))
+        for body, frame_id in zip(self._bodies, self._frame_ids):
+            R, p = body.pose(t)
+            poses.set_value(frame_id, RigidTransform(RotationMatrix(R), p))
 
     def _calc_centres(self, context, output):
         t = self._time(context)
-        output.SetFromVector(np.concatenate([s.position(t) for s in self._specs]))
+        output.SetFromVector(np.concatenate([b.position(t) for b in self._bodies]))

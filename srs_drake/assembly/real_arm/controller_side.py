@@ -75,7 +75,7 @@ def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
     a.add_plant_model()
     add_lcm(a, lcm)
     _status_state(a, lcm)
-    c = s.camera
+    c = s.one_camera()
     images = subscribe(a, "image_subscriber", c.channel, lcmt_image_array, lcm)
     receiver = a.add(
         "depth_image_receiver", DepthImageReceiver(c, FRAME_POLL, c.channel, wall_clock=True)
@@ -219,7 +219,7 @@ def _add_reaction_link(a: DiagramAssembly, lcm, plan):
     link = a.add("reaction_link", VectorMessageReceiver(fields, initial, poll))
     b.Connect(sub.get_output_port(), link.GetInputPort("lcmt_scope"))
     hold = np.concatenate([a.q_task, np.zeros(7)]) if plan.joint_command else None
-    timeout = LINK_TIMEOUT_PERIODS * s.camera.period
+    timeout = LINK_TIMEOUT_PERIODS * s.first_camera().period
     gate = a.add("reaction_gate", ReactionGate(k, timeout, poll, hold))
     b.Connect(a.task.get_output_port(), gate.GetInputPort("task_pose"))
     names = ["pose_target", "obstacle_found", "camera_stale", "age"]

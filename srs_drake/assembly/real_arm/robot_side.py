@@ -34,6 +34,7 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from srs_drake.assembly.diagram import BuiltDiagram, DiagramAssembly
 from srs_drake.assembly.real_arm.protocol import add_lcm, subscribe
 from srs_drake.assembly.scenario import Scenario
+from srs_drake.core.obstacle_path import obstacle_bodies
 from srs_drake.systems.depth_image_publisher import DepthImagePublisher
 from srs_drake.systems.depth_sensor import DepthSensor
 from srs_drake.systems.experiment_clock import ExperimentClock
@@ -94,7 +95,7 @@ def _add_robot_obstacle(a: DiagramAssembly, experiment_time) -> bool:
     """The scripted obstacle on the experiment's clock; whether every obstacle is a
     sphere (then it stays out of the plant's SceneGraph, see below)."""
     s = a.s
-    spheres = all(o.shape == "sphere" for o in (s.obstacles or [s.obstacle]))
+    spheres = all(o.shape == "sphere" for o in obstacle_bodies(s.obstacles or [s.obstacle]))
     # The clearance to spheres is exact from the logs (metrics.true_clearance): they stay
     # out of the plant's SceneGraph, whose every contact query would otherwise evaluate
     # their pose (a Python call per plant step).
@@ -138,7 +139,7 @@ def _add_driver(a: DiagramAssembly, lcm, command):
 def build_camera(s: Scenario, lcm, outages=()) -> BuiltDiagram:
     """The camera process's diagram (see the module docstring)."""
     # The plant only carries the arm's geometry here: stepped at the frame rate.
-    s = dc.replace(s, arm=dc.replace(s.arm, time_step=s.camera.period))
+    s = dc.replace(s, arm=dc.replace(s.arm, time_step=s.one_camera().period))
     a = DiagramAssembly(s, "none", 0.01)
     b = a.builder
     a.add_plant()
@@ -163,10 +164,10 @@ def build_camera(s: Scenario, lcm, outages=()) -> BuiltDiagram:
     a.add_obstacles(clock=clock.GetOutputPort("experiment_time"))
     from srs_drake.plant.scene import add_depth_camera
 
-    camera, _, _, _ = add_depth_camera(b, a.scene_graph, s.camera, name="rgbd_sensor")
-    sensor = a.add("depth_sensor", DepthSensor(s.camera))
+    camera, _, _, _ = add_depth_camera(b, a.scene_graph, s.first_camera(), name="rgbd_sensor")
+    sensor = a.add("depth_sensor", DepthSensor(s.first_camera()))
     b.Connect(camera.depth_image_32F_output_port(), sensor.GetInputPort("depth_image_in"))
-    c = s.camera
+    c = s.first_camera()
     publisher = a.add(
         "depth_image_publisher",
         DepthImagePublisher(lcm, c.channel, c.width, c.height, c.period, outages, wall_stamps=True),

@@ -227,7 +227,7 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
     """The perception process: builds and warms up (then calls ready()) and runs for
     duration seconds (or until its parent ends it)."""
     lcm = make_lcm(s.lcm_url)
-    c = s.camera
+    c = s.first_camera()
 
     def a_frame(lcm):  # a wall 2 m away, for the extractor's kernels
         frame = encode_depth(np.full((c.height, c.width), 2.0, np.float32), 0)

@@ -12,10 +12,13 @@ from srs_drake.tools.bench.timing import median_time_per_call
 
 def bench_perception(quick: bool = False) -> dict[str, float]:
     """Obstacle extraction per 640x480 frame next to the depth render per frame (Drake's
-    RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere."""
+    RenderEngineVtk), on the same scene: the arm, a floor and a 5 cm sphere; and a whole
+    frame (render and extraction) with two cameras on opposite sides (two renders, the
+    points fused) against one."""
     from pydrake.systems.framework import DiagramBuilder
 
     from srs_drake.core.obstacle_path import ObstacleSpec
+    from srs_drake.core.perception import CameraConfig
     from srs_drake.plant.arm_plant import add_arm_plant
     from srs_drake.plant.arm_reader import load_srs_arm
     from srs_drake.plant.models import ARM
@@ -33,9 +36,12 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
         obstacle.GetOutputPort("geometry_pose"), sg.get_source_pose_port(obstacle.source_id)
     )
     camera, intr, R_WC, p_WC = add_depth_camera(builder, sg)
+    opposite = CameraConfig(position=[-1.3, 0.0, 1.2], target=[0.35, 0.0, 0.6])
+    camera_2, intr_2, R_2, p_2 = add_depth_camera(builder, sg, opposite, name="opposite")
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     cam_ctx = camera.GetMyContextFromRoot(ctx)
+    cam_ctx_2 = camera_2.GetMyContextFromRoot(ctx)
     plant_ctx = plant.GetMyMutableContextFromRoot(ctx)
     repeats, calls = (5, 10) if quick else (9, 20)
     qs = [q + 0.01 * k for k in range(calls)]
@@ -50,10 +56,29 @@ def bench_perception(quick: bool = False) -> dict[str, float]:
     depth[(depth < 0.8) | (depth > 4.0)] = 0.0
     extractor = ObstacleExtractor(arm, intr, R_WC, p_WC)
     t_extract = median_time_per_call(lambda: extractor.extract(depth, q), calls, repeats)
+    fused = ObstacleExtractor(arm, intr, R_WC, p_WC, more_cameras=[(intr_2, R_2, p_2, opposite)])
+
+    def frame(cameras):
+        for qk in qs:
+            plant.SetPositions(plant_ctx, inst, qk)
+            depths = []
+            for cam, c in cameras:
+                d = np.asarray(cam.depth_image_32F_output_port().Eval(c).data)[:, :, 0]
+                depths.append(np.where((d >= 0.8) & (d <= 4.0), d, 0.0))
+            (extractor if len(depths) == 1 else fused).extract_all(depths, qk)
+
+    t_one = median_time_per_call(lambda: frame([(camera, cam_ctx)]), 1, repeats) / calls
+    t_two = (
+        median_time_per_call(lambda: frame([(camera, cam_ctx), (camera_2, cam_ctx_2)]), 1, repeats)
+        / calls
+    )
     return {
         "render_depth_frame_ms": 1e3 * t_render,
         "extractor_frame_ms": 1e3 * t_extract,
         "extractor_vs_render": t_extract / t_render,
+        "one_camera_frame_ms": 1e3 * t_one,
+        "two_camera_frame_ms": 1e3 * t_two,
+        "two_cameras_vs_one": t_two / t_one,
     }
 
 

@@ -53,8 +53,10 @@ def run_one(config: CampaignConfig, index: int, method: str) -> dict:
 def fingerprint(config: CampaignConfig) -> dict:
     """What the rows depend on: the whole config but the number of runs, the keys only
     a real arm reads (the LCM bus, the driver, the camera's channel) and the sections of
-    methods the campaign does not run (Method.own_section), and the sampler's version (a
-    folder of rows drawn by another sampler is refused)."""
+    methods the campaign does not run (Method.own_section), the world's keys where the
+    campaign leaves them empty (no static boxes, `camera` alone, no person's arm: folders
+    recorded before those keys existed stay theirs), and the sampler's version (a folder
+    of rows drawn by another sampler is refused)."""
     d = dc.asdict(config)
     d.pop("runs")
     for key in ("source", "name", "lcm_url", "driver"):
@@ -64,6 +66,12 @@ def fingerprint(config: CampaignConfig) -> dict:
         if own and name not in config.methods:
             d["scenario"].pop(own, None)
     d["scenario"]["camera"].pop("channel", None)
+    for key in ("boxes", "cameras"):
+        if not d["scenario"].get(key):
+            d["scenario"].pop(key, None)
+    for obstacle in [d["scenario"]["obstacle"], *d["scenario"]["obstacles"]]:
+        if obstacle.get("shape") != "human_arm":
+            obstacle.pop("human_arm", None)
     d["sampler_version"] = SAMPLER_VERSION
     return d
 

@@ -214,3 +214,30 @@ def test_on_the_elbow_experiment_the_elbow_swings_and_the_tip_keeps_its_pose():
     assert m["max_arm_angle_excursion_rad"] >= 0.3  # it is the arm angle that moved
     assert m["max_commanded_acceleration_ratio"] <= 1.0 + 1e-9
     assert m["max_joint_speed_ratio"] <= 1.0 + 1e-6
+
+
+def test_a_swung_elbow_returns_to_the_tasks_arm_angle_while_an_obstacle_stays_in_view(arm):
+    """The arm-angle plan with the obstacle still seen but far (a person back at rest):
+    every plan from a swung arm angle comes back to the task's, where the change cost
+    (larger than the pull to the task) used to hold it; without free_return it stays."""
+    from srs_drake.systems.path_barrier import ArmAnglePlan
+
+    q_task = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
+    R, p = arm.tip_pose_matrix(q_task)
+    psi_task = arm.arm_angle(q_task)
+    task = pack_pose(p, R, psi_task)
+    far = np.array([[0.24, 0.9, 0.5]])
+    rng = np.random.default_rng(34)
+    for free, back in ((True, 0), (False, 0)):
+        plan = ArmAnglePlan(arm, RADII, BarrierParams(free_return=free))
+        for _ in range(20):
+            swing = rng.uniform(0.4, 1.9) * rng.choice([-1.0, 1.0])
+            q = np.asarray(arm.ik_on_branch(R, p, psi_task + swing, arm.branch(q_task), q_task))
+            psi, psi_last = arm.arm_angle(q), arm.arm_angle(q)
+            for _ in range(40):  # the plan followed, as the QP would
+                psi_last, q = plan.plan(q, task, far, np.array([True]), np.zeros((1, 3)), psi_last)
+            back += abs(math.remainder(psi_last - psi_task, 2 * math.pi)) < 1e-9
+        if free:
+            assert back == 20
+        else:
+            assert back == 0

@@ -119,12 +119,17 @@ class BarrierParams(Parameters):
     # The arm-angle plan: candidates every 2 pi / psi_candidates around the current arm
     # angle, each scored by its elbow's clearance of the predicted paths (capped at
     # clear_enough) less psi_cost per radian from the task's arm angle and
-    # psi_change_cost per radian from the last plan.
+    # psi_change_cost per radian from the last plan. With free_return, a plan between the
+    # last one and the task's arm angle (a return toward the task) pays no change cost and
+    # no hysteresis, and the task's arm angle itself is a candidate: without it the change
+    # cost, larger than psi_cost, held a swung elbow where it was for as long as any
+    # obstacle was in view.
     psi_candidates: int = 36
     clear_enough: float = 0.15  # m
     psi_cost: float = 0.03  # m per rad from the task's arm angle
     psi_change_cost: float = 0.08  # m per rad from the last plan
     psi_hysteresis: float = 0.05  # m: a new plan must score this much better
+    free_return: bool = True
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0

@@ -104,12 +104,13 @@ class ArmAnglePlan:
         except ArithmeticError:
             psi_now = psi_task
 
+        def returning(psi):  # between the last plan and the task's arm angle
+            a, b = _wrap(psi - psi_task), _wrap(psi_last - psi_task)
+            return P.free_return and a * b >= 0.0 and abs(a) <= abs(b)
+
         def score(psi, clearance):
-            return (
-                min(clearance, P.clear_enough)
-                - P.psi_cost * abs(_wrap(psi - psi_task))
-                - P.psi_change_cost * abs(_wrap(psi - psi_last))
-            )
+            change = 0.0 if returning(psi) else P.psi_change_cost * abs(_wrap(psi - psi_last))
+            return min(clearance, P.clear_enough) - P.psi_cost * abs(_wrap(psi - psi_task)) - change
 
         here = self._candidate(R_task, p_task, psi_now, branch, q, paths, found)
         if here is None:  # the task pose is not held at the current arm angle: the task's
@@ -119,9 +120,13 @@ class ArmAnglePlan:
         best = (score(psi_now, here[0]), psi_now, here[1])
         kept = None
         step = 2.0 * math.pi / P.psi_candidates
+        to_task = _wrap(psi_task - psi_now)
         for direction in (1.0, -1.0):
-            for j in range(1, P.psi_candidates // 2 + 1):
-                psi = _wrap(psi_now + direction * j * step)
+            offsets = [j * step for j in range(1, P.psi_candidates // 2 + 1)]
+            if P.free_return and direction * to_task > 0.0:  # the task's own arm angle too
+                offsets = sorted([*offsets, abs(to_task)])
+            for offset in offsets:
+                psi = _wrap(psi_now + direction * offset)
                 hit = self._candidate(R_task, p_task, psi, branch, q, paths, found)
                 if hit is None or hit[0] < floor:
                     break
@@ -130,7 +135,7 @@ class ArmAnglePlan:
                     best = (value, psi, hit[1])
                 if abs(_wrap(psi - psi_last)) < 0.5 * step:
                     kept = (value, psi, hit[1])
-        if kept is not None and kept[0] > best[0] - P.psi_hysteresis:
+        if kept is not None and kept[0] > best[0] - P.psi_hysteresis and not returning(best[1]):
             best = kept
         return best[1], best[2]
 

@@ -238,8 +238,8 @@ def test_monitor_and_offline_clearance_agree_on_a_mesh_arm(mesh_arm):
     ctx = diagram.CreateDefaultContext()
     pctx = plant.GetMyMutableContextFromRoot(ctx)
 
-    class _Obstacle:  # the monitor needs the obstacle's geometry ids and specs only
-        geometry_ids, specs = [], []
+    class _Obstacle:  # the monitor needs the obstacle's geometry ids and bodies only
+        geometry_ids, bodies = [], []
 
     monitor = ClearanceMonitor(sg, plant, inst, _Obstacle())
     for q in random_q(arm, rng, 20):

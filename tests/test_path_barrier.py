@@ -233,7 +233,7 @@ def test_a_swung_elbow_returns_to_the_tasks_arm_angle_while_an_obstacle_stays_in
         for _ in range(20):
             swing = rng.uniform(0.4, 1.9) * rng.choice([-1.0, 1.0])
             q = np.asarray(arm.ik_on_branch(R, p, psi_task + swing, arm.branch(q_task), q_task))
-            psi, psi_last = arm.arm_angle(q), arm.arm_angle(q)
+            psi_last = arm.arm_angle(q)
             for _ in range(40):  # the plan followed, as the QP would
                 psi_last, q = plan.plan(q, task, far, np.array([True]), np.zeros((1, 3)), psi_last)
             back += abs(math.remainder(psi_last - psi_task, 2 * math.pi)) < 1e-9

@@ -234,3 +234,61 @@ def test_a_declared_table_is_seen_but_is_not_an_obstacle():
     unknown = built_blind.systems["obstacle_extractor"]
     points = unknown.extract(depth, q)[0]  # the same image, the table not declared
     assert points.shape[0] == 1 and abs(box.signed_distance(points[0])) < 0.01
+
+
+def test_the_capsule_clearance_over_several_shapes_is_the_exhaustive_search():
+    """segment_to_convex_shapes_min (the monitor's clearance of a capsule obstacle) is
+    the least of segment_to_convex_min over every shape, on random spheres, cylinders
+    and segments: the pruned search never misses the shape that holds the minimum."""
+    from srs_drake.core.geometry import (
+        cylinder_signed_distance,
+        segment_to_convex_min,
+        segment_to_convex_shapes_min,
+        sphere_signed_distance,
+    )
+    from srs_drake.core.human_arm import axis_rotation
+
+    rng = np.random.default_rng(39)
+    for _ in range(2000):
+        fns = []
+        for _ in range(int(rng.integers(1, 9))):
+            c = rng.uniform(-0.5, 0.5, 3)
+            if rng.uniform() < 0.4:
+                r = rng.uniform(0.02, 0.1)
+                fns.append(lambda p, c=c, r=r: sphere_signed_distance(p, c, r))
+            else:
+                X = np.eye(4)
+                X[:3, :3], X[:3, 3] = axis_rotation(rng.normal(size=3)), c
+                r, L = rng.uniform(0.02, 0.1), rng.uniform(0.05, 0.4)
+                fns.append(lambda p, X=X, r=r, L=L: cylinder_signed_distance(p, X, r, L))
+        a, b = rng.uniform(-0.6, 0.6, 3), rng.uniform(-0.6, 0.6, 3)
+        exhaustive = min(segment_to_convex_min(fn, a, b) for fn in fns)
+        assert segment_to_convex_shapes_min(fns, a, b) == pytest.approx(exhaustive, abs=1e-9)
+
+
+def test_human_reach_draws_are_a_persons_reach_at_the_arm():
+    """heldout-human's draws: the same for the two-camera campaign, the fingertip's peak
+    speed within a person's range, the shoulder away from the base, the fingertip at a
+    point of the arm, a table in some draws and then clear of the arm's task."""
+    from srs_drake.tools.campaign.config import load_campaign, resolve_campaign_path
+    from srs_drake.tools.campaign.sampling import sample_run
+
+    one = load_campaign(resolve_campaign_path("heldout-human"))
+    two = load_campaign(resolve_campaign_path("heldout-human-2cam"))
+    tables, runs = 0, 0
+    for index in range(24):
+        try:
+            s, draws = sample_run(one, index)
+        except ValueError:  # a start pose or task out of reach: an error row, as ever
+            continue
+        s2, draws2 = sample_run(two, index)
+        assert draws == draws2 and s.obstacle.human_arm == s2.obstacle.human_arm
+        assert s.boxes == s2.boxes and len(s2.all_cameras()) == 2
+        reach = s.obstacle.human_arm
+        assert one.human.peak_speed[0] <= reach.peak_speed() <= one.human.peak_speed[1] + 1e-9
+        assert math.hypot(*reach.shoulder[:2]) >= one.human.min_standoff
+        np.testing.assert_allclose(reach.fingertip_at(reach.start + reach.duration), reach.target)
+        assert s.duration >= reach.end_time()
+        runs += 1
+        tables += bool(s.boxes)
+    assert runs >= 18 and 3 <= tables <= runs - 3

@@ -24,6 +24,7 @@ __all__ = [
     "point_triangle_distances",
     "segment_distances",
     "segment_to_convex_min",
+    "segment_to_convex_shapes_min",
     "sphere_signed_distance",
     "triangle_distances",
     "unit",
@@ -326,6 +327,32 @@ def segment_to_convex_min(fn, a, b, tol: float = 1e-10) -> float:
             x2 = lo + g * (hi - lo)
             f2 = f(x2)
     return min(f1, f2, f(0.0), f(1.0))
+
+
+def segment_to_convex_shapes_min(fns, a, b, samples: int = 17, tol: float = 1e-10) -> float:
+    """min over the segment a-b of min over fns, each a convex, 1-Lipschitz function of a
+    point (signed distances to convex shapes), as exact as segment_to_convex_min for
+    far fewer calls: every function is sampled at `samples` points in one call; a signed
+    distance changes by at most the spacing delta between samples, so a function whose
+    least sample less delta / 2 is above the best value found cannot hold the minimum,
+    and the others are refined by golden-section search between the samples next to
+    their least one (where a convex function's minimum over the segment lies)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    t = np.linspace(0.0, 1.0, samples)
+    points = a + t[:, None] * (b - a)
+    half = 0.5 * float(np.linalg.norm(b - a)) / (samples - 1)
+    sampled = [np.asarray(fn(points), float) for fn in fns]
+    order = sorted(range(len(fns)), key=lambda k: sampled[k].min())
+    best = math.inf
+    for k in order:
+        values = sampled[k]
+        if values.min() - half >= best:
+            break
+        i = int(np.argmin(values))
+        lo, hi = t[max(i - 1, 0)], t[min(i + 1, samples - 1)]
+        p, q = a + lo * (b - a), a + hi * (b - a)
+        best = min(best, float(values[i]), segment_to_convex_min(fns[k], p, q, tol))
+    return best
 
 
 def closest_points_of_lines(p1, d1, p2, d2):

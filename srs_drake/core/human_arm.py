@@ -104,6 +104,13 @@ class HumanArmSpec(Parameters):
         coming = 1.0 - minimum_jerk((t - back) / self.duration)
         return np.where(t < back, going, coming)
 
+    def _progress(self, t: float) -> float:
+        """progress(t) for one time, in plain floats (the hot path of a pose)."""
+        back = self.start + self.duration + self.hold
+        tau = min(1.0, max(0.0, ((t - back) if t >= back else (t - self.start)) / self.duration))
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        return 1.0 - s if t >= back else s
+
     def fingertip_at(self, t) -> np.ndarray:
         """The fingertip (3,) at time t, on the line rest -> target, kept within reach."""
         return self.joints(t)[3]
@@ -112,7 +119,7 @@ class HumanArmSpec(Parameters):
         """(4, 3): shoulder, elbow, wrist and fingertip at time t (m, world)."""
         S = np.asarray(self.shoulder, float)
         F0, F1 = self.rest_point(), np.asarray(self.target, float)
-        F = F0 + float(self.progress(t)) * (F1 - F0)
+        F = F0 + self._progress(float(t)) * (F1 - F0)
         a, b, h = (float(x) for x in self.lengths)
         c = b + h
         u = F - S
@@ -139,7 +146,10 @@ def elbow_direction(u: np.ndarray, swivel: float) -> np.ndarray:
         e0 = np.array([-1.0, 0.0, 0.0]) - (-u[0]) * u
         n = np.linalg.norm(e0)
     e0 = e0 / n
-    return math.cos(swivel) * e0 + math.sin(swivel) * np.cross(u, e0)
+    side = np.array(
+        [u[1] * e0[2] - u[2] * e0[1], u[2] * e0[0] - u[0] * e0[2], u[0] * e0[1] - u[1] * e0[0]]
+    )  # u x e0
+    return math.cos(swivel) * e0 + math.sin(swivel) * side
 
 
 def axis_rotation(v: np.ndarray) -> np.ndarray:
@@ -151,7 +161,22 @@ def axis_rotation(v: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-@dataclass(frozen=True)
+class _JointsAtTime:
+    """The joints of one arm at the last time asked (its three segments ask in turn at
+    every pose evaluation: one solve serves them), recomputed when the time or the
+    arm's settings change."""
+
+    def __init__(self, arm: HumanArmSpec):
+        self.arm, self._key, self._joints = arm, None, None
+
+    def __call__(self, t: float) -> np.ndarray:
+        key = (float(t), repr(self.arm))
+        if key != self._key:
+            self._joints, self._key = self.arm.joints(t), key
+        return self._joints
+
+
+@dataclass(frozen=True, eq=False)
 class HumanArmSegment:
     """One capsule of a human arm: segment k (0 upper arm, 1 forearm, 2 hand) between
     joints k and k + 1, with the arm's radius for it. The same interface as a sphere or
@@ -159,6 +184,7 @@ class HumanArmSegment:
 
     arm: HumanArmSpec
     index: int
+    joints_at: _JointsAtTime
     shape: str = "capsule"
 
     @property
@@ -175,7 +201,7 @@ class HumanArmSegment:
         return float(self.arm.lengths[self.index])
 
     def endpoints(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        J = self.arm.joints(t)
+        J = self.joints_at(t)
         return J[self.index], J[self.index + 1]
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -189,5 +215,6 @@ class HumanArmSegment:
 
 
 def human_arm_segments(arm: HumanArmSpec) -> tuple[HumanArmSegment, ...]:
-    """The three capsules of a person's arm."""
-    return tuple(HumanArmSegment(arm, k) for k in range(3))
+    """The three capsules of a person's arm (sharing one solve of its joints per time)."""
+    joints_at = _JointsAtTime(arm)
+    return tuple(HumanArmSegment(arm, k, joints_at) for k in range(3))

@@ -9,7 +9,7 @@ from pydrake.systems.framework import LeafSystem
 
 from srs_drake.core.geometry import (
     cylinder_signed_distance,
-    segment_to_convex_min,
+    segment_to_convex_shapes_min,
     sphere_signed_distance,
 )
 from srs_drake.plant.arm_geometry import arm_shape
@@ -111,7 +111,7 @@ class ClearanceMonitor(LeafSystem):
             else:
                 fns = self._shape_functions(query)
                 axis = X.rotation().matrix()[:, 2] * (0.5 * spec.length)
-                d = min(segment_to_convex_min(fn, c - axis, c + axis) for fn in fns)
+                d = segment_to_convex_shapes_min(fns, c - axis, c + axis)
             out.append(d - spec.radius)
         return np.array(out)
 

@@ -18,6 +18,29 @@ from srs_drake.assembly.scenario import (
 
 
 @dc.dataclass
+class HumanReachRanges:
+    """The draws of a person's reach (campaigns with obstacle_kind human_arm): the
+    shoulder's straight-line distance from the target (m, within the arm's reach) and
+    height (m), at least min_standoff (m) horizontally from the robot's base axis; the
+    fingertip's peak speed (m/s, a person's hand: 0.5-1.5), the hold at the target (s),
+    the elbow's swivel (deg); with probability table_probability a table (a static box:
+    table_size, its top at a height in table_height) on the arm's side away from the
+    person, its centre table_distance (m) from the base axis, kept clear of the arm's
+    task."""
+
+    shoulder_distance: list[float] = dc.field(default_factory=lambda: [0.45, 0.68])
+    shoulder_height: list[float] = dc.field(default_factory=lambda: [1.05, 1.45])
+    min_standoff: float = 0.45
+    peak_speed: list[float] = dc.field(default_factory=lambda: [0.5, 1.5])
+    hold: list[float] = dc.field(default_factory=lambda: [0.5, 1.5])
+    swivel_deg: list[float] = dc.field(default_factory=lambda: [0.0, 60.0])
+    table_probability: float = 0.5
+    table_size: list[float] = dc.field(default_factory=lambda: [0.6, 0.8, 0.04])
+    table_height: list[float] = dc.field(default_factory=lambda: [0.2, 0.45])
+    table_distance: list[float] = dc.field(default_factory=lambda: [0.55, 0.8])
+
+
+@dc.dataclass
 class CampaignConfig:
     description: str = ""
     # Runs per method, the base seed, the methods (a registered method: srs_drake.assembly.methods).
@@ -51,6 +74,11 @@ class CampaignConfig:
     # Approach directions: uniform on the sphere, redrawn while the start is below
     # min_start_height (m) or the path passes the arm before its last 0.15 m.
     min_start_height: float = 0.15
+    # The obstacle: "sphere" (the above) or "human_arm" (a person's reach: `human`; the
+    # target point as above, `hold` the time before the reach starts, `after` the time
+    # after the hand is back at rest).
+    obstacle_kind: str = "sphere"
+    human: HumanReachRanges = dc.field(default_factory=HumanReachRanges)
 
 
 class CampaignError(ValueError):
@@ -78,6 +106,17 @@ def validate_campaign(c: CampaignConfig, where: str) -> None:
     for key in ("start_pose_spread", "task_amplitude", "hold", "park", "after"):
         if not getattr(c, key) >= 0.0:
             bad(key, "must be >= 0")
+    if c.obstacle_kind not in ("sphere", "human_arm"):
+        bad("obstacle_kind", f"must be sphere or human_arm, got {c.obstacle_kind!r}")
+    h = c.human
+    for key in ("shoulder_distance", "shoulder_height", "peak_speed", "hold", "swivel_deg"):
+        value = getattr(h, key)
+        if len(value) != 2 or not value[0] <= value[1]:
+            bad(f"human.{key}", f"must be [min, max] with min <= max, got {value}")
+    if not 0.0 < h.peak_speed[0]:
+        bad("human.peak_speed", "must be > 0")
+    if not 0.0 <= h.table_probability <= 1.0:
+        bad("human.table_probability", "must be in [0, 1]")
     if c.task_amplitude > 0.0 and not c.task_speed > 0.0:
         bad("task_speed", "must be > 0 when task_amplitude > 0")
     try:

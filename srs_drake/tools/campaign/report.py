@@ -218,16 +218,23 @@ def format_paired(pairs: dict, reference: str) -> str:
 def format_budget_and_contacts(summary: dict) -> str:
     """Peak joint speed and acceleration over the limits, and collisions by what the arm
     touched, per method (Markdown)."""
+    boxes = any(s.get("collisions_box", 0) for s in summary.values())  # a table was hit
+    kinds = (
+        "the obstacle / the floor / a box / itself"
+        if boxes
+        else "the obstacle / the floor / itself"
+    )
     lines = [
-        "| method | collisions | with the obstacle / the floor / itself | max joint speed / "
+        f"| method | collisions | with {kinds} | max joint speed / "
         "limit | max joint accel / limit, commanded / measured |",
         "|---|---|---|---|---|",
     ]
     for m, s in summary.items():
         a, b = s["max_commanded_acceleration_ratio"], s["max_measured_acceleration_ratio"]
+        box = f"{s.get('collisions_box', 0)} / " if boxes else ""
         lines.append(
             f"| {method_label(m)} | {s['collisions']} | {s['collisions_obstacle']} / "
-            f"{s['collisions_floor']} / {s['collisions_self']} | "
+            f"{s['collisions_floor']} / {box}{s['collisions_self']} | "
             f"{s['max_joint_speed_ratio']:.3f} | {a:.3f} / {b:.3f} |"
         )
     return "\n".join(lines) + "\n"

@@ -59,6 +59,9 @@ def fingerprint(config: CampaignConfig) -> dict:
     of rows drawn by another sampler is refused)."""
     d = dc.asdict(config)
     d.pop("runs")
+    if config.obstacle_kind == "sphere":  # keys that postdate the sphere campaigns
+        d.pop("obstacle_kind")
+        d.pop("human")
     for key in ("source", "name", "lcm_url", "driver"):
         d["scenario"].pop(key, None)
     for name in method_names():  # a method's own section, where it does not run

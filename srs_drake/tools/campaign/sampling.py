@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from srs_drake.core.obstacle_path import ObstacleSpec
+from srs_drake.core.human_arm import HumanArmSpec
+from srs_drake.core.obstacle_path import BoxSpec, ObstacleSpec
 from srs_drake.core.task_motion import TaskMotion
 from srs_drake.tools.campaign.config import CampaignConfig
 
@@ -124,6 +125,8 @@ def sample_run(config: CampaignConfig, index: int):
     arm = campaign_arm(config.scenario.arm)
     camera_seed = int(rng.integers(2**31 - 1))
     q0, phi = _draw_start_pose(config, arm, rng, index)
+    if config.obstacle_kind == "human_arm":
+        return _sample_reach(config, arm, rng, index, q0, phi, camera_seed)
     for attempt in range(1, 201):  # noqa: B007 (recorded in the draws)
         speed = rng.uniform(*config.speed)
         fraction = rng.uniform(*config.target_range)
@@ -166,6 +169,154 @@ def sample_run(config: CampaignConfig, index: int):
         waypoints=[[float(x) for x in row] for row in waypoints],
     )
     s.camera.seed = camera_seed
+    draws = {
+        "run": int(index),
+        "seed": int(config.seed),
+        "attempts": attempt,
+        "q_start": " ".join(repr(float(x)) for x in q0),
+        "task_direction_deg": math.degrees(phi),
+        "speed_mps": float(speed),
+        "target_fraction": float(fraction),
+        "target_x": float(target[0]),
+        "target_y": float(target[1]),
+        "target_z": float(target[2]),
+        "approach_azimuth_deg": math.degrees(math.atan2(u[1], u[0])),
+        "approach_elevation_deg": math.degrees(math.asin(max(-1.0, min(1.0, u[2])))),
+        "camera_seed": camera_seed,
+        "duration_s": float(duration),
+    }
+    return s, draws
+
+
+def _reach_clear_of_arm(pts, p_W_base, reach: HumanArmSpec, rest: float, path: float) -> bool:
+    """Whether the person's arm at rest stays `rest` (m, beyond its own radius) from the
+    robot's skeleton, the fingertip's way in `path` until its last 0.15 m, and both clear
+    of the base column."""
+    from srs_drake.core.geometry import closest_point_on_segment
+    from srs_drake.core.reaction import arm_threat_distance
+
+    J = reach.joints(0.0)
+    r = max(reach.radii)
+    points = [
+        (J[k] + f * (J[k + 1] - J[k]), rest + r) for k in range(3) for f in np.linspace(0, 1, 6)
+    ]
+    F0, F1 = reach.rest_point(), np.asarray(reach.target, float)
+    L = float(np.linalg.norm(F1 - F0))
+    points += [
+        (F0 + f * (F1 - F0), path + reach.radii[2])
+        for f in np.linspace(0.0, max(0.0, 1.0 - 0.15 / L), 16)
+    ]
+    base, S = np.asarray(p_W_base, float), np.asarray(pts["S"], float)
+    for o, clearance in points:
+        if arm_threat_distance(pts, o) < clearance:
+            return False
+        if np.linalg.norm(o - closest_point_on_segment(base, S, o)) < r + BASE_MARGIN:
+            return False
+    return True
+
+
+def _table_clear_of_task(arm, q0, task, duration, box: BoxSpec, clearance: float) -> bool:
+    """Whether the robot's skeleton (S-E-W-T and the base column) stays `clearance` from
+    the table along the whole task."""
+    source = TaskMotion.from_configuration(arm, q0, task)
+    branch, q = arm.branch(q0), list(q0)
+    for t in np.linspace(0.0, duration, 21):
+        p, R, psi = source.pose(t)
+        q = arm.ik_on_branch(R, p, psi, branch, q)
+        pts = arm.points(np.asarray(q))
+        chain = [np.asarray(arm.p_WB, float)] + [np.asarray(pts[k]) for k in ("S", "E", "W", "T")]
+        for a, b in zip(chain, chain[1:]):
+            samples = a + np.linspace(0.0, 1.0, 9)[:, None] * (b - a)
+            if box.signed_distance(samples).min() < clearance:
+                return False
+    return True
+
+
+def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_seed: int):
+    """(scenario, draws) of a person's reach (obstacle_kind human_arm): the fingertip aims
+    at a point of the arm (where it will be on arrival) from a shoulder drawn around it,
+    at a peak speed drawn across a person's range, from a rest posture hanging from the
+    shoulder a little back from the arm; a table in some draws."""
+    h = config.human
+    for attempt in range(1, 201):  # noqa: B007 (recorded in the draws)
+        speed = rng.uniform(*h.peak_speed)
+        fraction = rng.uniform(*config.target_range)
+        hold = rng.uniform(*h.hold)
+        swivel = rng.uniform(*h.swivel_deg)
+        distance = rng.uniform(*h.shoulder_distance)
+        height = rng.uniform(*h.shoulder_height)
+        azimuth = rng.uniform(0.0, 2 * math.pi)
+        # The arrival time depends on the reach's length, which depends on the target:
+        # the target where the arm is at a first guess of it, then at the reach's own.
+        t_arrive, reach, target = config.hold + 0.8, None, None
+        for _ in range(2):
+            duration = t_arrive + hold + 2.0 * (t_arrive - config.hold) + config.after
+            task = _task_waypoints(
+                (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
+            )
+            pts = arm.points(_arm_at_arrival(arm, q0, task, duration, t_arrive, index))
+            target = skeleton_point(pts, fraction)
+            dz = height - target[2]
+            if distance <= abs(dz):
+                break
+            rho = math.sqrt(distance**2 - dz**2)
+            shoulder = target + np.array([rho * math.cos(azimuth), rho * math.sin(azimuth), dz])
+            out = np.array([-math.cos(azimuth), -math.sin(azimuth), 0.0])  # toward the arm
+            L = 0.98 * sum(HumanArmSpec().lengths)
+            rest = shoulder + L * (-0.15 * out - np.array([0.0, 0.0, 0.8]))  # hanging, back
+            reach = HumanArmSpec(
+                shoulder=[float(x) for x in shoulder],
+                target=[float(x) for x in target],
+                rest=[float(x) for x in rest],
+                start=float(config.hold),
+                duration=1.0,
+                hold=float(hold),
+                swivel_deg=float(swivel),
+            )
+            D = float(np.linalg.norm(np.asarray(reach.target) - reach.rest_point()))
+            reach.duration = 1.875 * D / speed
+            t_arrive = config.hold + reach.duration
+        if distance <= abs(height - target[2]) or reach is None:
+            continue
+        if math.hypot(*(np.asarray(reach.shoulder[:2]) - arm.p_WB[:2])) < h.min_standoff:
+            continue
+        if not _reach_clear_of_arm(pts, arm.p_WB, reach, 0.15, 0.07):
+            continue
+        break
+    else:
+        raise RuntimeError(f"run {index}: no valid reach in 200 attempts (check the ranges)")
+    duration = reach.end_time() + config.after
+    task = _task_waypoints(
+        (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
+    )
+    boxes = []
+    if rng.uniform() < h.table_probability:
+        for _ in range(50):
+            side = azimuth + math.pi + rng.uniform(-0.25 * math.pi, 0.25 * math.pi)
+            r = rng.uniform(*h.table_distance)
+            top = rng.uniform(*h.table_height)
+            size = [float(x) for x in h.table_size]
+            centre = [
+                float(arm.p_WB[0] + r * math.cos(side)),
+                float(arm.p_WB[1] + r * math.sin(side)),
+                float(top - 0.5 * size[2]),
+            ]
+            box = BoxSpec(size=size, position=centre, rpy_deg=[0.0, 0.0, math.degrees(side)])
+            if _table_clear_of_task(arm, q0, task, duration, box, 0.12):
+                boxes = [box]
+                break
+    s = copy.deepcopy(config.scenario)
+    s.name = f"run-{index}"
+    s.duration = float(duration)
+    s.arm.q_task = [float(x) for x in q0]
+    s.task.waypoints = [[float(x) for x in row] for row in task]
+    s.obstacles = []
+    s.obstacle = ObstacleSpec(shape="human_arm", human_arm=reach)
+    s.boxes = boxes
+    for k, camera in enumerate(s.all_cameras()):  # each camera's noise its own
+        camera.seed = camera_seed + k
+    u = np.asarray(reach.target) - reach.rest_point()
+    u /= np.linalg.norm(u)
     draws = {
         "run": int(index),
         "seed": int(config.seed),

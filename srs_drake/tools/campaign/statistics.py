@@ -74,7 +74,7 @@ def _budget_and_contacts(ok: list[dict]) -> dict:
     for key in ("max_commanded_acceleration_ratio", "max_measured_acceleration_ratio"):
         values = [r[key] for r in ok if key in r and np.isfinite(r[key])]
         out[key] = float(max(values, default=math.nan))
-    for kind in ("obstacle", "floor", "self"):
+    for kind in ("obstacle", "floor", "box", "self"):
         out[f"collisions_{kind}"] = sum(kind in str(r.get("collided_with", "")) for r in ok)
     return out
 

@@ -11,7 +11,9 @@ forearm, hand; perception.ArmCapsules, the shipped radii unless given), by point
 RAY_STEP apart along each ray. A draw's visible share is the mean share of unblocked
 rays; below OCCLUDED_BELOW it counts as occluded. This is a property of the draw, the
 same for every method (the arm's actual motion differs by method; the nominal one is
-what the camera would see without a reaction).
+what the camera would see without a reaction). A person's reach is watched at its
+fingertip (a sphere of the hand's radius) along its way in; with several cameras a
+draw's share is that of the camera that sees the most.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from srs_drake.core.geometry import segment_distances
+from srs_drake.core.human_arm import minimum_jerk
 from srs_drake.core.perception import ArmCapsules
 from srs_drake.core.task_motion import TaskMotion
 
@@ -48,24 +51,46 @@ def _facing(u: np.ndarray, n: int) -> np.ndarray:
     return h[:, :1] * x + h[:, 1:2] * y + h[:, 2:] * u
 
 
+def _approach(spec):
+    """(t0, start, t1, target, radius, where(f) -> time at fraction f of the way in)."""
+    if spec.shape == "human_arm":
+        reach = spec.human_arm
+        start, target = reach.rest_point(), np.asarray(reach.target, float)
+
+        def when(f):  # the minimum-jerk profile inverted by bisection
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if minimum_jerk(mid) < f else (lo, mid)
+            return reach.start + 0.5 * (lo + hi) * reach.duration
+
+        return start, target, float(reach.radii[2]), when
+    wp = np.asarray(spec.waypoints, float)  # [t, x, y, z]: start, hold, arrive, ...
+    (t0, *start), (t1, *target) = wp[1], wp[2]
+    return np.asarray(start), np.asarray(target), spec.radius, lambda f: t0 + f * (t1 - t0)
+
+
 def visible_share(arm, scenario, radii=None) -> float:
     """The mean share of the obstacle's camera-facing surface the camera sees over the
     stretch of the approach between VISIBLE_FROM and VISIBLE_TO before the target
-    (scenario: a sampled campaign run)."""
-    spec = scenario.obstacle
-    wp = np.asarray(spec.waypoints, float)  # [t, x, y, z]: start, hold, arrive, ...
-    (t0, *start), (t1, *target) = wp[1], wp[2]
-    start, target = np.asarray(start), np.asarray(target)
+    (scenario: a sampled campaign run); with several cameras, the best camera's."""
+    return max(
+        _visible_share(arm, scenario, np.asarray(c.position, float), radii)
+        for c in scenario.all_cameras()
+    )
+
+
+def _visible_share(arm, scenario, camera, radii=None) -> float:
+    start, target, radius, when = _approach(scenario.obstacle)
     L = float(np.linalg.norm(target - start))
     q_task = np.asarray(scenario.arm.q_task, float)
     motion = TaskMotion.from_configuration(arm, q_task, scenario.task.waypoints)
     branch = arm.branch(q_task)
-    camera = np.asarray(scenario.camera.position, float)
     q = list(q_task)
     shares = []
     f0, f1 = max(0.0, 1.0 - VISIBLE_FROM / L), max(0.0, 1.0 - VISIBLE_TO / L)
     for f in np.linspace(f0, f1, VISIBILITY_SAMPLES):
-        t = t0 + f * (t1 - t0)
+        t = when(f)
         p, R, psi = motion.pose(t)
         try:
             q = arm.ik_on_branch(R, p, psi, branch, q)
@@ -75,7 +100,7 @@ def visible_share(arm, scenario, radii=None) -> float:
         center = start + f * (target - start)
         u = camera - center
         u /= np.linalg.norm(u)
-        surface = center + spec.radius * _facing(u, RAY_COUNT)
+        surface = center + radius * _facing(u, RAY_COUNT)
         n = max(2, int(np.linalg.norm(camera - center) / RAY_STEP))
         f_ray = np.linspace(0.0, 1.0, n)[None, :, None]
         along = (camera + f_ray * (surface[:, None, :] - camera)).reshape(-1, 3)

@@ -38,6 +38,15 @@ LABELS = {
     "rvg": "rvg (the paper's)",
     "none": "none",
 }
+# The pre-registered final judgement's campaigns (those with a committed report) and the
+# methods they run.
+FINAL = ("final-slow", "final-fast", "final-iiwa")
+FINAL_LABELS = {
+    "path-barrier": "path-barrier (srs-drake's, freeze 1)",
+    "qp-vel": "NEO (`qp-vel`, tuned)",
+    "rvg-plus": "rvg-plus (tuned)",
+    "none": "none",
+}
 MARKER = re.compile(r"(<!-- table: ([\w-]+)[^\n]*-->\n)(.*?)(<!-- end -->)", re.S)
 
 
@@ -85,6 +94,23 @@ def headline_table() -> str:
         tips = (f"{1e3 * runs[name][method]['tip_deviation_median_m']:.0f}" for name in HELDOUT)
         rows.append([*cells, " / ".join(tips)])
     header = ["method", *HELDOUT, "tip deviation median (mm), slow / fast / iiwa"]
+    return _table(header, rows)
+
+
+def final_table() -> str:
+    """Collisions per method on the final campaigns that have a report, and the task's
+    cost."""
+    names = [n for n in FINAL if (ROOT / "diagrams" / n / "summary.json").is_file()]
+    runs = {name: _summary(name)["methods"] for name in names}
+    rows = []
+    for method, label in FINAL_LABELS.items():
+        cells = [label]
+        for name in names:
+            m = runs[name][method]
+            cells.append(f"{m['collisions']} / {_runnable(m)}: {_rate(m)}")
+        tips = (f"{1e3 * runs[name][method]['tip_deviation_median_m']:.0f}" for name in names)
+        rows.append([*cells, " / ".join(tips)])
+    header = ["method", *names, f"tip deviation median (mm), {' / '.join(names)}"]
     return _table(header, rows)
 
 
@@ -196,6 +222,7 @@ def scenario_keys_table() -> str:
 
 TABLES = {
     "headline": headline_table,
+    "final": final_table,
     "scenario-keys": scenario_keys_table,
     **{name: (lambda name=name: campaign_table(name)) for name in HELDOUT},
     "paired": paired_table,

@@ -241,3 +241,17 @@ def test_a_swung_elbow_returns_to_the_tasks_arm_angle_while_an_obstacle_stays_in
             assert back == 20
         else:
             assert back == 0
+
+
+def test_the_plan_and_the_system_take_a_state_where_the_arm_angle_is_undefined(arm):
+    """q = 0 (a real arm's processes before the first status) puts the wrist on joint 1's
+    axis: the plan falls back to the task's arm angle instead of raising."""
+    from srs_drake.systems.path_barrier import ArmAnglePlan
+
+    q_task = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
+    R, p = arm.tip_pose_matrix(q_task)
+    task = pack_pose(p, R, arm.arm_angle(q_task))
+    plan = ArmAnglePlan(arm, RADII, BarrierParams())
+    near = np.array([[0.3, 0.2, 0.6]])
+    psi, q_ref = plan.plan(np.zeros(7), task, near, np.array([True]), np.zeros((1, 3)), 0.0)
+    assert np.isfinite(psi) and np.all(np.isfinite(q_ref))

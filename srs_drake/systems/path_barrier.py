@@ -101,7 +101,7 @@ class ArmAnglePlan:
         paths = obstacle_paths(points, found, v_o, P.obstacle_speed_max, P.latency + P.horizon)
         try:
             psi_now = self.arm.arm_angle(q)
-        except ArithmeticError:
+        except (IkError, ArithmeticError):  # the arm angle undefined here
             psi_now = psi_task
 
         def returning(psi):  # between the last plan and the task's arm angle
@@ -184,7 +184,7 @@ class PathBarrier(LeafSystem):
         q0 = np.asarray(q0, float)
         try:
             psi0 = arm.arm_angle(q0)
-        except ArithmeticError:
+        except (IkError, ArithmeticError):
             psi0 = 0.0
         status0 = [0.0, 0.0, 0.0, math.inf, math.inf, 0.0]  # BarrierStatus but psi_plan
         self._groups = {

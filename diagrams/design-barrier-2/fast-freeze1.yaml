@@ -1,0 +1,31 @@
+# The draws of fast.yaml (seed 7003) with the path barrier as freeze 1 froze it
+# (barrier.free_return=false): the pair that says what the return to the task costs.
+description: "Design draws 2, fast approaches (0.5-1.6 m/s): path-barrier as freeze 1 froze it (free_return off)"
+runs: 80
+seed: 7003
+methods: [path-barrier]
+start_pose_spread: 0.3
+task_amplitude: 0.08
+task_speed: 0.08
+obstacle_radius: 0.05
+speed: [0.5, 1.6]
+approach_distance: 1.2
+hold: 0.1
+park: 1.0
+after: 0.5
+target_range: [0.2, 1.0]
+scenario:
+  reaction:
+    attraction: 0.2
+  camera:
+    width: 320
+    height: 240
+    noise: true
+method_settings:
+  path-barrier:  # objective 0.2835
+    - "barrier.approach_gain=9.348386697927907"
+    - "barrier.horizon=0.11407423275046391"
+    - "barrier.influence_distance=0.380836827130399"
+    - "barrier.safety_distance=0.06467305680931962"
+    - "barrier.task_gain=5.058551264312509"
+    - "barrier.free_return=false"

@@ -82,36 +82,31 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def headline_table() -> str:
-    """Collisions per method on the three held-out campaigns, and the task's cost."""
-    runs = {name: _summary(name)["methods"] for name in HELDOUT}
+def _collisions_table(names, labels: dict, tips: str) -> str:
+    """Collisions per method (rows) on the campaigns `names` (columns), and the task's
+    cost: the median tip deviations, `tips` the last column's heading."""
+    runs = {name: _summary(name)["methods"] for name in names}
     rows = []
-    for method, label in LABELS.items():
+    for method, label in labels.items():
         cells = [label]
-        for name in HELDOUT:
+        for name in names:
             m = runs[name][method]
             cells.append(f"{m['collisions']} / {_runnable(m)}: {_rate(m)}")
-        tips = (f"{1e3 * runs[name][method]['tip_deviation_median_m']:.0f}" for name in HELDOUT)
-        rows.append([*cells, " / ".join(tips)])
-    header = ["method", *HELDOUT, "tip deviation median (mm), slow / fast / iiwa"]
-    return _table(header, rows)
+        tip = (f"{1e3 * runs[name][method]['tip_deviation_median_m']:.0f}" for name in names)
+        rows.append([*cells, " / ".join(tip)])
+    return _table(["method", *names, tips], rows)
+
+
+def headline_table() -> str:
+    """Collisions per method on the three held-out campaigns, and the task's cost."""
+    return _collisions_table(HELDOUT, LABELS, "tip deviation median (mm), slow / fast / iiwa")
 
 
 def final_table() -> str:
     """Collisions per method on the final campaigns that have a report, and the task's
     cost."""
     names = [n for n in FINAL if (ROOT / "diagrams" / n / "summary.json").is_file()]
-    runs = {name: _summary(name)["methods"] for name in names}
-    rows = []
-    for method, label in FINAL_LABELS.items():
-        cells = [label]
-        for name in names:
-            m = runs[name][method]
-            cells.append(f"{m['collisions']} / {_runnable(m)}: {_rate(m)}")
-        tips = (f"{1e3 * runs[name][method]['tip_deviation_median_m']:.0f}" for name in names)
-        rows.append([*cells, " / ".join(tips)])
-    header = ["method", *names, f"tip deviation median (mm), {' / '.join(names)}"]
-    return _table(header, rows)
+    return _collisions_table(names, FINAL_LABELS, f"tip deviation median (mm), {' / '.join(names)}")
 
 
 def campaign_table(name: str) -> str:

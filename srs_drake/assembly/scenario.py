@@ -13,7 +13,7 @@ from pathlib import Path
 
 from srs_drake.assembly.driver_settings import DEFAULT_LCM_URL, DriverConfig
 from srs_drake.assembly.methods import method_names
-from srs_drake.core.barrier_qp import BarrierParams
+from srs_drake.core.barrier_params import BarrierParams
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.obstacle_memory import FrontEndParams
 from srs_drake.core.obstacle_path import BoxSpec, ObstacleSpec

@@ -65,12 +65,11 @@ distance r is sqrt(2 braking_share a_max r).
 """
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from srs_drake.core.checks import Parameters
+from srs_drake.core.barrier_params import BarrierParams
 from srs_drake.core.damper_qp import (
     INF,
     SEGMENTS,
@@ -82,103 +81,17 @@ from srs_drake.core.damper_qp import (
 )
 from srs_drake.core.so3 import compiled_rotation_log
 
-
-@dataclass
-class BarrierParams(Parameters):
-    """The path barrier's settings (the scenario's `barrier` keys; method path-barrier)."""
-
-    period: float = 0.002  # s: a QP every 2 ms (500 Hz)
-    plan_period: float = 0.02  # s: the arm angle re-planned every 20 ms
-    influence_distance: float = 0.5  # d_i (m): a row exists below it
-    safety_distance: float = 0.09  # d_s (m): the boundary (a seen point's body beyond it)
-    approach_gain: float = 4.0  # gamma (1/s): closing speed allowed per metre near d_s
-    braking_share: float = 0.5  # the share of the box's acceleration a row may count on
-    recovery_gain: float = 50.0  # kappa (1/s): how fast a row restores its speed bound
-    horizon: float = 0.4  # s: how far ahead a point's path is predicted
-    latency: float = 0.06  # s: perception latency added to the horizon
-    obstacle_speed_max: float = 3.0  # m/s: the tracked speed is bounded by it
-    # m/s: a path point the obstacle reaches only after tau counts escape_speed x tau
-    # farther (the link has that long to get clear).
-    escape_speed: float = 0.0
-    # Rows against each perceived point itself too (its normal, its velocity in the
-    # closing speed), beside its path's: away from where the obstacle is as well as out of
-    # where it goes.
-    point_rows: bool = True
-    task_gain: float = 4.0  # 1/s: tip velocity wanted = gain x pose error (saturated)
-    task_damping: float = 20.0  # 1/s: tip acceleration = damping x velocity error
-    null_gain: float = 2.0  # 1/s: joint velocity toward the planned configuration
-    null_damping: float = 10.0  # 1/s
-    velocity_cost: float = 0.01  # lambda (on |qdd|^2)
-    null_cost: float = 0.05  # mu
-    task_cost: float = 100.0  # w: the tip's task slack
-    slack_cost: float = 1e4  # the obstacle rows' slack
-    world_slack_cost: float = 1e6  # the floor and base rows' slack
-    floor_height: float = 0.0  # m: the floor's top (the scene's floor is at z = 0)
-    floor_margin: float = 0.02  # m: kept above it beyond the capsule radius
-    joint_margin: float = 0.05  # rad: kept from each joint limit
-    # The arm-angle plan: candidates every 2 pi / psi_candidates around the current arm
-    # angle, each scored by its elbow's clearance of the predicted paths (capped at
-    # clear_enough) less psi_cost per radian from the task's arm angle and
-    # psi_change_cost per radian from the last plan. With free_return, a plan between the
-    # last one and the task's arm angle (a return toward the task) pays no change cost and
-    # no hysteresis, and the task's arm angle itself is a candidate: without it the change
-    # cost, larger than psi_cost, held a swung elbow where it was for as long as any
-    # obstacle was in view.
-    psi_candidates: int = 36
-    clear_enough: float = 0.15  # m
-    psi_cost: float = 0.03  # m per rad from the task's arm angle
-    psi_change_cost: float = 0.08  # m per rad from the last plan
-    psi_hysteresis: float = 0.05  # m: a new plan must score this much better
-    free_return: bool = True
-    # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
-    # method obeys).
-    acceleration: float = 0.0
-
-    def validate(self) -> None:
-        """ParameterError naming the first field out of range."""
-        positive = (
-            "period",
-            "plan_period",
-            "influence_distance",
-            "approach_gain",
-            "recovery_gain",
-            "obstacle_speed_max",
-            "horizon",
-            "task_gain",
-            "task_damping",
-            "null_damping",
-            "task_cost",
-            "slack_cost",
-            "world_slack_cost",
-            "clear_enough",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            self.require(math.isfinite(value) and value > 0.0, name, "must be > 0")
-        for name in (
-            "safety_distance",
-            "latency",
-            "null_gain",
-            "velocity_cost",
-            "null_cost",
-            "floor_margin",
-            "joint_margin",
-            "escape_speed",
-            "psi_cost",
-            "psi_change_cost",
-            "psi_hysteresis",
-            "acceleration",
-        ):
-            value = getattr(self, name)
-            self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")
-        self.require(math.isfinite(self.floor_height), "floor_height", "must be finite")
-        self.require(0.0 < self.braking_share <= 1.0, "braking_share", "must be in (0, 1]")
-        self.require(
-            self.safety_distance < self.influence_distance,
-            "safety_distance",
-            "must be below influence_distance",
-        )
-        self.require(self.psi_candidates >= 2, "psi_candidates", "must be >= 2")
+__all__ = [
+    "BarrierParams",
+    "DaqpBarrierQp",
+    "WORLD_ROWS",
+    "barrier_constants",
+    "barrier_tick",
+    "elbow_clearance",
+    "obstacle_paths",
+    "segment_closest",
+    "segment_distance",
+]
 
 
 # Barrier rows after the 6 k obstacle rows (3 k against the points' paths, 3 k against the
@@ -351,25 +264,12 @@ def _clip_norm(x, limit):
 
 
 @njit(cache=True)
-def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
-    """Everything of one tick but the solve, written into DAQP's arrays (DaqpBarrierQp's
-    problem): the tip's task, the null-space reference, the barrier rows and the qdd box.
-    c from barrier_constants. Returns (count of active rows, the least obstacle path
-    distance, the least world distance)."""
-    radii, q_lower, q_upper = c[36:40], c[40:47], c[47:54]
-    v_max, a_max = c[54:61], c[61:68]
-    d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
+def _tip_task(task_pose, v, P, R_tip, J, J_p, J_m, P_p, P_m, c):
+    """The tip's task acceleration a_task - Jdot v (6: angular, then linear): the pose
+    error as a velocity (task_gain, clipped to the tip's speed limits), damped toward at
+    task_damping. Jdot v: the angular part from J v's central difference, the linear part
+    the tip's second difference (both along v)."""
     task_gain, task_damping, v_p, v_r = c[75], c[76], c[77], c[78]
-    null_gain, null_damping, mu, period, floor_z, joint_margin = c[79:85]
-    latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
-    o, z, P, R_tip = _chain(q, c)
-    o_p, z_p, P_p, _ = _chain(q + _EPS * v, c)
-    o_m, z_m, P_m, _ = _chain(q - _EPS * v, c)
-    J = tip_jacobian(o, z, P[3])
-    J_p = tip_jacobian(o_p, z_p, P_p[3])
-    J_m = tip_jacobian(o_m, z_m, P_m[3])
-    # Jdot v: the angular part from J v's central difference, the linear part the tip's
-    # second difference (both along v).
     bias = np.empty(6)
     for r in range(3):
         s_p, s_m = 0.0, 0.0
@@ -389,11 +289,16 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     v_des = np.empty(6)
     v_des[:3] = _clip_norm(task_gain * np.array([log[0], log[1], log[2]]), v_r)
     v_des[3:] = _clip_norm(task_gain * (task_pose[0:3] - P[3]), v_p)
-    a_task = task_damping * (v_des - tip_velocity) - bias
-    v_null = np.minimum(np.maximum(null_gain * (q_ref - q), -v_max), v_max)
-    qdd_null = null_damping * (v_null - v)
+    return task_damping * (v_des - tip_velocity) - bias
 
-    # The box: acceleration, speed after one period, braking distance to each limit.
+
+@njit(cache=True)
+def _qdd_box(q, v, c):
+    """(lo, hi): the qdd box of the module docstring: the acceleration, the speed after
+    one period, and each joint's braking distance to its limits."""
+    q_lower, q_upper, v_max, a_max = c[40:47], c[47:54], c[54:61], c[61:68]
+    gamma, share, kappa = c[70], c[71], c[72]
+    period, joint_margin = c[82], c[84]
     lo, hi = np.empty(7), np.empty(7)
     for i in range(7):
         lo_i = max(-a_max[i], (-v_max[i] - v[i]) / period)
@@ -408,43 +313,79 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
         hi_i = min(max(hi_i, -a_max[i]), a_max[i])
         lo_i = min(max(lo_i, -a_max[i]), hi_i)
         lo[i], hi[i] = lo_i, hi_i
+    return lo, hi
+
+
+@njit(cache=True)
+def _row_geometry(row, k, found, point_rows, paths, P, base, radii):
+    """Barrier row `row`'s two bodies: (used, point i, segment, s along the segment, t
+    along the other body, the other body's closest point, the radius between them).
+    Rows 0..6k: point i's path (then the point itself) against segment seg; then the
+    elbow, wrist and tip against the floor; then the forearm and the hand against the
+    base column (base to shoulder)."""
+    obs = 6 * k
+    i, t, other = 0, 0.0, base
+    if row < obs:
+        i, seg = (row % (3 * k)) // 3, row % 3
+        if not found[i] or (row >= 3 * k and not point_rows):
+            return False, i, seg, 0.0, t, other, 0.0
+        end = paths[i, 1] if row < 3 * k else paths[i, 0]
+        s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], paths[i, 0], end)
+        other = paths[i, 0] + t * (end - paths[i, 0])
+        radius = radii[SEGMENTS[seg][3]]
+    elif row < obs + 3:  # each the start of a segment, the tip its end
+        seg = row - obs + 1 if row - obs < 2 else 2
+        s = 0.0 if row - obs < 2 else 1.0
+        part = SEGMENTS[seg][3]
+        radius = max(radii[part], radii[part - 1]) if s == 0.0 else radii[part]
+    else:
+        seg = row - obs - 2
+        s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], base, P[0])
+        other = base + t * (P[0] - base)
+        radius = radii[SEGMENTS[seg][3]] + radii[0]
+    return True, i, seg, s, t, other, radius
+
+
+@njit(cache=True)
+def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
+    """Everything of one tick but the solve, written into DAQP's arrays (DaqpBarrierQp's
+    problem): the tip's task, the null-space reference, the barrier rows and the qdd box.
+    c from barrier_constants. Returns (count of active rows, the least obstacle path
+    distance, the least world distance)."""
+    radii, v_max, a_max = c[36:40], c[54:61], c[61:68]
+    d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
+    null_gain, null_damping, mu, floor_z = c[79], c[80], c[81], c[83]
+    latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
+    o, z, P, R_tip = _chain(q, c)
+    o_p, z_p, P_p, _ = _chain(q + _EPS * v, c)
+    o_m, z_m, P_m, _ = _chain(q - _EPS * v, c)
+    J = tip_jacobian(o, z, P[3])
+    J_pm = (tip_jacobian(o_p, z_p, P_p[3]), tip_jacobian(o_m, z_m, P_m[3]))
+    a_task = _tip_task(task_pose, v, P, R_tip, J, J_pm[0], J_pm[1], P_p, P_m, c)
+    v_null = np.minimum(np.maximum(null_gain * (q_ref - q), -v_max), v_max)
+    qdd_null = null_damping * (v_null - v)
+    lo, hi = _qdd_box(q, v, c)
 
     k = points.shape[0]
     obs = 6 * k  # path rows, then point rows
     m = obs + WORLD_ROWS
     n = f.shape[0]
     f[:7] = -mu * qdd_null
-    A[:6, :7] = J
+    A[:6, :7], A[6:, :7] = J, 0.0
     bu[:7], bl[:7] = hi, lo
-    bu[n : n + 6] = a_task
-    bl[n : n + 6] = a_task
-    A[6:, :7] = 0.0
-    bl[n + 6 :] = -INF
-    bu[n + 6 :] = INF
+    bu[n : n + 6], bl[n : n + 6] = a_task, a_task
+    bl[n + 6 :], bu[n + 6 :] = -INF, INF
     paths = obstacle_paths(points, found, v_o, speed_max, reach)
     count, d_obstacle, d_world = 0, np.inf, np.inf
     base = c[33:36]
     up = np.array([0.0, 0.0, 1.0])
     for row in range(m):
         floor_row = obs <= row < obs + 3
-        if row < obs:  # point i's path (then the point itself) against segment seg
-            i, seg = (row % (3 * k)) // 3, row % 3
-            if not found[i] or (row >= 3 * k and not point_rows):
-                continue
-            end = paths[i, 1] if row < 3 * k else paths[i, 0]
-            s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], paths[i, 0], end)
-            other = paths[i, 0] + t * (end - paths[i, 0])
-            radius = radii[SEGMENTS[seg][3]]
-        elif floor_row:  # the elbow, the wrist, the tip: each the start of a segment
-            seg = row - obs + 1 if row - obs < 2 else 2
-            s = 0.0 if row - obs < 2 else 1.0
-            part = SEGMENTS[seg][3]
-            radius = max(radii[part], radii[part - 1]) if s == 0.0 else radii[part]
-        else:  # the forearm, the hand against the base column (base to shoulder)
-            seg = row - obs - 2
-            s, t = segment_closest(P[SEGMENTS[seg][0]], P[SEGMENTS[seg][1]], base, P[0])
-            other = base + t * (P[0] - base)
-            radius = radii[SEGMENTS[seg][3]] + radii[0]
+        used, i, seg, s, t, other, radius = _row_geometry(
+            row, k, found, point_rows, paths, P, base, radii
+        )
+        if not used:
+            continue
         a_idx, b_idx, joint = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][2]
         if floor_row and row == obs:
             joint = 2  # the elbow point moves with the shoulder's joints only

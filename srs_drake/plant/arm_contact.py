@@ -57,7 +57,42 @@ def shape_heights(geometry, q, T=None) -> np.ndarray:
     return np.stack(out, axis=1) if out else np.zeros((T.shape[0], 0))
 
 
-class BoxContact:
+class _ProbePlant:
+    """A continuous plant of the arm alone (and whatever `add` puts in its world) with
+    its SceneGraph, for SceneGraph's distance queries at given configurations."""
+
+    def __init__(self, model, add=None):
+        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+        from pydrake.systems.framework import DiagramBuilder
+
+        builder = DiagramBuilder()
+        plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+        instance = model.add_to(plant)
+        if add is not None:
+            add(plant)
+        plant.Finalize()
+        self._diagram = builder.Build()
+        self._ctx = self._diagram.CreateDefaultContext()
+        self._plant, self._sg, self._instance = plant, sg, instance
+        self._plant_ctx = plant.GetMyMutableContextFromRoot(self._ctx)
+        self._sg_ctx = sg.GetMyContextFromRoot(self._ctx)
+
+    def _query(self, q):
+        self._plant.SetPositions(self._plant_ctx, self._instance, q)
+        return self._sg.get_query_output_port().Eval(self._sg_ctx)
+
+    def min_distance(self, q: np.ndarray, beyond: float) -> np.ndarray:
+        """Per configuration of q (N, 7): the least signed distance of a pair the
+        filters leave, or `beyond` where none comes closer than that (m)."""
+        q = np.atleast_2d(q)
+        out = np.full(len(q), beyond)
+        for k, qk in enumerate(q):
+            for r in self._query(qk).ComputeSignedDistancePairwiseClosestPoints(beyond):
+                out[k] = min(out[k], r.distance)
+        return out
+
+
+class BoxContact(_ProbePlant):
     """The least signed distance between the arm's collision shapes and the scenario's
     static boxes, from SceneGraph's distance queries on a probe plant of the arm with
     the boxes welded to the world (exact for every shape pair Drake measures)."""
@@ -71,27 +106,20 @@ class BoxContact:
             Role,
         )
         from pydrake.math import RigidTransform, RotationMatrix
-        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-        from pydrake.systems.framework import DiagramBuilder
 
-        builder = DiagramBuilder()
-        plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
-        instance = model.add_to(plant)
-        for k, box in enumerate(boxes):
-            X = RigidTransform(RotationMatrix(box.rotation()), np.asarray(box.position, float))
-            plant.RegisterCollisionGeometry(
-                plant.world_body(), X, Box(*box.size), f"box_{k}", ProximityProperties()
-            )
-        plant.Finalize()
-        self._diagram = builder.Build()
-        self._ctx = self._diagram.CreateDefaultContext()
-        self._plant, self._sg, self._instance = plant, sg, instance
-        self._plant_ctx = plant.GetMyMutableContextFromRoot(self._ctx)
-        self._sg_ctx = sg.GetMyContextFromRoot(self._ctx)
+        def add(plant):
+            for k, box in enumerate(boxes):
+                X = RigidTransform(RotationMatrix(box.rotation()), np.asarray(box.position, float))
+                plant.RegisterCollisionGeometry(
+                    plant.world_body(), X, Box(*box.size), f"box_{k}", ProximityProperties()
+                )
+
+        super().__init__(model, add)
+        plant, sg = self._plant, self._sg
         inspector = sg.model_inspector()
         arm = [
             g
-            for b in plant.GetBodyIndices(instance)
+            for b in plant.GetBodyIndices(self._instance)
             for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity)
         ]
         sg.collision_filter_manager(self._sg_ctx).Apply(
@@ -101,14 +129,7 @@ class BoxContact:
     def min_distance(self, q: np.ndarray, beyond: float = 10.0) -> np.ndarray:
         """Per configuration of q (N, 7): the least signed distance to a box (m), or
         `beyond` where every box is farther."""
-        q = np.atleast_2d(q)
-        out = np.full(len(q), beyond)
-        for k, qk in enumerate(q):
-            self._plant.SetPositions(self._plant_ctx, self._instance, qk)
-            query = self._sg.get_query_output_port().Eval(self._sg_ctx)
-            for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
-                out[k] = min(out[k], r.distance)
-        return out
+        return super().min_distance(q, beyond)
 
 
 def box_clearance(model, q: np.ndarray, boxes) -> np.ndarray:
@@ -130,24 +151,15 @@ def box_contact(model, boxes) -> BoxContact:
     return _BOX_CONTACTS[key]
 
 
-class SelfContact:
+class SelfContact(_ProbePlant):
     """The least distance between the arm's own collision shapes (the pairs that touch
     by design excluded), at given configurations."""
 
     def __init__(self, model, q_task):
         from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
-        from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-        from pydrake.systems.framework import DiagramBuilder
 
-        builder = DiagramBuilder()
-        plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
-        instance = model.add_to(plant)
-        plant.Finalize()
-        self._diagram = builder.Build()
-        self._ctx = self._diagram.CreateDefaultContext()
-        self._plant, self._sg, self._instance = plant, sg, instance
-        self._plant_ctx = plant.GetMyMutableContextFromRoot(self._ctx)
-        self._sg_ctx = sg.GetMyContextFromRoot(self._ctx)
+        super().__init__(model)
+        plant, sg, instance = self._plant, self._sg, self._instance
         inspector = sg.model_inspector()
         geometries = {
             b: inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(b), Role.kProximity)
@@ -171,21 +183,13 @@ class SelfContact:
                 )
 
     def _pairs_within(self, q, distance: float):
-        self._plant.SetPositions(self._plant_ctx, self._instance, q)
-        query = self._sg.get_query_output_port().Eval(self._sg_ctx)
-        found = query.ComputeSignedDistancePairwiseClosestPoints(distance)
+        found = self._query(q).ComputeSignedDistancePairwiseClosestPoints(distance)
         return [(r.id_A, r.id_B) for r in found]
 
     def min_distance(self, q: np.ndarray, beyond: float = 0.05) -> np.ndarray:
         """Per configuration of q (N, 7): the least distance between two shapes that may
         not touch, or `beyond` where none comes closer than that (m)."""
-        out = np.full(len(q), beyond)
-        for k, qk in enumerate(np.atleast_2d(q)):
-            self._plant.SetPositions(self._plant_ctx, self._instance, qk)
-            query = self._sg.get_query_output_port().Eval(self._sg_ctx)
-            for r in query.ComputeSignedDistancePairwiseClosestPoints(beyond):
-                out[k] = min(out[k], r.distance)
-        return out
+        return super().min_distance(q, beyond)
 
 
 # One SelfContact per arm (its model file and task configuration) and process: each builds

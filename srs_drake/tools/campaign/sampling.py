@@ -119,6 +119,25 @@ def _arm_at_arrival(arm, q0, task, duration: float, t_arrive: float, index: int)
     return q_arrive
 
 
+def _draws(config, index, attempt, q0, phi, speed, fraction, target, u, camera_seed) -> dict:
+    """A run's record of its draws (the results table's draw columns but its duration)."""
+    return {
+        "run": int(index),
+        "seed": int(config.seed),
+        "attempts": attempt,
+        "q_start": " ".join(repr(float(x)) for x in q0),
+        "task_direction_deg": math.degrees(phi),
+        "speed_mps": float(speed),
+        "target_fraction": float(fraction),
+        "target_x": float(target[0]),
+        "target_y": float(target[1]),
+        "target_z": float(target[2]),
+        "approach_azimuth_deg": math.degrees(math.atan2(u[1], u[0])),
+        "approach_elevation_deg": math.degrees(math.asin(max(-1.0, min(1.0, u[2])))),
+        "camera_seed": camera_seed,
+    }
+
+
 def sample_run(config: CampaignConfig, index: int):
     """(scenario, draws) of run `index`: the same for every method and every call."""
     rng = np.random.default_rng([int(config.seed), int(index)])
@@ -169,23 +188,8 @@ def sample_run(config: CampaignConfig, index: int):
         waypoints=[[float(x) for x in row] for row in waypoints],
     )
     s.camera.seed = camera_seed
-    draws = {
-        "run": int(index),
-        "seed": int(config.seed),
-        "attempts": attempt,
-        "q_start": " ".join(repr(float(x)) for x in q0),
-        "task_direction_deg": math.degrees(phi),
-        "speed_mps": float(speed),
-        "target_fraction": float(fraction),
-        "target_x": float(target[0]),
-        "target_y": float(target[1]),
-        "target_z": float(target[2]),
-        "approach_azimuth_deg": math.degrees(math.atan2(u[1], u[0])),
-        "approach_elevation_deg": math.degrees(math.asin(max(-1.0, min(1.0, u[2])))),
-        "camera_seed": camera_seed,
-        "duration_s": float(duration),
-    }
-    return s, draws
+    draws = _draws(config, index, attempt, q0, phi, speed, fraction, target, u, camera_seed)
+    return s, {**draws, "duration_s": float(duration)}
 
 
 def _reach_clear_of_arm(pts, p_W_base, reach: HumanArmSpec, rest: float, path: float) -> bool:
@@ -232,6 +236,49 @@ def _table_clear_of_task(arm, q0, task, duration, box: BoxSpec, clearance: float
     return True
 
 
+def _reach(shoulder, target, azimuth, start, hold, swivel, speed) -> HumanArmSpec:
+    """A reach from `shoulder` to `target` starting at `start`, its duration the one of a
+    minimum-jerk way in at peak `speed`, from a rest posture hanging from the shoulder a
+    little back from the arm (the person stands at `azimuth` from the target)."""
+    out = np.array([-math.cos(azimuth), -math.sin(azimuth), 0.0])  # toward the arm
+    L = 0.98 * sum(HumanArmSpec().lengths)
+    rest = shoulder + L * (-0.15 * out - np.array([0.0, 0.0, 0.8]))
+    reach = HumanArmSpec(
+        shoulder=[float(x) for x in shoulder],
+        target=[float(x) for x in target],
+        rest=[float(x) for x in rest],
+        start=float(start),
+        duration=1.0,
+        hold=float(hold),
+        swivel_deg=float(swivel),
+    )
+    D = float(np.linalg.norm(np.asarray(reach.target) - reach.rest_point()))
+    reach.duration = 1.875 * D / speed
+    return reach
+
+
+def _draw_table(h, arm, rng, q0, task, duration: float, azimuth: float) -> list:
+    """[a table] (a BoxSpec on the arm's side away from the person's azimuth, 12 cm clear
+    of the task) with probability h.table_probability, else []; [] too if 50 draws of its
+    place all come too close."""
+    if not rng.uniform() < h.table_probability:
+        return []
+    for _ in range(50):
+        side = azimuth + math.pi + rng.uniform(-0.25 * math.pi, 0.25 * math.pi)
+        r = rng.uniform(*h.table_distance)
+        top = rng.uniform(*h.table_height)
+        size = [float(x) for x in h.table_size]
+        centre = [
+            float(arm.p_WB[0] + r * math.cos(side)),
+            float(arm.p_WB[1] + r * math.sin(side)),
+            float(top - 0.5 * size[2]),
+        ]
+        box = BoxSpec(size=size, position=centre, rpy_deg=[0.0, 0.0, math.degrees(side)])
+        if _table_clear_of_task(arm, q0, task, duration, box, 0.12):
+            return [box]
+    return []
+
+
 def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_seed: int):
     """(scenario, draws) of a person's reach (obstacle_kind human_arm): the fingertip aims
     at a point of the arm (where it will be on arrival) from a shoulder drawn around it,
@@ -261,20 +308,7 @@ def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_
                 break
             rho = math.sqrt(distance**2 - dz**2)
             shoulder = target + np.array([rho * math.cos(azimuth), rho * math.sin(azimuth), dz])
-            out = np.array([-math.cos(azimuth), -math.sin(azimuth), 0.0])  # toward the arm
-            L = 0.98 * sum(HumanArmSpec().lengths)
-            rest = shoulder + L * (-0.15 * out - np.array([0.0, 0.0, 0.8]))  # hanging, back
-            reach = HumanArmSpec(
-                shoulder=[float(x) for x in shoulder],
-                target=[float(x) for x in target],
-                rest=[float(x) for x in rest],
-                start=float(config.hold),
-                duration=1.0,
-                hold=float(hold),
-                swivel_deg=float(swivel),
-            )
-            D = float(np.linalg.norm(np.asarray(reach.target) - reach.rest_point()))
-            reach.duration = 1.875 * D / speed
+            reach = _reach(shoulder, target, azimuth, config.hold, hold, swivel, speed)
             t_arrive = config.hold + reach.duration
         if distance <= abs(height - target[2]) or reach is None:
             continue
@@ -289,22 +323,7 @@ def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_
     task = _task_waypoints(
         (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
     )
-    boxes = []
-    if rng.uniform() < h.table_probability:
-        for _ in range(50):
-            side = azimuth + math.pi + rng.uniform(-0.25 * math.pi, 0.25 * math.pi)
-            r = rng.uniform(*h.table_distance)
-            top = rng.uniform(*h.table_height)
-            size = [float(x) for x in h.table_size]
-            centre = [
-                float(arm.p_WB[0] + r * math.cos(side)),
-                float(arm.p_WB[1] + r * math.sin(side)),
-                float(top - 0.5 * size[2]),
-            ]
-            box = BoxSpec(size=size, position=centre, rpy_deg=[0.0, 0.0, math.degrees(side)])
-            if _table_clear_of_task(arm, q0, task, duration, box, 0.12):
-                boxes = [box]
-                break
+    boxes = _draw_table(h, arm, rng, q0, task, duration, azimuth)
     s = copy.deepcopy(config.scenario)
     s.name = f"run-{index}"
     s.duration = float(duration)
@@ -317,20 +336,5 @@ def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_
         camera.seed = camera_seed + k
     u = np.asarray(reach.target) - reach.rest_point()
     u /= np.linalg.norm(u)
-    draws = {
-        "run": int(index),
-        "seed": int(config.seed),
-        "attempts": attempt,
-        "q_start": " ".join(repr(float(x)) for x in q0),
-        "task_direction_deg": math.degrees(phi),
-        "speed_mps": float(speed),
-        "target_fraction": float(fraction),
-        "target_x": float(target[0]),
-        "target_y": float(target[1]),
-        "target_z": float(target[2]),
-        "approach_azimuth_deg": math.degrees(math.atan2(u[1], u[0])),
-        "approach_elevation_deg": math.degrees(math.asin(max(-1.0, min(1.0, u[2])))),
-        "camera_seed": camera_seed,
-        "duration_s": float(duration),
-    }
-    return s, draws
+    draws = _draws(config, index, attempt, q0, phi, speed, fraction, target, u, camera_seed)
+    return s, {**draws, "duration_s": float(duration)}

@@ -1,0 +1,107 @@
+"""BarrierParams: the settings of srs-drake's path barrier (the scenario's `barrier`
+section, method path-barrier), each with its default and its one validation. What they
+mean in the tick is core.barrier_qp's docstring; the arm-angle plan's, systems.path_barrier's.
+"""
+
+import math
+from dataclasses import dataclass
+
+from srs_drake.core.checks import Parameters
+
+
+@dataclass
+class BarrierParams(Parameters):
+    """The path barrier's settings (the scenario's `barrier` keys; method path-barrier)."""
+
+    period: float = 0.002  # s: a QP every 2 ms (500 Hz)
+    plan_period: float = 0.02  # s: the arm angle re-planned every 20 ms
+    influence_distance: float = 0.5  # d_i (m): a row exists below it
+    safety_distance: float = 0.09  # d_s (m): the boundary (a seen point's body beyond it)
+    approach_gain: float = 4.0  # gamma (1/s): closing speed allowed per metre near d_s
+    braking_share: float = 0.5  # the share of the box's acceleration a row may count on
+    recovery_gain: float = 50.0  # kappa (1/s): how fast a row restores its speed bound
+    horizon: float = 0.4  # s: how far ahead a point's path is predicted
+    latency: float = 0.06  # s: perception latency added to the horizon
+    obstacle_speed_max: float = 3.0  # m/s: the tracked speed is bounded by it
+    # m/s: a path point the obstacle reaches only after tau counts escape_speed x tau
+    # farther (the link has that long to get clear).
+    escape_speed: float = 0.0
+    # Rows against each perceived point itself too (its normal, its velocity in the
+    # closing speed), beside its path's: away from where the obstacle is as well as out of
+    # where it goes.
+    point_rows: bool = True
+    task_gain: float = 4.0  # 1/s: tip velocity wanted = gain x pose error (saturated)
+    task_damping: float = 20.0  # 1/s: tip acceleration = damping x velocity error
+    null_gain: float = 2.0  # 1/s: joint velocity toward the planned configuration
+    null_damping: float = 10.0  # 1/s
+    velocity_cost: float = 0.01  # lambda (on |qdd|^2)
+    null_cost: float = 0.05  # mu
+    task_cost: float = 100.0  # w: the tip's task slack
+    slack_cost: float = 1e4  # the obstacle rows' slack
+    world_slack_cost: float = 1e6  # the floor and base rows' slack
+    floor_height: float = 0.0  # m: the floor's top (the scene's floor is at z = 0)
+    floor_margin: float = 0.02  # m: kept above it beyond the capsule radius
+    joint_margin: float = 0.05  # rad: kept from each joint limit
+    # The arm-angle plan: candidates every 2 pi / psi_candidates around the current arm
+    # angle, each scored by its elbow's clearance of the predicted paths (capped at
+    # clear_enough) less psi_cost per radian from the task's arm angle and
+    # psi_change_cost per radian from the last plan. With free_return, a plan between the
+    # last one and the task's arm angle (a return toward the task) pays no change cost and
+    # no hysteresis, and the task's arm angle itself is a candidate: without it the change
+    # cost, larger than psi_cost, held a swung elbow where it was for as long as any
+    # obstacle was in view.
+    psi_candidates: int = 36
+    clear_enough: float = 0.15  # m
+    psi_cost: float = 0.03  # m per rad from the task's arm angle
+    psi_change_cost: float = 0.08  # m per rad from the last plan
+    psi_hysteresis: float = 0.05  # m: a new plan must score this much better
+    free_return: bool = True
+    # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
+    # method obeys).
+    acceleration: float = 0.0
+
+    def validate(self) -> None:
+        """ParameterError naming the first field out of range."""
+        positive = (
+            "period",
+            "plan_period",
+            "influence_distance",
+            "approach_gain",
+            "recovery_gain",
+            "obstacle_speed_max",
+            "horizon",
+            "task_gain",
+            "task_damping",
+            "null_damping",
+            "task_cost",
+            "slack_cost",
+            "world_slack_cost",
+            "clear_enough",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            self.require(math.isfinite(value) and value > 0.0, name, "must be > 0")
+        for name in (
+            "safety_distance",
+            "latency",
+            "null_gain",
+            "velocity_cost",
+            "null_cost",
+            "floor_margin",
+            "joint_margin",
+            "escape_speed",
+            "psi_cost",
+            "psi_change_cost",
+            "psi_hysteresis",
+            "acceleration",
+        ):
+            value = getattr(self, name)
+            self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")
+        self.require(math.isfinite(self.floor_height), "floor_height", "must be finite")
+        self.require(0.0 < self.braking_share <= 1.0, "braking_share", "must be in (0, 1]")
+        self.require(
+            self.safety_distance < self.influence_distance,
+            "safety_distance",
+            "must be below influence_distance",
+        )
+        self.require(self.psi_candidates >= 2, "psi_candidates", "must be >= 2")

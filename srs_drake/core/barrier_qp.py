@@ -74,6 +74,7 @@ from srs_drake.core.damper_qp import (
     INF,
     SEGMENTS,
     DaqpTaskQp,
+    arm_constants,
     joint_axes,
     mat_mat,
     tip_jacobian,
@@ -203,17 +204,7 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
     BarrierParams' numbers in the order barrier_tick reads them."""
     return np.concatenate(
         [
-            np.asarray(arm.sigma, float),
-            [arm.d_bs, arm.a_se, arm.d_se, arm.a_ew, arm.d_ew],
-            np.asarray(arm.p_7T, float),
-            np.asarray(arm.R_7T, float).ravel(),
-            np.asarray(arm.R_WB, float).ravel(),
-            np.asarray(arm.p_WB, float),
-            np.asarray(radii, float),
-            np.asarray(arm.q_lower, float),
-            np.asarray(arm.q_upper, float),
-            np.asarray(v_max, float),
-            np.asarray(a_max, float),
+            arm_constants(arm, radii, v_max, a_max),
             [
                 p.influence_distance,
                 p.safety_distance,

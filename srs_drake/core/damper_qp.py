@@ -221,13 +221,10 @@ def _clip_norm(v, limit):
     return v * (limit / norm) if norm > limit else v
 
 
-def tick_constants(arm, radii, v_max, a_max, qp, v_tip, null_cost) -> np.ndarray:
-    """The constants of tick_rows as one float array (a numba call types each argument
-    on every call: one array is the cheapest to pass): the S-R-S chain (sigma, d_bs,
+def arm_constants(arm, radii, v_max, a_max) -> np.ndarray:
+    """The arm's part of a compiled tick's constants (68): the S-R-S chain (sigma, d_bs,
     a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB), the capsule radii (4), q_lower,
-    q_upper, v_max, a_max (7 each), then the QP's: influence and safety distance,
-    damper gain, task gain, tip speed and angular speed, null gain, period, joint
-    influence, safety and gain, and mu (the null-space cost)."""
+    q_upper, v_max, a_max (7 each)."""
     return np.concatenate(
         [
             np.asarray(arm.sigma, float),
@@ -241,6 +238,20 @@ def tick_constants(arm, radii, v_max, a_max, qp, v_tip, null_cost) -> np.ndarray
             np.asarray(arm.q_upper, float),
             np.asarray(v_max, float),
             np.asarray(a_max, float),
+        ]
+    )
+
+
+def tick_constants(arm, radii, v_max, a_max, qp, v_tip, null_cost) -> np.ndarray:
+    """The constants of tick_rows as one float array (a numba call types each argument
+    on every call: one array is the cheapest to pass): the S-R-S chain (sigma, d_bs,
+    a_se, d_se, a_ew, d_ew, p_7T, R_7T, R_WB, p_WB), the capsule radii (4), q_lower,
+    q_upper, v_max, a_max (7 each), then the QP's: influence and safety distance,
+    damper gain, task gain, tip speed and angular speed, null gain, period, joint
+    influence, safety and gain, and mu (the null-space cost)."""
+    return np.concatenate(
+        [
+            arm_constants(arm, radii, v_max, a_max),
             [
                 qp.influence_distance,
                 qp.safety_distance,

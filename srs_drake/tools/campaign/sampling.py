@@ -119,6 +119,18 @@ def _arm_at_arrival(arm, q0, task, duration: float, t_arrive: float, index: int)
     return q_arrive
 
 
+def _run_scenario(config, index: int, duration: float, q0, task):
+    """The campaign's scenario for run `index`: its name, duration, start pose and task
+    (its obstacle is the caller's)."""
+    s = copy.deepcopy(config.scenario)
+    s.name = f"run-{index}"
+    s.duration = float(duration)
+    s.arm.q_task = [float(x) for x in q0]
+    s.task.waypoints = [[float(x) for x in row] for row in task]
+    s.obstacles = []
+    return s
+
+
 def _draws(config, index, attempt, q0, phi, speed, fraction, target, u, camera_seed) -> dict:
     """A run's record of its draws (the results table's draw columns but its duration)."""
     return {
@@ -176,12 +188,7 @@ def sample_run(config: CampaignConfig, index: int):
         [t_leave, *target],
         [t_gone, *start],
     ]
-    s = copy.deepcopy(config.scenario)
-    s.name = f"run-{index}"
-    s.duration = float(duration)
-    s.arm.q_task = [float(x) for x in q0]
-    s.task.waypoints = [[float(x) for x in row] for row in task]
-    s.obstacles = []
+    s = _run_scenario(config, index, duration, q0, task)
     s.obstacle = ObstacleSpec(
         shape="sphere",
         radius=config.obstacle_radius,
@@ -324,12 +331,7 @@ def _sample_reach(config: CampaignConfig, arm, rng, index: int, q0, phi, camera_
         (math.cos(phi), math.sin(phi)), config.task_amplitude, config.task_speed, duration
     )
     boxes = _draw_table(h, arm, rng, q0, task, duration, azimuth)
-    s = copy.deepcopy(config.scenario)
-    s.name = f"run-{index}"
-    s.duration = float(duration)
-    s.arm.q_task = [float(x) for x in q0]
-    s.task.waypoints = [[float(x) for x in row] for row in task]
-    s.obstacles = []
+    s = _run_scenario(config, index, duration, q0, task)
     s.obstacle = ObstacleSpec(shape="human_arm", human_arm=reach)
     s.boxes = boxes
     for k, camera in enumerate(s.all_cameras()):  # each camera's noise its own

@@ -453,16 +453,17 @@ def test_paper_experiments_through_two_processes(tmp_path, name):
     assert a["min_clearance_m"] - b["min_clearance_m"] >= 0.03, (a, b)
 
 
-@pytest.mark.parametrize("method", ["rvg-plus", "qp-vel"])
+@pytest.mark.parametrize("method", ["rvg-plus", "qp-vel", "path-barrier"])
 def test_the_other_methods_through_two_processes(tmp_path, method):
-    """rvg-plus and the QP peer (its compiled tick in the perception process) run the
-    same way, with the command loop on time and every command within the budget;
-    rvg-plus avoids the elbow experiment's obstacle. (The QP peer's clearance through the
-    processes is reported in docs/real-arm.md, not asserted.)"""
+    """rvg-plus, the QP peer and the path barrier (their compiled ticks in the perception
+    process) run the same way, with the command loop on time and every command within
+    the budget; rvg-plus and the path barrier avoid the elbow experiment's obstacle. (The
+    QP peer's clearance through the processes is reported in docs/real-arm.md, not
+    asserted.)"""
     pair = run_pair(tmp_path, "elbow", control=["--method", method])
     assert pair.control_code == 0 and pair.robot_code == 0, pair.explain()
     robot, timing = pair.robot_metrics(), pair.control_metrics()["timing"]
-    if method == "rvg-plus":  # the obstacle avoided (the floor it may touch: see README)
+    if method != "qp-vel":  # the obstacle avoided (the floor it may touch: see README)
         assert "obstacle" not in robot["collided_with"], robot
     assert timing["tick_lateness_p99_ms"] <= 1.0, timing
     assert timing["status_rate"] >= 0.95 and timing["command_rate"] >= 0.95, timing

@@ -271,7 +271,6 @@ for _m in (
         reaction=add_path_barrier,
         tunes=("barrier",),
         own_section="barrier",
-        realtime=False,  # not yet measured through the real-arm processes
     ),
     Method(
         "rvg-plus",

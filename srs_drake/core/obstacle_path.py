@@ -2,6 +2,7 @@
 and where it is at a time; its rigid bodies (one for a sphere or a capsule, three for a
 person's arm). ScriptedObstacle moves them in a diagram."""
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -11,6 +12,23 @@ from srs_drake.core.checks import ParameterError, Parameters
 from srs_drake.core.human_arm import HumanArmSpec, human_arm_segments
 
 SHAPES = ("sphere", "capsule", "human_arm")
+
+
+@functools.lru_cache(maxsize=64)
+def _rpy(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
+    from pydrake.math import RollPitchYaw
+
+    angles = (math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg))
+    R = RollPitchYaw(*angles).ToRotationMatrix().matrix()
+    R.setflags(write=False)
+    return R
+
+
+def rpy_matrix(roll_deg, pitch_deg, yaw_deg) -> np.ndarray:
+    """The rotation of roll, pitch, yaw (degrees, about fixed x, y, z), Drake's
+    RollPitchYaw: computed once per angle triple (an obstacle is posed every step),
+    read-only."""
+    return _rpy(float(roll_deg), float(pitch_deg), float(yaw_deg))
 
 
 @dataclass
@@ -72,9 +90,7 @@ class ObstacleSpec(Parameters):
 
     def rotation(self) -> np.ndarray:
         """R_WB of a sphere or capsule: its rpy_deg (roll, pitch, yaw about fixed x, y, z)."""
-        from pydrake.math import RollPitchYaw
-
-        return RollPitchYaw(*(math.radians(a) for a in self.rpy_deg)).ToRotationMatrix().matrix()
+        return rpy_matrix(*self.rpy_deg)
 
     def bodies(self) -> tuple:
         """The rigid bodies of this obstacle, each with shape ("sphere" or "capsule"),
@@ -114,9 +130,7 @@ class BoxSpec(Parameters):
 
     def rotation(self) -> np.ndarray:
         """R_WB (roll, pitch, yaw about fixed x, y, z)."""
-        from pydrake.math import RollPitchYaw
-
-        return RollPitchYaw(*(math.radians(a) for a in self.rpy_deg)).ToRotationMatrix().matrix()
+        return rpy_matrix(*self.rpy_deg)
 
     def signed_distance(self, points) -> np.ndarray:
         """Signed distance (m) of points (..., 3) to the box: negative inside."""

@@ -56,6 +56,23 @@ class BarrierParams(Parameters):
     psi_change_cost: float = 0.08  # m per rad from the last plan
     psi_hysteresis: float = 0.05  # m: a new plan must score this much better
     free_return: bool = True
+    # The plan: "arm-angle" (the arm angle alone, scored by the elbow's clearance of the
+    # predicted paths) or "escape" (core.escape_plan: tip offsets and arm angles, each
+    # rolled out over escape_horizon against the obstacle's predicted motion).
+    plan: str = "arm-angle"
+    escape_horizon: float = 0.5  # s
+    escape_step: float = 0.025  # s: the rollout's step
+    escape_react: float = 0.05  # s: the rollout's clearance counts from then on
+    escape_offset: float = 0.15  # m: the tip offsets' length
+    escape_psi_candidates: int = 12  # arm angles every 2 pi / this around the task's
+    escape_gain: float = 200.0  # kp (1/s^2) of the rollout and of the pull while escaping
+    escape_damping: float = 30.0  # kd (1/s)
+    offset_cost: float = 0.1  # m of clearance per m of tip offset
+    escape_weight: float = 4.0  # the weight of a rollout's clearance shortfall
+    # The rollout tests the tracked velocity and this multiple of it (bounded by
+    # obstacle_speed_max): a filtered velocity lags a new track's.
+    escape_speed_scale: float = 2.0
+    escape_young: float = 0.1  # s: how long after first sight the scaled speed is tested
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
@@ -77,6 +94,12 @@ class BarrierParams(Parameters):
             "slack_cost",
             "world_slack_cost",
             "clear_enough",
+            "escape_horizon",
+            "escape_step",
+            "escape_gain",
+            "escape_damping",
+            "escape_speed_scale",
+            "escape_weight",
         )
         for name in positive:
             value = getattr(self, name)
@@ -94,6 +117,10 @@ class BarrierParams(Parameters):
             "psi_change_cost",
             "psi_hysteresis",
             "acceleration",
+            "escape_react",
+            "escape_offset",
+            "offset_cost",
+            "escape_young",
         ):
             value = getattr(self, name)
             self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")
@@ -105,3 +132,5 @@ class BarrierParams(Parameters):
             "must be below influence_distance",
         )
         self.require(self.psi_candidates >= 2, "psi_candidates", "must be >= 2")
+        self.require(self.escape_psi_candidates >= 2, "escape_psi_candidates", "must be >= 2")
+        self.require(self.plan in ("arm-angle", "escape"), "plan", "must be arm-angle or escape")

@@ -24,6 +24,7 @@ at floor_height, the arm's own base) is assumed.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 from typing import NamedTuple
 
@@ -39,8 +40,13 @@ from srs_drake.core.barrier_qp import (
     obstacle_paths,
 )
 from srs_drake.core.damper_qp import ArmAxes, qp_budget
-from srs_drake.core.ik_common import IkError
-from srs_drake.core.pose import POSE_SIZE, unpack_pose
+from srs_drake.core.escape_plan import (
+    best_escape,
+    escape_candidates,
+    escape_directions,
+)
+from srs_drake.core.ik_common import BRANCHES, IkError
+from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
 from srs_drake.core.srs_fk import branch_flags
 from srs_drake.systems.callback_timing import timed
 from srs_drake.systems.joint_command_ports import declare_joint_command_outputs
@@ -140,6 +146,119 @@ class ArmAnglePlan:
         return best[1], best[2]
 
 
+class EscapePlan:
+    """The escape plan (core.escape_plan): plan(q, v, task_pose, points, found, v_o) ->
+    (psi, q_ref, the tip pose to hold (13), escaping); it remembers its last choice."""
+
+    def __init__(self, arm, constants, params: BarrierParams):
+        self.arm, self.p, self.c = arm, params, constants
+        self._floor = params.floor_height + params.floor_margin
+        self._pr = np.array(
+            [
+                params.escape_gain,
+                params.escape_damping,
+                params.escape_step,
+                params.escape_horizon,
+                params.latency,
+                params.obstacle_speed_max,
+                params.escape_speed_scale,
+            ]
+        )
+        self._lo = np.asarray(arm.q_lower, float) + params.joint_margin
+        self._hi = np.asarray(arm.q_upper, float) - params.joint_margin
+        self._grid = (
+            2.0
+            * math.pi
+            * np.arange(params.escape_psi_candidates)
+            / max(1, params.escape_psi_candidates)
+        )
+        self.reset()
+
+    def reset(self):
+        self.psi_last, self.offset_last, self.goal_last, self.pose_last = None, 0.0, None, None
+        self.age = 0.0  # s since an obstacle came into view
+
+    def plan(self, q, v, task_pose, points, found, v_o):
+        p_task, R_task, psi_task = unpack_pose(task_pose)
+        q = np.asarray(q, float)
+        branch = BRANCHES.index(branch_flags(self.arm, q))
+        found = np.asarray(found, bool)
+        try:
+            psi_now = self.arm.arm_angle(q)
+        except (IkError, ArithmeticError):
+            psi_now = psi_task
+        psi_last = psi_task if self.psi_last is None else self.psi_last
+        psis = np.r_[psi_task, psi_now, psi_last, _wrap_all(psi_task + self._grid[1:])]
+        n_psi = len(psis)
+        if not found.any():
+            psis = psis[:1]
+        directions = escape_directions(points, found, v_o, p_task)
+        if not found.any():
+            directions = directions[:1]
+        lengths = np.r_[0.0, np.full(len(directions) - 1, self.p.escape_offset)]
+        offsets = directions * lengths[:, None]
+        Q, ok = escape_candidates(
+            self.arm.ik_kernel_constants, branch, q, R_task, p_task, psis, offsets
+        )
+        ok &= np.all((Q >= self._lo) & (Q <= self._hi), axis=1)
+        if len(psis) == 1 or not ok.any():
+            self.reset()
+            return psi_task, Q[0] if ok[0] else q, np.asarray(task_pose, float), False
+        P = self.p
+        n = len(Q)
+        psi_c = np.r_[np.tile(psis, len(directions)), psi_last]
+        offset_c = np.r_[np.repeat(lengths, n_psi), self.offset_last]
+        goal_last = Q[0] if self.goal_last is None else self.goal_last
+        Q, ok = np.vstack([Q, goal_last]), np.r_[ok, self.goal_last is not None]
+        pr = self._pr.copy()
+        if self.age >= P.escape_young:
+            pr[6] = 1.0
+        self.age += P.plan_period
+        costs = np.array(
+            [
+                P.clear_enough,
+                P.psi_cost,
+                P.offset_cost,
+                P.psi_change_cost,
+                P.psi_hysteresis,
+                psi_task,
+                psi_last,
+                self.offset_last,
+                P.escape_weight,
+            ]
+        )
+        best, _, _ = best_escape(
+            q,
+            np.asarray(v, float),
+            Q,
+            ok,
+            psi_c,
+            offset_c,
+            self.c,
+            points,
+            found,
+            v_o,
+            pr,
+            self._floor,
+            P.escape_react,
+            costs,
+        )
+        psi = float(psi_c[best])
+        if best < n:
+            direction = best // n_psi
+            pose = pack_pose(p_task + offsets[direction], R_task, psi)
+        else:  # the last plan kept
+            pose = self.pose_last
+        self.psi_last, self.offset_last = psi, float(offset_c[best])
+        self.goal_last, self.pose_last = Q[best].copy(), pose
+        escaping = self.offset_last > 0.0 or abs(_wrap(psi - psi_task)) > 1e-9
+        return psi, Q[best], pose, escaping
+
+
+def _wrap_all(x):
+    return (np.asarray(x) + math.pi) % (2.0 * math.pi) - math.pi
+
+
 class PathBarrier(LeafSystem):
     """The path barrier as a system (module docstring).
 
@@ -172,6 +291,16 @@ class PathBarrier(LeafSystem):
         self.v_max, self.a_max = qp_budget(arm, params)
         v_tip = (votg.position_v_max, votg.orientation_v_max)
         self._constants = barrier_constants(arm, radii, self.v_max, self.a_max, params, v_tip)
+        # While the escape plan moves the arm, the pull toward its goal is the rollout's
+        # law (kp = null_gain x null_damping, kd = null_damping).
+        escape = dc.replace(
+            params,
+            null_gain=params.escape_gain / params.escape_damping,
+            null_damping=params.escape_damping,
+        )
+        self._escape_constants = barrier_constants(
+            arm, radii, self.v_max, self.a_max, escape, v_tip
+        )
         self._qp = DaqpBarrierQp(
             k,
             params.velocity_cost,
@@ -181,6 +310,7 @@ class PathBarrier(LeafSystem):
             params.world_slack_cost,
         )
         self._plan = ArmAnglePlan(arm, radii, params)
+        self._escape = EscapePlan(arm, self._constants, params) if params.plan == "escape" else None
         q0 = np.asarray(q0, float)
         try:
             psi0 = arm.arm_angle(q0)
@@ -196,6 +326,9 @@ class PathBarrier(LeafSystem):
             "status": self.DeclareDiscreteState(BasicVector(status0)),
             # Its own group: the plan and the solve may both update at one time.
             "psi_plan": self.DeclareDiscreteState(BasicVector([psi0])),
+            # The escape plan's tip pose to hold and whether it is escaping.
+            "plan_pose": self.DeclareDiscreteState(BasicVector(np.zeros(POSE_SIZE))),
+            "escaping": self.DeclareDiscreteState(BasicVector([0.0])),
         }
         self._state = self.DeclareVectorInputPort("arm_state", 14)
         self._task = self.DeclareVectorInputPort("task_pose", POSE_SIZE)
@@ -234,8 +367,15 @@ class PathBarrier(LeafSystem):
         x, points, found, v_o = self._inputs(context)
         if not np.all(np.isfinite(x)):
             return
-        psi_last = context.get_discrete_state(g["psi_plan"]).value()[0]
-        psi, q_ref = self._plan.plan(x[:7], self._task.Eval(context), points, found, v_o, psi_last)
+        task = np.asarray(self._task.Eval(context), float)
+        if self._escape is not None:
+            v = context.get_discrete_state(g["v_d"]).value()
+            psi, q_ref, pose, escaping = self._escape.plan(x[:7], v, task, points, found, v_o)
+            state.set_value(g["plan_pose"], pose)
+            state.set_value(g["escaping"], [float(escaping)])
+        else:
+            psi_last = context.get_discrete_state(g["psi_plan"]).value()[0]
+            psi, q_ref = self._plan.plan(x[:7], task, points, found, v_o, psi_last)
         state.set_value(g["q_ref"], q_ref)
         state.set_value(g["psi_plan"], [psi])
 
@@ -248,15 +388,20 @@ class PathBarrier(LeafSystem):
         ok, rows, d_obs, d_world, relaxed = False, 0, math.inf, math.inf, False
         if np.all(np.isfinite(x)):
             q_ref = context.get_discrete_state(g["q_ref"]).value()
+            task = np.asarray(self._task.Eval(context), float)
+            constants = self._constants
+            if self._escape is not None and context.get_discrete_state(g["escaping"]).value()[0]:
+                task = context.get_discrete_state(g["plan_pose"]).value().copy()
+                constants = self._escape_constants
             rows, d_obs, d_world = barrier_tick(
                 x[:7],
                 v,
-                np.asarray(self._task.Eval(context), float),
+                task,
                 np.asarray(q_ref, float),
                 points,
                 found,
                 v_o,
-                self._constants,
+                constants,
                 *self._qp.problem,
             )
             qdd, sigma, ok = self._qp.solve()

@@ -1,0 +1,198 @@
+"""The escape plan: the path barrier's short-horizon plan (barrier.plan: escape).
+
+Every plan period, candidate goal configurations are rolled out over a short horizon
+against the obstacle's predicted motion, and the best one becomes the barrier filter's
+reference (systems.path_barrier). A candidate is the task's tip pose moved by an offset
+(none, or `escape_offset` along one of six directions: across the obstacle's motion both
+ways, along it, against it, and up and down) at an arm angle psi (the task's, the current
+one, the last plan's, and every 2 pi / escape_psi_candidates): the analytic IK on the
+current branch gives its configuration, or nothing (out of reach, beyond the joint limits
+less joint_margin).
+
+The rollout is the closed loop the barrier filter is asked to follow: from the arm's
+configuration and commanded velocity, qdd = clip(kp (q_goal - q) - kd v, +-a_max), the
+speed within v_max, integrated every `escape_step` for `escape_horizon` seconds. At each
+step the arm's three segments (capsules of the arm's radii) are measured against every
+perceived point moved at its tracked velocity (bounded by obstacle_speed_max) for the
+perception latency plus the step's time: a time-indexed test (where the obstacle will be
+when the link is there), not the whole path against the whole motion. The elbow, the
+wrist and the tip must stay above the floor (floor_height + floor_margin); a rollout that
+goes below counts that depth as its clearance.
+
+The score of a candidate is clear_enough less escape_weight times the root-mean-square
+of its rollout's
+shortfall below clear_enough from `escape_react` seconds on (a least clearance would let
+an early close pass that no candidate can change hide every later difference), less
+psi_cost per radian from the task's arm angle, offset_cost per metre of tip offset, and,
+unless it returns toward the task (a smaller offset and an arm angle between the last
+plan's and the task's), psi_change_cost per radian from the last plan and offset_cost per
+metre from the last offset. The last plan's goal is itself a candidate, rolled out afresh
+from the current state, and is kept unless another scores psi_hysteresis better: a plan
+commits to a side. With no obstacle in view the plan is the task itself.
+
+The tracker's velocity is low-pass filtered, so a new track's lags the obstacle's (its
+first frame has none): for `escape_young` seconds after a point is first found, the
+rollout tests the tracked velocity and escape_speed_scale times it, the worse of the two.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from srs_drake.core.barrier_qp import _chain, segment_distance
+from srs_drake.core.damper_qp import SEGMENTS
+from srs_drake.core.srs_ik import HAS_HINT, solve_pose
+
+__all__ = ["escape_candidates", "escape_directions", "rollout_clearance", "best_escape"]
+
+# Directions of the tip offsets: none, then the six of escape_directions.
+NUM_DIRECTIONS = 7
+
+
+@njit(cache=True)
+def _unit(x):
+    n = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    return x / n if n > 1e-9 else x * 0.0
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+@njit(cache=True)
+def escape_directions(points, found, v_o, p_tip):
+    """(7, 3): no offset, then away from the obstacle's line across its motion, the
+    other way across it, along its motion, against it, up and down. The motion is the
+    found points' mean velocity (or the direction from them to the tip when they stand
+    still)."""
+    u = np.zeros(3)
+    centre = np.zeros(3)
+    count = 0
+    for i in range(points.shape[0]):
+        if found[i]:
+            u += v_o[i]
+            centre += points[i]
+            count += 1
+    out = np.zeros((NUM_DIRECTIONS, 3))
+    out[5, 2], out[6, 2] = 1.0, -1.0
+    if count == 0:
+        return out
+    centre /= count
+    w = p_tip - centre
+    if math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) < 1e-3:
+        u = w.copy()
+    u = _unit(u)
+    across = _unit(w - (w[0] * u[0] + w[1] * u[1] + w[2] * u[2]) * u)
+    if across[0] == 0.0 and across[1] == 0.0 and across[2] == 0.0:
+        across = _unit(_cross(u, np.array([0.0, 0.0, 1.0])))
+    out[1], out[2], out[3], out[4] = across, -across, u, -u
+    return out
+
+
+@njit(cache=True)
+def escape_candidates(ik_c, branch, q, R, p, psis, offsets):
+    """Goal configurations (len(psis) * len(offsets), 7) and their validity: the tip at
+    p + offset with orientation R, at each arm angle, on `branch` (hinted by q)."""
+    n = psis.shape[0] * offsets.shape[0]
+    Q = np.zeros((n, 7))
+    ok = np.zeros(n, np.bool_)
+    out = np.empty((8, 8))
+    for j in range(offsets.shape[0]):
+        target = p + offsets[j]
+        for i in range(psis.shape[0]):
+            c = j * psis.shape[0] + i
+            count = solve_pose(ik_c, R, target, psis[i], branch, q, HAS_HINT, out)
+            if count > 0:
+                good = True
+                for a in range(7):
+                    if not math.isfinite(out[0, a]):
+                        good = False
+                Q[c] = out[0, :7]
+                ok[c] = good
+    return Q, ok
+
+
+@njit(cache=True)
+def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, enough):
+    """(the least clearance (m), its root-mean-square shortfall below `enough` (m)) from
+    time `after` on of the rollout toward q_goal (module docstring);
+    pr = (kp, kd, step, horizon, latency, speed_max, speed_scale)."""
+    kp, kd, step, horizon, latency, speed_max = pr[0], pr[1], pr[2], pr[3], pr[4], pr[5]
+    scale = pr[6]
+    radii, v_max, a_max = c[36:40], c[54:61], c[61:68]
+    k = points.shape[0]
+    u = np.zeros((k, 3))
+    for i in range(k):
+        s = math.sqrt(v_o[i, 0] ** 2 + v_o[i, 1] ** 2 + v_o[i, 2] ** 2)
+        u[i] = v_o[i] * (speed_max / s) if s > speed_max else v_o[i]
+    qk, vk = q.copy(), v.copy()
+    least, shortfall, counted = np.inf, 0.0, 0
+    t = 0.0
+    steps = int(math.ceil(horizon / step))
+    for _ in range(steps):
+        for j in range(7):
+            a = kp * (q_goal[j] - qk[j]) - kd * vk[j]
+            a = min(max(a, -a_max[j]), a_max[j])
+            vk[j] = min(max(vk[j] + a * step, -v_max[j]), v_max[j])
+            qk[j] += vk[j] * step
+        t += step
+        if t < after:
+            continue
+        _, _, P, _ = _chain(qk, c)
+        best = np.inf
+        for i in range(k):
+            if not found[i]:
+                continue
+            for f in (1.0, scale):
+                x = points[i] + (latency + t) * f * u[i]
+                for seg in range(3):
+                    a_idx, b_idx, part = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][3]
+                    d = segment_distance(P[a_idx], P[b_idx], x, x) - radii[part]
+                    best = min(best, d)
+        for m in range(1, 4):
+            best = min(best, P[m, 2] - max(radii[m], radii[min(m + 1, 3)]) - floor_z)
+        least = min(least, best)
+        if best < enough:
+            shortfall += (enough - best) ** 2
+        counted += 1
+    return least, math.sqrt(shortfall / max(counted, 1))
+
+
+@njit(cache=True)
+def best_escape(q, v, Q, ok, psi_c, offset_c, c, points, found, v_o, pr, floor_z, after, costs):
+    """(index of the best candidate, its clearance score, its score): candidates Q (n, 7)
+    with validity ok, arm angles psi_c (n,) and tip offset lengths offset_c (n,), the last
+    row the last plan's goal; costs = (clear_enough, psi_cost, offset_cost,
+    psi_change_cost, hysteresis, psi_task, psi_last, offset_last, the shortfall's
+    weight)."""
+    clear_enough, psi_cost, offset_cost, change_cost = costs[0], costs[1], costs[2], costs[3]
+    hysteresis, psi_task, psi_last, offset_last = costs[4], costs[5], costs[6], costs[7]
+    weight = costs[8]
+    last = Q.shape[0] - 1
+    best, best_value, best_clear = -1, -np.inf, -np.inf
+    kept_value, kept_clear = -np.inf, -np.inf
+    for ci in range(Q.shape[0]):
+        if not ok[ci]:
+            continue
+        psi, off = psi_c[ci], offset_c[ci]
+        _, short = rollout_clearance(
+            q, v, Q[ci], c, points, found, v_o, pr, floor_z, after, clear_enough
+        )
+        clear = clear_enough - weight * short
+        a = (psi - psi_task + math.pi) % (2.0 * math.pi) - math.pi
+        b = (psi_last - psi_task + math.pi) % (2.0 * math.pi) - math.pi
+        d_last = abs((psi - psi_last + math.pi) % (2.0 * math.pi) - math.pi)
+        returning = a * b >= 0.0 and abs(a) <= abs(b) and off <= offset_last + 1e-9
+        change = 0.0 if returning else change_cost * d_last + offset_cost * abs(off - offset_last)
+        value = clear - psi_cost * abs(a) - offset_cost * off - change
+        if ci == last:
+            kept_value, kept_clear = value, clear
+        elif value > best_value:
+            best, best_value, best_clear = ci, value, clear
+    if ok[last] and (best < 0 or kept_value > best_value - hysteresis):
+        return last, kept_clear, kept_value
+    return best, best_clear, best_value

@@ -88,6 +88,7 @@ __all__ = [
     "WORLD_ROWS",
     "barrier_constants",
     "barrier_tick",
+    "chain_axes",
     "elbow_clearance",
     "obstacle_paths",
     "segment_closest",
@@ -232,7 +233,8 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
 
 
 @njit(cache=True)
-def _chain(q, c):
+def chain_axes(q, c):
+    """joint_axes (o, z, P, R_WT) at q from the chain's part of a barrier_constants array."""
     return joint_axes(
         q,
         c[0:7],
@@ -347,9 +349,9 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
     null_gain, null_damping, mu, floor_z = c[79], c[80], c[81], c[83]
     latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
-    o, z, P, R_tip = _chain(q, c)
-    o_p, z_p, P_p, _ = _chain(q + _EPS * v, c)
-    o_m, z_m, P_m, _ = _chain(q - _EPS * v, c)
+    o, z, P, R_tip = chain_axes(q, c)
+    o_p, z_p, P_p, _ = chain_axes(q + _EPS * v, c)
+    o_m, z_m, P_m, _ = chain_axes(q - _EPS * v, c)
     J = tip_jacobian(o, z, P[3])
     J_pm = (tip_jacobian(o_p, z_p, P_p[3]), tip_jacobian(o_m, z_m, P_m[3]))
     a_task = _tip_task(task_pose, v, P, R_tip, J, J_pm[0], J_pm[1], P_p, P_m, c)

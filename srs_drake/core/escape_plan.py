@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numba import njit
 
-from srs_drake.core.barrier_qp import _chain, segment_distance
+from srs_drake.core.barrier_qp import chain_axes, segment_distance
 from srs_drake.core.damper_qp import SEGMENTS
 from srs_drake.core.srs_ik import HAS_HINT, solve_pose
 
@@ -142,7 +142,7 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
         t += step
         if t < after:
             continue
-        _, _, P, _ = _chain(qk, c)
+        _, _, P, _ = chain_axes(qk, c)
         best = np.inf
         for i in range(k):
             if not found[i]:

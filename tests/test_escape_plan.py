@@ -8,8 +8,10 @@ import pytest
 from srs_drake.core.barrier_qp import BarrierParams, barrier_constants
 from srs_drake.core.damper_qp import SEGMENTS, ArmAxes, qp_budget
 from srs_drake.core.escape_plan import (
+    arm_points_into,
     escape_candidates,
     escape_directions,
+    retreat_goals,
     rollout_clearance,
 )
 from srs_drake.core.ik_common import BRANCHES
@@ -41,6 +43,24 @@ def _point_segment(x, a, b):
     d = b - a
     s = np.clip((x - a) @ d / (d @ d), 0.0, 1.0)
     return np.linalg.norm(x - (a + s * d))
+
+
+def test_the_rollouts_points_are_the_chains(arm):
+    """arm_points_into (no allocations) against the chain's joint_axes on 3,000 random
+    configurations, the S-R-S offsets of the arm included."""
+    from srs_drake.core.barrier_qp import chain_axes
+
+    rng = np.random.default_rng(12)
+    c, _, _ = _constants(arm, BarrierParams())
+    work, P = np.empty((3, 3)), np.empty((4, 3))
+    for case in range(3000):
+        q = rng.uniform(-math.pi, math.pi, size=7)
+        if case % 2:  # elbow offsets a_se, a_ew as an offset S-R-S arm has them
+            c = c.copy()
+            c[8], c[10] = rng.uniform(-0.08, 0.08, size=2)
+        arm_points_into(q, c, work, P)
+        _, _, expected, R = chain_axes(q, c)
+        assert np.allclose(P, expected, atol=1e-12)
 
 
 def test_the_rollout_is_the_budgeted_closed_loop_against_the_moving_points(arm):
@@ -122,6 +142,67 @@ def test_escape_directions_are_across_along_and_against_the_motion():
     assert np.allclose(D[2], -D[1])
     assert np.allclose(D[3], [0, 0, -1]) and np.allclose(D[4], [0, 0, 1])
     assert np.allclose(D[5], [0, 0, 1]) and np.allclose(D[6], [0, 0, -1])
+
+
+def test_a_retreat_moves_the_threatened_point_away_from_the_path(arm):
+    """retreat_goals on random configurations with a point flying at a random point of
+    the arm: each goal is within the limits, and the link point nearest the predicted
+    path (the same material point, at the goal) is farther from the path by about each
+    length (damped least squares, six steps); nothing found gives no goal."""
+    from srs_drake.core.barrier_qp import segment_closest
+    from srs_drake.tools.campaign.sampling import skeleton_point
+
+    rng = np.random.default_rng(21)
+    c, _, _ = _constants(arm, BarrierParams())
+    axes = ArmAxes(arm)
+    lo, hi = np.asarray(arm.q_lower) + 0.05, np.asarray(arm.q_upper) - 0.05
+    lengths = np.array([0.15, 0.3])
+    gained = []
+    for _ in range(300):
+        q = np.clip(Q_TASK + rng.normal(scale=0.3, size=7), lo, hi)
+        target = skeleton_point(arm.points(q), rng.uniform(0.3, 0.95))
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        point = target + 0.4 * direction
+        velocity = -direction * rng.uniform(0.5, 1.5)
+        end = point + 0.5 * velocity
+        goals = retreat_goals(
+            q, c, point[None], np.array([True]), velocity[None], 0.5, 3.0, lengths, lo, hi
+        )
+        assert goals.shape == (2, 7) and np.isfinite(goals).all()
+        assert np.all(goals >= lo - 1e-12) and np.all(goals <= hi + 1e-12)
+        P = axes.at(q)[2]
+        near = []
+        for a, b, _, part in SEGMENTS:
+            s_, t_ = segment_closest(P[a], P[b], point, end)
+            x = point + t_ * (end - point)
+            near.append((np.linalg.norm(P[a] + s_ * (P[b] - P[a]) - x) - RADII[part], a, b, s_))
+        _, a, b, s_ = min(near)
+
+        def distance(qq, a=a, b=b, s_=s_, point=point, end=end):  # the material point's
+            Pq = axes.at(qq)[2]  # distance from the path
+            return _point_segment(Pq[a] + s_ * (Pq[b] - Pq[a]), point, end)
+
+        before = distance(q)
+        gained.append([distance(g) - before for g in goals])
+    gained = np.array(gained)
+    # Most retreats gain at least 80 % of their length (a joint limit, the path's end or
+    # a point near the shoulder may take the rest); none brings the point closer.
+    assert np.mean(gained >= 0.8 * lengths) >= 0.8, np.mean(gained >= 0.8 * lengths)
+    assert gained.min() >= -1e-6
+    nothing = retreat_goals(
+        Q_TASK,
+        c,
+        np.zeros((1, 3)),
+        np.array([False]),
+        np.zeros((1, 3)),
+        0.5,
+        3.0,
+        lengths,
+        lo,
+        hi,
+    )
+    assert np.isnan(nothing).all()
 
 
 def _plan(arm, **settings):

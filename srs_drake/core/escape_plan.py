@@ -9,6 +9,11 @@ one, the last plan's, and every 2 pi / escape_psi_candidates): the analytic IK o
 current branch gives its configuration, or nothing (out of reach, beyond the joint limits
 less joint_margin).
 
+Beside them, retreat goals (retreat_goals): the arm's point nearest the obstacle's
+predicted paths moved straight away from them by escape_offset and twice that, the tip
+free (where the threatened link is near the shoulder, no tip offset or arm angle moves
+it far).
+
 The rollout is the closed loop the barrier filter is asked to follow: from the arm's
 configuration and commanded velocity, qdd = clip(kp (q_goal - q) - kd v, +-a_max), the
 speed within v_max, integrated every `escape_step` for `escape_horizon` seconds. At each
@@ -40,11 +45,18 @@ import math
 import numpy as np
 from numba import njit
 
-from srs_drake.core.barrier_qp import chain_axes, segment_distance
+from srs_drake.core.barrier_qp import chain_axes, segment_closest
 from srs_drake.core.damper_qp import SEGMENTS
 from srs_drake.core.srs_ik import HAS_HINT, solve_pose
 
-__all__ = ["escape_candidates", "escape_directions", "rollout_clearance", "best_escape"]
+__all__ = [
+    "arm_points_into",
+    "best_escape",
+    "escape_candidates",
+    "escape_directions",
+    "retreat_goals",
+    "rollout_clearance",
+]
 
 # Directions of the tip offsets: none, then the six of escape_directions.
 NUM_DIRECTIONS = 7
@@ -117,6 +129,100 @@ def escape_candidates(ik_c, branch, q, R, p, psis, offsets):
 
 
 @njit(cache=True)
+def retreat_goals(q, c, points, found, v_o, reach, speed_max, lengths, lo, hi):
+    """Goals (len(lengths), 7) that move the arm's point nearest the obstacle's predicted
+    paths (each found point along its velocity, bounded by speed_max, for `reach`
+    seconds) straight away from them by each length: damped least squares on the joints
+    up to that point's link, the tip free, within [lo, hi]. NaN rows when nothing is
+    found."""
+    out = np.full((lengths.shape[0], 7), np.nan)
+    o, z, P, _ = chain_axes(q, c)
+    radii = c[36:40]
+    best, seg_b, s_b = np.inf, -1, 0.0
+    x_b, u_b = np.zeros(3), np.zeros(3)
+    for i in range(points.shape[0]):
+        if not found[i]:
+            continue
+        u = v_o[i].copy()
+        speed = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+        if speed > speed_max:
+            u *= speed_max / speed
+        end = points[i] + reach * u
+        for seg in range(3):
+            a_idx, b_idx = SEGMENTS[seg][0], SEGMENTS[seg][1]
+            s, t = segment_closest(P[a_idx], P[b_idx], points[i], end)
+            cp = P[a_idx] + s * (P[b_idx] - P[a_idx])
+            x = points[i] + t * (end - points[i])
+            d = math.sqrt(((cp - x) ** 2).sum()) - radii[SEGMENTS[seg][3]]
+            if d < best:
+                best, seg_b, s_b, x_b, u_b = d, seg, s, x, u
+    if seg_b < 0:
+        return out
+    a_idx, b_idx, joint = SEGMENTS[seg_b][0], SEGMENTS[seg_b][1], SEGMENTS[seg_b][2]
+    c0 = P[a_idx] + s_b * (P[b_idx] - P[a_idx])
+    n = _unit(c0 - x_b)
+    if n[0] == 0.0 and n[1] == 0.0 and n[2] == 0.0:
+        n = _unit(_cross(u_b, np.array([0.0, 0.0, 1.0])))
+    for k in range(lengths.shape[0]):
+        target = c0 + lengths[k] * n
+        qk = q.copy()
+        for _ in range(6):
+            o, z, P, _ = chain_axes(qk, c)
+            cp = P[a_idx] + s_b * (P[b_idx] - P[a_idx])
+            J = np.zeros((3, 7))
+            for j in range(joint + 1):
+                J[:, j] = _cross(z[j], cp - o[j])
+            e = target - cp
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(3), e)
+            qk = np.minimum(np.maximum(qk + dq, lo), hi)
+        out[k] = qk
+    return out
+
+
+@njit(cache=True)
+def _point_segment(x, P, a, b):
+    """The distance from x to the segment P[a] P[b]."""
+    d0, d1, d2 = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    r0, r1, r2 = x[0] - P[a, 0], x[1] - P[a, 1], x[2] - P[a, 2]
+    L = d0 * d0 + d1 * d1 + d2 * d2
+    s = (r0 * d0 + r1 * d1 + r2 * d2) / L if L > 1e-14 else 0.0
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+    e0, e1, e2 = r0 - s * d0, r1 - s * d1, r2 - s * d2
+    return math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+
+
+@njit(cache=True)
+def arm_points_into(q, c, R, P):
+    """The points S, E, W, T of configuration q into P (4, 3), R (3, 3) a work array:
+    chain_axes' P without its allocations (the rollout's inner loop)."""
+    sigma, d_bs, a_se, d_se, a_ew, d_ew = c[0:7], c[7], c[8], c[9], c[10], c[11]
+    for r in range(3):
+        for k in range(3):
+            R[r, k] = c[24 + 3 * r + k]  # R_WB
+    for r in range(3):
+        P[0, r] = c[33 + r] + R[r, 2] * d_bs
+    for i in range(7):
+        t = sigma[i] * q[i]
+        cs, sn = math.cos(t), math.sin(t)
+        if i % 2 == 0:  # about z: columns 0 and 1 turn
+            for r in range(3):
+                x, y = R[r, 0], R[r, 1]
+                R[r, 0], R[r, 1] = cs * x + sn * y, -sn * x + cs * y
+        else:  # about y: columns 0 and 2 turn
+            for r in range(3):
+                x, y = R[r, 0], R[r, 2]
+                R[r, 0], R[r, 2] = cs * x - sn * y, sn * x + cs * y
+        if i == 2:  # R03: the elbow from the shoulder
+            for r in range(3):
+                P[1, r] = P[0, r] + R[r, 0] * a_se + R[r, 2] * d_se
+        elif i == 3:  # R04: the wrist from the elbow
+            for r in range(3):
+                P[2, r] = P[1, r] - R[r, 0] * a_ew + R[r, 2] * d_ew
+    for r in range(3):
+        P[3, r] = P[2, r] + R[r, 0] * c[12] + R[r, 1] * c[13] + R[r, 2] * c[14]
+
+
+@njit(cache=True)
 def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, enough):
     """(the least clearance (m), its root-mean-square shortfall below `enough` (m)) from
     time `after` on of the rollout toward q_goal (module docstring);
@@ -130,6 +236,7 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
         s = math.sqrt(v_o[i, 0] ** 2 + v_o[i, 1] ** 2 + v_o[i, 2] ** 2)
         u[i] = v_o[i] * (speed_max / s) if s > speed_max else v_o[i]
     qk, vk = q.copy(), v.copy()
+    work, P = np.empty((3, 3)), np.empty((4, 3))
     least, shortfall, counted = np.inf, 0.0, 0
     t = 0.0
     steps = int(math.ceil(horizon / step))
@@ -142,7 +249,7 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
         t += step
         if t < after:
             continue
-        _, _, P, _ = chain_axes(qk, c)
+        arm_points_into(qk, c, work, P)
         best = np.inf
         for i in range(k):
             if not found[i]:
@@ -151,7 +258,7 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
                 x = points[i] + (latency + t) * f * u[i]
                 for seg in range(3):
                     a_idx, b_idx, part = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][3]
-                    d = segment_distance(P[a_idx], P[b_idx], x, x) - radii[part]
+                    d = _point_segment(x, P, a_idx, b_idx) - radii[part]
                     best = min(best, d)
         for m in range(1, 4):
             best = min(best, P[m, 2] - max(radii[m], radii[min(m + 1, 3)]) - floor_z)

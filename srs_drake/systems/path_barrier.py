@@ -44,6 +44,7 @@ from srs_drake.core.escape_plan import (
     best_escape,
     escape_candidates,
     escape_directions,
+    retreat_goals,
 )
 from srs_drake.core.ik_common import BRANCHES, IkError
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
@@ -206,10 +207,35 @@ class EscapePlan:
             return psi_task, Q[0] if ok[0] else q, np.asarray(task_pose, float), False
         P = self.p
         n = len(Q)
-        psi_c = np.r_[np.tile(psis, len(directions)), psi_last]
-        offset_c = np.r_[np.repeat(lengths, n_psi), self.offset_last]
+        psi_c = np.r_[np.tile(psis, len(directions)), np.zeros(2), psi_last]
+        offset_c = np.r_[np.repeat(lengths, n_psi), np.zeros(2), self.offset_last]
+        retreats = retreat_goals(
+            q,
+            self.c,
+            points,
+            found,
+            v_o,
+            P.latency + P.escape_horizon,
+            P.obstacle_speed_max,
+            np.array([1.0, 2.0]) * P.escape_offset,
+            self._lo,
+            self._hi,
+        )
+        poses = []
+        for r, q_r in enumerate(retreats):
+            pose = None
+            if np.all(np.isfinite(q_r)):
+                try:
+                    R_r, p_r = self.arm.tip_pose_matrix(q_r)
+                    psi_r = self.arm.arm_angle(q_r)
+                    pose = pack_pose(p_r, R_r, psi_r)
+                    psi_c[n + r], offset_c[n + r] = psi_r, np.linalg.norm(p_r - p_task)
+                except (IkError, ArithmeticError):
+                    pose = None
+            poses.append(pose)
         goal_last = Q[0] if self.goal_last is None else self.goal_last
-        Q, ok = np.vstack([Q, goal_last]), np.r_[ok, self.goal_last is not None]
+        Q = np.vstack([Q, np.nan_to_num(retreats), goal_last])
+        ok = np.r_[ok, [pose is not None for pose in poses], self.goal_last is not None]
         pr = self._pr.copy()
         if self.age >= P.escape_young:
             pr[6] = 1.0
@@ -247,6 +273,8 @@ class EscapePlan:
         if best < n:
             direction = best // n_psi
             pose = pack_pose(p_task + offsets[direction], R_task, psi)
+        elif best < n + len(poses):  # a retreat: the tip where the retreat puts it
+            pose = poses[best - n]
         else:  # the last plan kept
             pose = self.pose_last
         self.psi_last, self.offset_last = psi, float(offset_c[best])

@@ -10,9 +10,9 @@ current branch gives its configuration, or nothing (out of reach, beyond the joi
 less joint_margin).
 
 Beside them, retreat goals (retreat_goals): the arm's point nearest the obstacle's
-predicted paths moved by escape_offset and twice that straight away from them, ahead of
-the obstacle along its motion, and halfway between, the tip free (where the threatened
-link is near the shoulder, no tip offset or arm angle moves it far).
+predicted paths moved straight away from them by escape_offset and twice that, the tip
+free (where the threatened link is near the shoulder, no tip offset or arm angle moves
+it far).
 
 The rollout is the closed loop the barrier filter is asked to follow: from the arm's
 configuration and commanded velocity, qdd = clip(kp (q_goal - q) - kd v, +-a_max), the
@@ -130,13 +130,12 @@ def escape_candidates(ik_c, branch, q, R, p, psis, offsets):
 
 @njit(cache=True)
 def retreat_goals(q, c, points, found, v_o, reach, speed_max, lengths, lo, hi):
-    """Goals (3 len(lengths), 7) that move the arm's point nearest the obstacle's
-    predicted paths (each found point along its velocity, bounded by speed_max, for
-    `reach` seconds) by each length straight away from the path, then ahead of the
-    obstacle along its motion, then halfway between the two: damped least squares on the
-    joints up to that point's link, the tip free, within [lo, hi]. NaN rows when nothing
-    is found."""
-    out = np.full((3 * lengths.shape[0], 7), np.nan)
+    """Goals (len(lengths), 7) that move the arm's point nearest the obstacle's predicted
+    paths (each found point along its velocity, bounded by speed_max, for `reach`
+    seconds) straight away from them by each length: damped least squares on the joints
+    up to that point's link, the tip free, within [lo, hi]. NaN rows when nothing is
+    found."""
+    out = np.full((lengths.shape[0], 7), np.nan)
     o, z, P, _ = chain_axes(q, c)
     radii = c[36:40]
     best, seg_b, s_b = np.inf, -1, 0.0
@@ -164,12 +163,8 @@ def retreat_goals(q, c, points, found, v_o, reach, speed_max, lengths, lo, hi):
     n = _unit(c0 - x_b)
     if n[0] == 0.0 and n[1] == 0.0 and n[2] == 0.0:
         n = _unit(_cross(u_b, np.array([0.0, 0.0, 1.0])))
-    ahead = _unit(u_b)
-    if ahead[0] == 0.0 and ahead[1] == 0.0 and ahead[2] == 0.0:
-        ahead = n
-    kinds = (n, ahead, _unit(n + ahead))
-    for k in range(out.shape[0]):
-        target = c0 + lengths[k % lengths.shape[0]] * kinds[k // lengths.shape[0]]
+    for k in range(lengths.shape[0]):
+        target = c0 + lengths[k] * n
         qk = q.copy()
         for _ in range(6):
             o, z, P, _ = chain_axes(qk, c)

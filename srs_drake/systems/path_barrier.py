@@ -207,8 +207,8 @@ class EscapePlan:
             return psi_task, Q[0] if ok[0] else q, np.asarray(task_pose, float), False
         P = self.p
         n = len(Q)
-        psi_c = np.r_[np.tile(psis, len(directions)), np.zeros(6), psi_last]
-        offset_c = np.r_[np.repeat(lengths, n_psi), np.zeros(6), self.offset_last]
+        psi_c = np.r_[np.tile(psis, len(directions)), np.zeros(2), psi_last]
+        offset_c = np.r_[np.repeat(lengths, n_psi), np.zeros(2), self.offset_last]
         retreats = retreat_goals(
             q,
             self.c,

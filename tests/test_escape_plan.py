@@ -72,7 +72,8 @@ def test_the_rollout_is_the_budgeted_closed_loop_against_the_moving_points(arm):
     c, v_max, a_max = _constants(arm, params)
     axes = ArmAxes(arm)
     kp, kd, step, horizon, latency, speed_max, scale = 200.0, 30.0, 0.025, 0.3, 0.06, 3.0, 2.0
-    pr = np.array([kp, kd, step, horizon, latency, speed_max, scale])
+    discount = 0.2
+    pr = np.array([kp, kd, step, horizon, latency, speed_max, scale, discount])
     floor_z, after, enough = 0.02, 0.05, 0.15
     for _ in range(300):
         q = rng.uniform(arm.q_lower * 0.8, arm.q_upper * 0.8)
@@ -86,7 +87,7 @@ def test_the_rollout_is_the_budgeted_closed_loop_against_the_moving_points(arm):
         )
         speed = np.linalg.norm(velocity, axis=1, keepdims=True)
         u = np.where(speed > speed_max, velocity * speed_max / np.maximum(speed, 1e-12), velocity)
-        qk, vk, t, values = q.copy(), v.copy(), 0.0, []
+        qk, vk, t, values, times = q.copy(), v.copy(), 0.0, [], []
         for _ in range(int(math.ceil(horizon / step))):
             a = np.clip(kp * (goal - qk) - kd * vk, -a_max, a_max)
             vk = np.clip(vk + a * step, -v_max, v_max)
@@ -104,9 +105,11 @@ def test_the_rollout_is_the_budgeted_closed_loop_against_the_moving_points(arm):
             ]
             d += [P[m, 2] - max(RADII[m], RADII[min(m + 1, 3)]) - floor_z for m in (1, 2, 3)]
             values.append(min(d))
-        values = np.array(values)
+            times.append(t)
+        values, times = np.array(values), np.array(times)
         assert least == pytest.approx(values.min(), abs=1e-9)
-        expected = math.sqrt(np.mean(np.maximum(enough - values, 0.0) ** 2))
+        w = np.exp(-times / discount)
+        expected = math.sqrt(np.sum(w * np.maximum(enough - values, 0.0) ** 2) / w.sum())
         assert short == pytest.approx(expected, abs=1e-9)
 
 
@@ -239,7 +242,7 @@ def test_an_obstacle_flying_at_the_arm_is_escaped_from(arm):
     task = pack_pose(p, R, arm.arm_angle(Q_TASK))
     params = BarrierParams(plan="escape")
     c, _, _ = _constants(arm, params)
-    pr = np.array([200.0, 30.0, 0.025, 0.5, params.latency, 3.0, 2.0])
+    pr = np.array([200.0, 30.0, 0.025, 0.5, params.latency, 3.0, 2.0, 0.0])
     moved = 0
     for _ in range(40):
         plan = _plan(arm)

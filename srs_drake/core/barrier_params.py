@@ -73,6 +73,7 @@ class BarrierParams(Parameters):
     # obstacle_speed_max): a filtered velocity lags a new track's.
     escape_speed_scale: float = 2.0
     escape_young: float = 0.1  # s: how long after first sight the scaled speed is tested
+    escape_discount: float = 0.0  # s: a rollout's shortfall at t weighs exp(-t / it); 0: 1
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
@@ -121,6 +122,7 @@ class BarrierParams(Parameters):
             "escape_offset",
             "offset_cost",
             "escape_young",
+            "escape_discount",
         ):
             value = getattr(self, name)
             self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")

@@ -26,8 +26,11 @@ goes below counts that depth as its clearance.
 
 The score of a candidate is clear_enough less escape_weight times the root-mean-square
 of its rollout's
-shortfall below clear_enough from `escape_react` seconds on (a least clearance would let
-an early close pass that no candidate can change hide every later difference), less
+shortfall below clear_enough from `escape_react` seconds on, the shortfall at time t
+weighed exp(-t / escape_discount) (a least clearance would let an early close pass that
+no candidate can change hide every later difference; the discount lets a long horizon
+see a slow obstacle coming without a fast one's far future, certain to cross every
+candidate, drowning what happens first), less
 psi_cost per radian from the task's arm angle, offset_cost per metre of tip offset, and,
 unless it returns toward the task (a smaller offset and an arm angle between the last
 plan's and the task's), psi_change_cost per radian from the last plan and offset_cost per
@@ -226,9 +229,10 @@ def arm_points_into(q, c, R, P):
 def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, enough):
     """(the least clearance (m), its root-mean-square shortfall below `enough` (m)) from
     time `after` on of the rollout toward q_goal (module docstring);
-    pr = (kp, kd, step, horizon, latency, speed_max, speed_scale)."""
+    pr = (kp, kd, step, horizon, latency, speed_max, speed_scale, discount): the
+    shortfall at time t weighs exp(-t / discount) (no discount at 0)."""
     kp, kd, step, horizon, latency, speed_max = pr[0], pr[1], pr[2], pr[3], pr[4], pr[5]
-    scale = pr[6]
+    scale, discount = pr[6], pr[7]
     radii, v_max, a_max = c[36:40], c[54:61], c[61:68]
     k = points.shape[0]
     u = np.zeros((k, 3))
@@ -237,7 +241,7 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
         u[i] = v_o[i] * (speed_max / s) if s > speed_max else v_o[i]
     qk, vk = q.copy(), v.copy()
     work, P = np.empty((3, 3)), np.empty((4, 3))
-    least, shortfall, counted = np.inf, 0.0, 0
+    least, shortfall, counted = np.inf, 0.0, 0.0
     t = 0.0
     steps = int(math.ceil(horizon / step))
     for _ in range(steps):
@@ -263,10 +267,11 @@ def rollout_clearance(q, v, q_goal, c, points, found, v_o, pr, floor_z, after, e
         for m in range(1, 4):
             best = min(best, P[m, 2] - max(radii[m], radii[min(m + 1, 3)]) - floor_z)
         least = min(least, best)
+        w = math.exp(-t / discount) if discount > 0.0 else 1.0
         if best < enough:
-            shortfall += (enough - best) ** 2
-        counted += 1
-    return least, math.sqrt(shortfall / max(counted, 1))
+            shortfall += w * (enough - best) ** 2
+        counted += w
+    return least, math.sqrt(shortfall / counted) if counted > 0.0 else 0.0
 
 
 @njit(cache=True)

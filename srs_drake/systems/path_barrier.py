@@ -163,6 +163,7 @@ class EscapePlan:
                 params.latency,
                 params.obstacle_speed_max,
                 params.escape_speed_scale,
+                params.escape_discount,
             ]
         )
         self._lo = np.asarray(arm.q_lower, float) + params.joint_margin

@@ -74,6 +74,8 @@ class BarrierParams(Parameters):
     escape_speed_scale: float = 2.0
     escape_young: float = 0.1  # s: how long after first sight the scaled speed is tested
     escape_discount: float = 0.0  # s: a rollout's shortfall at t weighs exp(-t / it); 0: 1
+    # s: a new goal is kept this long unless its rollout collides where another's does not
+    escape_dwell: float = 0.0
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
@@ -123,6 +125,7 @@ class BarrierParams(Parameters):
             "offset_cost",
             "escape_young",
             "escape_discount",
+            "escape_dwell",
         ):
             value = getattr(self, name)
             self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")

@@ -36,7 +36,10 @@ unless it returns toward the task (a smaller offset and an arm angle between the
 plan's and the task's), psi_change_cost per radian from the last plan and offset_cost per
 metre from the last offset. The last plan's goal is itself a candidate, rolled out afresh
 from the current state, and is kept unless another scores psi_hysteresis better: a plan
-commits to a side. With no obstacle in view the plan is the task itself.
+commits to a side. For escape_dwell seconds after a change of goal, a new one replaces it
+only if the kept goal's rollout collides where the new one's does not (the tracked
+velocity is noisy at camera rate, and each change of side spends the budget anew). With
+no obstacle in view the plan is the task itself.
 
 The tracker's velocity is low-pass filtered, so a new track's lags the obstacle's (its
 first frame has none): for `escape_young` seconds after a point is first found, the

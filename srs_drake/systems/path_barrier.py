@@ -45,6 +45,7 @@ from srs_drake.core.escape_plan import (
     escape_candidates,
     escape_directions,
     retreat_goals,
+    rollout_clearance,
 )
 from srs_drake.core.ik_common import BRANCHES, IkError
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
@@ -179,6 +180,7 @@ class EscapePlan:
     def reset(self):
         self.psi_last, self.offset_last, self.goal_last, self.pose_last = None, 0.0, None, None
         self.age = 0.0  # s since an obstacle came into view
+        self.held = 0.0  # s the last goal has been kept
 
     def plan(self, q, v, task_pose, points, found, v_o):
         p_task, R_task, psi_task = unpack_pose(task_pose)
@@ -270,6 +272,16 @@ class EscapePlan:
             P.escape_react,
             costs,
         )
+        kept = len(Q) - 1
+        if best != kept and ok[kept] and self.held < P.escape_dwell:
+            # Within the dwell a new goal replaces the last only if the last one's rollout
+            # collides and the new one's does not.
+            args = (self.c, points, found, v_o, pr, self._floor, P.escape_react, 1.0)
+            v_arr = np.asarray(v, float)
+            last_least = rollout_clearance(q, v_arr, Q[kept], *args)[0]
+            if last_least >= 0.0 or rollout_clearance(q, v_arr, Q[best], *args)[0] < 0.0:
+                best = kept
+        self.held = self.held + P.plan_period if best == kept else 0.0
         psi = float(psi_c[best])
         if best < n:
             direction = best // n_psi

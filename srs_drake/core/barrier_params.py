@@ -76,6 +76,8 @@ class BarrierParams(Parameters):
     escape_discount: float = 0.0  # s: a rollout's shortfall at t weighs exp(-t / it); 0: 1
     # s: a new goal is kept this long unless its rollout collides where another's does not
     escape_dwell: float = 0.0
+    # While escaping, the tip's speed bound toward the goal's pose: this times the task's
+    escape_tip_speed: float = 1.0
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
@@ -103,6 +105,7 @@ class BarrierParams(Parameters):
             "escape_damping",
             "escape_speed_scale",
             "escape_weight",
+            "escape_tip_speed",
         )
         for name in positive:
             value = getattr(self, name)

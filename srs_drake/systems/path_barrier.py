@@ -333,14 +333,17 @@ class PathBarrier(LeafSystem):
         v_tip = (votg.position_v_max, votg.orientation_v_max)
         self._constants = barrier_constants(arm, radii, self.v_max, self.a_max, params, v_tip)
         # While the escape plan moves the arm, the pull toward its goal is the rollout's
-        # law (kp = null_gain x null_damping, kd = null_damping).
+        # law (kp = null_gain x null_damping, kd = null_damping), and the tip's speed
+        # toward the goal's pose is bounded by escape_tip_speed times the task's bound
+        # (the budget is the q-dd box's either way).
         escape = dc.replace(
             params,
             null_gain=params.escape_gain / params.escape_damping,
             null_damping=params.escape_damping,
         )
+        v_escape = tuple(params.escape_tip_speed * x for x in v_tip)
         self._escape_constants = barrier_constants(
-            arm, radii, self.v_max, self.a_max, escape, v_tip
+            arm, radii, self.v_max, self.a_max, escape, v_escape
         )
         self._qp = DaqpBarrierQp(
             k,

@@ -238,6 +238,37 @@ def test_a_campaign_recorded_before_the_move_is_still_its_campaign():
     assert recorded_fingerprint(path)["scenario"] == mine["scenario"]
 
 
+def test_a_key_added_later_keeps_recorded_folders_only_at_its_neutral_value(tmp_path):
+    """A folder recorded before qp.known_world, barrier.free_return and the escape plan's
+    keys existed is still its campaign where they hold the value that changes no row, and
+    is refused where one of them would change the rows."""
+    import json
+
+    from srs_drake.assembly.scenario import Overrides
+    from srs_drake.tools.campaign.config import CampaignError, load_campaign
+    from srs_drake.tools.campaign.config import resolve_campaign_path as campaign_path
+    from srs_drake.tools.campaign.runner import check_out_dir, fingerprint
+    from srs_drake.tools.outputs import dumps
+
+    def config(*sets):
+        return load_campaign(campaign_path("final-fast"), overrides=Overrides([f"scenario.{x}" for x in sets]))
+
+    recorded = json.loads(dumps(fingerprint(config("barrier.free_return=false"))))
+    # as a folder recorded before the keys existed holds it
+    recorded["scenario"]["qp"].pop("known_world", None)
+    for key in [k for k in recorded["scenario"]["barrier"] if k.startswith("escape_")]:
+        recorded["scenario"]["barrier"].pop(key)
+    for key in ("free_return", "plan", "offset_cost"):
+        recorded["scenario"]["barrier"].pop(key, None)
+    (tmp_path / "campaign.json").write_text(json.dumps(recorded))
+    check_out_dir(config("barrier.free_return=false", "barrier.escape_gain=50"), tmp_path)
+    for change in ("qp.known_world=true", "barrier.plan=escape"):
+        with pytest.raises(CampaignError, match="another configuration"):
+            check_out_dir(config("barrier.free_return=false", change), tmp_path)
+    with pytest.raises(CampaignError, match="another configuration"):
+        check_out_dir(config(), tmp_path)  # free_return's default changes the rows
+
+
 def test_every_field_type_of_the_schema_is_a_type_not_a_string():
     """Postponed annotations (`from __future__ import annotations` in a section's module)
     hand the YAML loader strings: every key of that section then fails with a bare value

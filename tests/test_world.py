@@ -292,3 +292,31 @@ def test_human_reach_draws_are_a_persons_reach_at_the_arm():
         runs += 1
         tables += bool(s.boxes)
     assert runs >= 18 and 3 <= tables <= runs - 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "method, box",
+    [
+        # where each method's avoidance of the elbow experiment's obstacle carries the arm
+        ("path-barrier", BoxSpec(size=[0.3, 0.2, 0.3], position=[0.27, -0.38, 0.5])),
+        ("qp-vel", BoxSpec(size=[0.3, 0.1, 0.3], position=[0.27, -0.22, 0.6])),
+    ],
+)
+def test_a_method_that_knows_a_declared_box_avoids_around_it(method, box):
+    """The elbow experiment with a box where the method's swing would take the arm: run
+    without the box, the arm enters the box's volume; with the box declared (the known
+    world), the method keeps off it and still avoids the obstacle."""
+    from srs_drake.assembly.simulate import run_method
+    from srs_drake.plant.arm_contact import box_clearance
+
+    s = load_scenario("elbow")
+    s.method = method
+    built, logs, free = run_method(s, method, progress=False)
+    q = np.asarray(logs["arm_state"])[:7].T[::20]
+    assert not free["collided"]
+    assert min(float(box_clearance(built.model, x, [box]).min()) for x in q) < -0.05
+    s.boxes = [box]
+    _, _, known = run_method(s, method, progress=False)
+    assert known["min_box_clearance_m"] > 0.0
+    assert not known["collided"] and known["min_clearance_m"] > 0.0, known["min_clearance_m"]

@@ -171,6 +171,7 @@ def add_qp(a, obstacle_velocity: bool = False):
             obstacle_velocity=obstacle_velocity,
             front_end=s.front_end,
             tracked=a.method_spec.tracked,
+            boxes=s.boxes,
         ),
     )
     b.Connect(a.state, qp.GetInputPort("arm_state"))
@@ -199,6 +200,7 @@ def add_path_barrier(a):
             num_points=s.reaction.num_points,
             votg=s.votg,
             time_step=s.arm.time_step,
+            boxes=s.boxes,
         ),
     )
     b.Connect(a.state, barrier.GetInputPort("arm_state"))

@@ -54,7 +54,9 @@ on, moving out of its path does: the QP weighs both.
 The floor (z = floor_height + floor_margin) and the base column (from the base to the
 shoulder) are the known world: rows for the elbow, wrist and tip against the floor, and
 for the forearm and hand segments against the base column, with a larger slack weight
-than the obstacle rows (the obstacle's rows yield first when not all can hold).
+than the obstacle rows (the obstacle's rows yield first when not all can hold). Each box
+a scenario declares adds a row per segment (core.known_world's closest points; floor_margin
+kept from it too).
 
 Jdot v terms by a central second difference of the material points (and of J v for the
 tip) along v: exact to O(eps^2), three kinematics calls instead of a derivative.
@@ -72,7 +74,6 @@ from numba import njit
 from srs_drake.core.barrier_params import BarrierParams
 from srs_drake.core.damper_qp import (
     INF,
-    SEGMENTS,
     DaqpTaskQp,
     arm_constants,
     joint_axes,
@@ -80,6 +81,8 @@ from srs_drake.core.damper_qp import (
     tip_jacobian,
     vec_dot,
 )
+from srs_drake.core.geometry import segment_closest, segment_distance
+from srs_drake.core.known_world import FIXED_PAIRS, SEGMENTS, world_contacts
 from srs_drake.core.so3 import compiled_rotation_log
 
 __all__ = [
@@ -102,44 +105,6 @@ __all__ = [
 WORLD_ROWS = 5
 # The finite-difference step (s) of the Jdot v terms.
 _EPS = 1e-3
-
-
-@njit(cache=True)
-def _clamp01(x):
-    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
-
-
-@njit(cache=True)
-def segment_closest(p1, q1, p2, q2):
-    """The closest points of segments [p1, q1] and [p2, q2] as parameters (s, t):
-    c1 = p1 + s (q1 - p1), c2 = p2 + t (q2 - p2); degenerate segments are points."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, f = vec_dot(d1, d1), vec_dot(d2, d2), vec_dot(d2, r)
-    tiny = 1e-14
-    if a <= tiny and e <= tiny:
-        return 0.0, 0.0
-    if a <= tiny:
-        return 0.0, _clamp01(f / e)
-    c = vec_dot(d1, r)
-    if e <= tiny:
-        return _clamp01(-c / a), 0.0
-    b = vec_dot(d1, d2)
-    denom = a * e - b * b
-    s = _clamp01((b * f - c * e) / denom) if denom > tiny * a * e else 0.0
-    t = (b * s + f) / e
-    if t < 0.0:
-        t, s = 0.0, _clamp01(-c / a)
-    elif t > 1.0:
-        t, s = 1.0, _clamp01((b - c) / a)
-    return s, t
-
-
-@njit(cache=True)
-def segment_distance(p1, q1, p2, q2):
-    """The distance between two segments."""
-    s, t = segment_closest(p1, q1, p2, q2)
-    g = p1 + s * (q1 - p1) - (p2 + t * (q2 - p2))
-    return math.sqrt(vec_dot(g, g))
 
 
 @njit(cache=True)
@@ -227,6 +192,7 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
                 p.latency,
                 p.escape_speed,
                 float(p.point_rows),
+                p.floor_margin,  # kept from a declared box too
             ],
         ]
     ).astype(float)
@@ -340,10 +306,11 @@ def _row_geometry(row, k, found, point_rows, paths, P, base, radii):
 
 
 @njit(cache=True)
-def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
+def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, world=None):
     """Everything of one tick but the solve, written into DAQP's arrays (DaqpBarrierQp's
     problem): the tip's task, the null-space reference, the barrier rows and the qdd box.
-    c from barrier_constants. Returns (count of active rows, the least obstacle path
+    c from barrier_constants; world (core.known_world.world_array) adds a world row per
+    segment and declared box. Returns (count of active rows, the least obstacle path
     distance, the least world distance)."""
     radii, v_max, a_max = c[36:40], c[54:61], c[61:68]
     d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
@@ -362,6 +329,12 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     k = points.shape[0]
     obs = 6 * k  # path rows, then point rows
     m = obs + WORLD_ROWS
+    box_seg, box_s = np.zeros(FIXED_PAIRS, np.int64), np.zeros(FIXED_PAIRS)
+    box_d, box_n = np.zeros(FIXED_PAIRS), np.zeros((FIXED_PAIRS, 3))
+    if world is not None:  # the declared boxes' contacts, after the fixed pairs
+        box_seg, box_s, box_d, box_n = world_contacts(P, radii, c[33:36], world)
+        m += box_d.shape[0] - FIXED_PAIRS
+    box_margin = c[88]
     n = f.shape[0]
     f[:7] = -mu * qdd_null
     A[:6, :7], A[6:, :7] = J, 0.0
@@ -374,16 +347,22 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
     up = np.array([0.0, 0.0, 1.0])
     for row in range(m):
         floor_row = obs <= row < obs + 3
-        used, i, seg, s, t, other, radius = _row_geometry(
-            row, k, found, point_rows, paths, P, base, radii
-        )
+        box_row = row - obs - WORLD_ROWS + FIXED_PAIRS  # its contact, if >= FIXED_PAIRS
+        if box_row >= FIXED_PAIRS:
+            used, seg, s = True, box_seg[box_row], box_s[box_row]
+        else:
+            used, i, seg, s, t, other, radius = _row_geometry(
+                row, k, found, point_rows, paths, P, base, radii
+            )
         if not used:
             continue
         a_idx, b_idx, joint = SEGMENTS[seg][0], SEGMENTS[seg][1], SEGMENTS[seg][2]
         if floor_row and row == obs:
             joint = 2  # the elbow point moves with the shoulder's joints only
         point = P[a_idx] + s * (P[b_idx] - P[a_idx])
-        if floor_row:
+        if box_row >= FIXED_PAIRS:
+            nrm, d = box_n[box_row], box_d[box_row] - box_margin
+        elif floor_row:
             nrm, d = up, point[2] - floor_z - radius
         else:
             gap = point - other
@@ -423,16 +402,24 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl):
 
 class DaqpBarrierQp(DaqpTaskQp):
     """The barrier QP (module docstring), a DaqpTaskQp over y = [qdd (7), delta (6),
-    sigma (m)], m = 6 k + WORLD_ROWS, one slot per possible row (an inactive row
-    unbounded): row j is g_j qdd + sigma_j >= b_j. The obstacle rows' slack weighs
-    `slack_cost`, the world rows' `world_slack_cost` (larger: the floor and the base hold
-    first). solve() returns (qdd, sigma, ok)."""
+    sigma (m)], m = 6 k + WORLD_ROWS + 3 per declared box, one slot per possible row (an
+    inactive row unbounded): row j is g_j qdd + sigma_j >= b_j. The obstacle rows' slack
+    weighs `slack_cost`, the world rows' `world_slack_cost` (larger: the floor, the base
+    and the boxes hold first). solve() returns (qdd, sigma, ok)."""
 
     def __init__(
-        self, num_points, velocity_cost, null_cost, task_cost, slack_cost, world_slack_cost
+        self,
+        num_points,
+        velocity_cost,
+        null_cost,
+        task_cost,
+        slack_cost,
+        world_slack_cost,
+        boxes: int = 0,
     ):
         k = int(num_points)
         costs = np.r_[
-            np.full(6 * k, float(slack_cost)), np.full(WORLD_ROWS, float(world_slack_cost))
+            np.full(6 * k, float(slack_cost)),
+            np.full(WORLD_ROWS + 3 * int(boxes), float(world_slack_cost)),
         ]
         super().__init__(velocity_cost + null_cost, task_cost, costs, 1.0)

@@ -27,11 +27,9 @@ import math
 import numpy as np
 from numba import njit
 
+from srs_drake.core.known_world import FIXED_PAIRS, SEGMENTS, world_contacts
 from srs_drake.core.so3 import compiled_rotation_log
 
-# (first point, second point, the joint whose child link carries the segment, the part
-# whose capsule radius it has): shoulder-elbow, elbow-wrist, wrist-tip.
-SEGMENTS = ((0, 1, 2, 1), (1, 2, 4, 2), (2, 3, 6, 3))
 # DAQP's infinity: bounds at or beyond it are absent.
 INF = 1e30
 
@@ -271,11 +269,47 @@ def tick_constants(arm, radii, v_max, a_max, qp, v_tip, null_cost) -> np.ndarray
 
 
 @njit(cache=True)
-def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, c, f, A, bu, bl):
+def world_damper_rows(o, z, P, radii, base, world, fixed, d_i, d_s, gain, A, bu, first, bound_at):
+    """The known world's damper rows (core.known_world's contacts: the floor and the base
+    column when `fixed`, each declared box always), written into rows first.. of A and
+    bounds bound_at.. of bu (one slot per contact, an inactive one unbounded):
+    n^T J_c qdot <= gain (d - d_s) / (d_i - d_s), n from the arm's point toward the world
+    body. Returns the least world distance."""
+    seg, s, d, n = world_contacts(P, radii, base, world)
+    d_min = np.inf
+    for j in range(d.shape[0]):
+        A[first + j, :7] = 0.0
+        bu[bound_at + j] = INF
+        if j < FIXED_PAIRS and not fixed:
+            continue
+        d_min = min(d_min, d[j])
+        if d[j] >= d_i:
+            continue
+        a, b, joint = SEGMENTS[seg[j]][0], SEGMENTS[seg[j]][1], SEGMENTS[seg[j]][2]
+        point = P[a] + s[j] * (P[b] - P[a])
+        for i in range(joint + 1):
+            r = point - o[i]
+            zi = z[i]
+            # -n . (z_i x r): the point's speed toward the world body
+            A[first + j, i] = -(
+                n[j, 0] * (zi[1] * r[2] - zi[2] * r[1])
+                + n[j, 1] * (zi[2] * r[0] - zi[0] * r[2])
+                + n[j, 2] * (zi[0] * r[1] - zi[1] * r[0])
+            )
+        bu[bound_at + j] = gain * (d[j] - d_s) / (d_i - d_s)
+    return d_min
+
+
+@njit(cache=True)
+def tick_rows(
+    q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, c, world, fixed, f, A, bu, bl
+):
     """Everything of one tick but the solve, in one compiled call: the tip's Jacobian J,
-    the twist nu toward the task pose, qdot_ref, the damper rows and the qdot box,
+    the twist nu toward the task pose, qdot_ref, the damper rows, the known world's rows
+    (world_damper_rows; world from core.known_world.world_array) and the qdot box,
     written into DAQP's arrays f, A, bu, bl (DaqpDamperQp's); c from tick_constants.
-    Returns (rows, bounds, count, d_min, lower, upper)."""
+    Returns (rows, bounds, count, d_min, lower, upper): the obstacle rows and the least
+    perceived distance."""
     sigma = c[0:7]
     d_bs, a_se, d_se, a_ew, d_ew = c[7], c[8], c[9], c[10], c[11]
     p_7T, R_7T = c[12:15], c[15:24].reshape(3, 3)
@@ -299,15 +333,16 @@ def tick_rows(q, qdot_prev, task_pose, q_ref, points, found, v_o, use_velocity, 
         o, z, P, radii, points, found, v_o, use_velocity, d_i, d_s, gain
     )
     lower, upper = joint_box(q, qdot_prev, q_lower, q_upper, v_max, a_max, period, j_i, j_s, j_g)
-    n = f.shape[0]
+    n, k3 = f.shape[0], rows.shape[0]
     f[:7] = -mu * qdot_ref
     A[:6, :7] = J
-    A[6:, :7] = rows
+    A[6 : 6 + k3, :7] = rows
     bu[:7], bl[:7] = upper, lower
     bu[n : n + 6] = nu
     bl[n : n + 6] = nu
-    bu[n + 6 :] = INF
+    bu[n + 6 : n + 6 + k3] = INF
     bu[n + 6 : n + 6 + count] = bounds[:count]
+    world_damper_rows(o, z, P, radii, c[33:36], world, fixed, d_i, d_s, gain, A, bu, 6 + k3, n + 6 + k3)
     return rows, bounds, count, d_min, lower, upper
 
 
@@ -374,11 +409,16 @@ class DaqpDamperQp(DaqpTaskQp):
         s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
              A qdot - sigma <= ub (the active damper rows; the others unbounded)
 
+with 3 k obstacle rows, then `world` rows of the known world (one per contact of
+core.known_world, the same slack weight).
+
     tick_rows writes f, the constraint rows and the bounds into `problem`; solve() returns
     (qdot, sigma, ok)."""
 
-    def __init__(self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost):
-        m = 3 * int(num_points)
+    def __init__(
+        self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost, world=0
+    ):
+        m = 3 * int(num_points) + int(world)
         super().__init__(
             velocity_cost + null_cost, slack_cost, np.full(m, float(damper_slack_cost)), -1.0
         )

@@ -52,7 +52,7 @@ import numpy as np
 from numba import njit
 
 from srs_drake.core.barrier_qp import chain_axes, segment_closest
-from srs_drake.core.damper_qp import SEGMENTS
+from srs_drake.core.known_world import SEGMENTS
 from srs_drake.core.srs_ik import HAS_HINT, solve_pose
 
 __all__ = [

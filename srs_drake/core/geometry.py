@@ -20,8 +20,11 @@ __all__ = [
     "ConvexPolytope",
     "cross3",
     "cylinder_signed_distance",
+    "dot3",
     "distance_point_to_line",
     "point_triangle_distances",
+    "segment_closest",
+    "segment_distance",
     "segment_distances",
     "segment_to_convex_min",
     "segment_to_convex_shapes_min",
@@ -201,6 +204,51 @@ class ConvexPolytope:
             self.lengths2,
             self.inward,
         )
+
+
+# The closest points of two segments, compiled: the barrier rows' and the known world's
+# geometry (called per row at every tick).
+@njit(cache=True)
+def dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def _clamp01(x):
+    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+@njit(cache=True)
+def segment_closest(p1, q1, p2, q2):
+    """The closest points of segments [p1, q1] and [p2, q2] as parameters (s, t):
+    c1 = p1 + s (q1 - p1), c2 = p2 + t (q2 - p2); degenerate segments are points."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = dot3(d1, d1), dot3(d2, d2), dot3(d2, r)
+    tiny = 1e-14
+    if a <= tiny and e <= tiny:
+        return 0.0, 0.0
+    if a <= tiny:
+        return 0.0, _clamp01(f / e)
+    c = dot3(d1, r)
+    if e <= tiny:
+        return _clamp01(-c / a), 0.0
+    b = dot3(d1, d2)
+    denom = a * e - b * b
+    s = _clamp01((b * f - c * e) / denom) if denom > tiny * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, _clamp01(-c / a)
+    elif t > 1.0:
+        t, s = 1.0, _clamp01((b - c) / a)
+    return s, t
+
+
+@njit(cache=True)
+def segment_distance(p1, q1, p2, q2):
+    """The distance between two segments."""
+    s, t = segment_closest(p1, q1, p2, q2)
+    g = p1 + s * (q1 - p1) - (p2 + t * (q2 - p2))
+    return math.sqrt(dot3(g, g))
 
 
 # The polytope's per-point loops, compiled (a mesh arm's near self-filter measures a

@@ -59,6 +59,11 @@ class QpParams(Parameters):
     # a_max (rad/s^2) per joint; 0: the arm's acceleration limits (the budget every
     # method obeys).
     acceleration: float = 0.0
+    # Damper rows against the floor (the lowest point of each segment) and the arm's base
+    # column (the forearm and the hand), as the path barrier has: the known world
+    # (core.known_world). Off: NEO as published and as the recorded campaigns ran it. A
+    # scenario's declared boxes get rows either way.
+    known_world: bool = False
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""

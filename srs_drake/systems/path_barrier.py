@@ -48,6 +48,7 @@ from srs_drake.core.escape_plan import (
     rollout_clearance,
 )
 from srs_drake.core.ik_common import BRANCHES, IkError
+from srs_drake.core.known_world import FIXED_PAIRS, world_array, world_contacts
 from srs_drake.core.pose import POSE_SIZE, pack_pose, unpack_pose
 from srs_drake.core.srs_fk import branch_flags
 from srs_drake.systems.callback_timing import timed
@@ -74,17 +75,21 @@ class ArmAnglePlan:
     """The arm-angle plan (module docstring): plan(q, task_pose, points, found, v_o,
     psi_last) -> (psi, q_ref)."""
 
-    def __init__(self, arm, radii, params: BarrierParams):
+    def __init__(self, arm, radii, params: BarrierParams, world=None):
         self.arm, self.p = arm, params
         self.radii = np.asarray(radii, float)
         self.axes = ArmAxes(arm)
         self._floor = params.floor_height + params.floor_margin
+        # the declared boxes (core.known_world): a candidate's clearance counts them too
+        self._world = world if world is not None and world[1] > 0 else None
+        self._base = np.asarray(arm.p_WB, float)
         lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
         self._lo, self._hi = lo + params.joint_margin, hi - params.joint_margin
 
     def _candidate(self, R, p, psi, branch, q, paths, found):
         """(clearance, q) of the task pose at arm angle psi; None if out of reach, beyond
-        the joint limits or with the elbow on the floor."""
+        the joint limits or with the elbow on the floor. The clearance is the elbow's of
+        the predicted paths, and the arm's of the declared boxes."""
         try:
             q_c = np.asarray(self.arm.ik_on_branch(R, p, psi, branch, q))
         except (IkError, ArithmeticError):
@@ -95,6 +100,9 @@ class ArmAnglePlan:
         clearance, height = elbow_clearance(P, self.radii, paths, found, self._floor)
         if height < 0.0:
             return None
+        if self._world is not None:  # a box in the way is as near as an obstacle's path
+            d = world_contacts(P, self.radii, self._base, self._world)[2]
+            clearance = min(clearance, float(d[FIXED_PAIRS:].min()) - self.p.floor_margin)
         return clearance, q_c
 
     def plan(self, q, task_pose, points, found, v_o, psi_last):
@@ -323,10 +331,15 @@ class PathBarrier(LeafSystem):
     the tip pose and arm angle of q_d (13); status the fields of BarrierStatus.
     """
 
-    def __init__(self, arm, q0, params: BarrierParams, *, radii, num_points, votg, time_step):
+    def __init__(
+        self, arm, q0, params: BarrierParams, *, radii, num_points, votg, time_step, boxes=()
+    ):
         super().__init__()
         params.validate()
         self._arm, self._p, self._h = arm, params, float(time_step)
+        # The declared boxes: a world row per segment and box (the floor and the base
+        # column have their own rows).
+        self._world = world_array(params.floor_height, boxes)
         self._k = k = int(num_points)
         self._radii = np.asarray(radii, float)
         self.v_max, self.a_max = qp_budget(arm, params)
@@ -352,8 +365,9 @@ class PathBarrier(LeafSystem):
             params.task_cost,
             params.slack_cost,
             params.world_slack_cost,
+            len(boxes),
         )
-        self._plan = ArmAnglePlan(arm, radii, params)
+        self._plan = ArmAnglePlan(arm, radii, params, self._world)
         self._escape = EscapePlan(arm, self._constants, params) if params.plan == "escape" else None
         q0 = np.asarray(q0, float)
         try:
@@ -447,6 +461,7 @@ class PathBarrier(LeafSystem):
                 v_o,
                 constants,
                 *self._qp.problem,
+                self._world,
             )
             qdd, sigma, ok = self._qp.solve()
             relaxed = bool(ok and rows and sigma.max() > 1e-6)

@@ -47,6 +47,7 @@ from srs_drake.core.damper_qp import (
     tick_constants,
     tick_rows,
 )
+from srs_drake.core.known_world import world_array, world_pairs
 from srs_drake.core.peer_settings import QpParams
 from srs_drake.core.pose import POSE_SIZE, unpack_pose
 from srs_drake.core.srs_fk import branch_flags
@@ -81,10 +82,12 @@ class DamperQp:
     warm-started workspace. For an arm that is only nearly S-R-S the rows are those of
     the S-R-S model fitted to its axes, as its representative points already are."""
 
-    def __init__(self, arm, params: QpParams, radii, num_points, votg):
+    def __init__(self, arm, params: QpParams, radii, num_points, votg, boxes=()):
         self.arm, self.p = arm, params
         self.radii = np.asarray(radii, float)
         self.k = int(num_points)
+        # The known world: the scene's floor (z = 0), the base column, the declared boxes.
+        self._world = world_array(0.0, boxes)
         self.v_max, self.a_max = qp_budget(arm, params)
         self.v_tip = (votg.position_v_max, votg.orientation_v_max)
         self._constants = tick_constants(
@@ -96,6 +99,7 @@ class DamperQp:
             params.null_cost,
             params.slack_cost,
             params.damper_slack_cost,
+            world_pairs(self._world),
         )
         self._no_velocity = np.zeros((self.k, 3))
         # A cache, not state: the task's configuration (the IK of the task pose on the
@@ -130,6 +134,8 @@ class DamperQp:
             np.asarray(v_obstacle, float) if use_velocity else self._no_velocity,
             use_velocity,
             self._constants,
+            self._world,
+            self.p.known_world,
             *self._qp.problem,
         )
         qdot, sigma, ok = self._qp.solve()
@@ -207,10 +213,11 @@ class QpVelocityDamper(LeafSystem):
         obstacle_velocity: bool = False,
         front_end=None,
         tracked: bool = False,
+        boxes=(),
     ):
         super().__init__()
         params.validate()
-        self._qp = DamperQp(arm, params, radii, num_points, votg)
+        self._qp = DamperQp(arm, params, radii, num_points, votg, boxes)
         self._arm, self._p, self._h = arm, params, float(time_step)
         self._k, self._use_velocity = int(num_points), bool(obstacle_velocity)
         self._frame_period = float(frame_period)

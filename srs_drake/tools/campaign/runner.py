@@ -55,8 +55,10 @@ def fingerprint(config: CampaignConfig) -> dict:
     a real arm reads (the LCM bus, the driver, the camera's channel) and the sections of
     methods the campaign does not run (Method.own_section), the world's keys where the
     campaign leaves them empty (no static boxes, `camera` alone, no person's arm: folders
-    recorded before those keys existed stay theirs), and the sampler's version (a folder
-    of rows drawn by another sampler is refused)."""
+    recorded before those keys existed stay theirs), the keys added later where they hold
+    the value that changes nothing (_LATER_KEYS; the escape plan's keys unless it is the
+    plan), and the sampler's version (a folder of rows drawn by another sampler is
+    refused)."""
     d = dc.asdict(config)
     d.pop("runs")
     if config.obstacle_kind == "sphere":  # keys that postdate the sphere campaigns
@@ -75,8 +77,25 @@ def fingerprint(config: CampaignConfig) -> dict:
     for obstacle in [d["scenario"]["obstacle"], *d["scenario"]["obstacles"]]:
         if obstacle.get("shape") != "human_arm":
             obstacle.pop("human_arm", None)
+    for section, key, neutral in _LATER_KEYS:  # at the value every recorded row had
+        if section in d["scenario"] and d["scenario"][section].get(key) == neutral:
+            d["scenario"][section].pop(key)
+    barrier = d["scenario"].get("barrier")
+    if barrier and barrier.get("plan", "arm-angle") == "arm-angle":
+        for key in [k for k in barrier if k.startswith("escape_") or k == "offset_cost"]:
+            barrier.pop(key)  # the escape plan's keys: no row reads them
     d["sampler_version"] = SAMPLER_VERSION
     return d
+
+
+# Keys added after folders were recorded, each with the value that leaves a row as it was
+# before the key existed: left out of the fingerprint at that value, so that the folders
+# recorded before them stay theirs (at any other value the rows differ: refused).
+_LATER_KEYS = (
+    ("qp", "known_world", False),
+    ("barrier", "free_return", False),
+    ("barrier", "plan", "arm-angle"),
+)
 
 
 _PER_METHOD = ("methods", "method_settings")

@@ -313,7 +313,7 @@ def test_a_method_that_knows_a_declared_box_avoids_around_it(method, box):
     s = load_scenario("elbow")
     s.method = method
     built, logs, free = run_method(s, method, progress=False)
-    q = np.asarray(logs["arm_state"])[:7].T[::20]
+    q = np.asarray(logs["arm_state"][1])[:7].T[::20]
     assert not free["collided"]
     assert min(float(box_clearance(built.model, x, [box]).min()) for x in q) < -0.05
     s.boxes = [box]

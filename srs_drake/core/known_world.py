@@ -22,7 +22,7 @@ enters the body.
 
 The segment-box distance is exact: the signed distance of a point to a convex body is a
 convex function of the point, so along a segment it is convex in the segment's parameter,
-and a golden-section search on [0, 1] finds its minimum (60 steps: the parameter to 1e-12).
+and a golden-section search on [0, 1] finds its minimum (48 steps: the parameter to 1e-10).
 The point-box signed distance in the box's frame: with q = |p| - h, |max(q, 0)| outside
 and max_i q_i (negative) inside; its normal the gradient (inside: the nearest face's).
 """
@@ -42,7 +42,7 @@ SEGMENTS = ((0, 1, 2, 1), (1, 2, 4, 2), (2, 3, 6, 3))
 # Contacts without boxes: 3 against the floor, 2 against the base column.
 FIXED_PAIRS = 5
 _PHI = 0.5 * (math.sqrt(5.0) - 1.0)
-_STEPS = 60
+_STEPS = 48
 
 
 def world_array(floor_z: float, boxes=()) -> np.ndarray:
@@ -58,6 +58,15 @@ def world_array(floor_z: float, boxes=()) -> np.ndarray:
 def world_pairs(world: np.ndarray) -> int:
     """The number of contacts world_contacts returns for this world array."""
     return FIXED_PAIRS + 3 * int(world[1])
+
+
+@njit(cache=True)
+def _local_distance(x, y, z, h):
+    """The signed distance of the point (x, y, z) of the box's frame to the box."""
+    qx, qy, qz = abs(x) - h[0], abs(y) - h[1], abs(z) - h[2]
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    outside = math.sqrt(ox * ox + oy * oy + oz * oz)
+    return outside if outside > 0.0 else max(qx, qy, qz)
 
 
 @njit(cache=True)
@@ -91,28 +100,35 @@ def point_box(p, R, c, h):
 @njit(cache=True)
 def segment_box(a, b, R, c, h):
     """(s, signed distance, outward normal) of the point a + s (b - a), s in [0, 1], of
-    the segment nearest the box (module docstring)."""
+    the segment nearest the box (module docstring). The search runs in the box's frame on
+    scalars (a tick calls it per segment and box)."""
+    ax = R[0, 0] * (a[0] - c[0]) + R[1, 0] * (a[1] - c[1]) + R[2, 0] * (a[2] - c[2])
+    ay = R[0, 1] * (a[0] - c[0]) + R[1, 1] * (a[1] - c[1]) + R[2, 1] * (a[2] - c[2])
+    az = R[0, 2] * (a[0] - c[0]) + R[1, 2] * (a[1] - c[1]) + R[2, 2] * (a[2] - c[2])
+    ux = R[0, 0] * (b[0] - a[0]) + R[1, 0] * (b[1] - a[1]) + R[2, 0] * (b[2] - a[2])
+    uy = R[0, 1] * (b[0] - a[0]) + R[1, 1] * (b[1] - a[1]) + R[2, 1] * (b[2] - a[2])
+    uz = R[0, 2] * (b[0] - a[0]) + R[1, 2] * (b[1] - a[1]) + R[2, 2] * (b[2] - a[2])
     lo, hi = 0.0, 1.0
     x1 = hi - _PHI * (hi - lo)
     x2 = lo + _PHI * (hi - lo)
-    f1 = point_box(a + x1 * (b - a), R, c, h)[0]
-    f2 = point_box(a + x2 * (b - a), R, c, h)[0]
+    f1 = _local_distance(ax + x1 * ux, ay + x1 * uy, az + x1 * uz, h)
+    f2 = _local_distance(ax + x2 * ux, ay + x2 * uy, az + x2 * uz, h)
     for _ in range(_STEPS):
         if f1 <= f2:
             hi, x2, f2 = x2, x1, f1
             x1 = hi - _PHI * (hi - lo)
-            f1 = point_box(a + x1 * (b - a), R, c, h)[0]
+            f1 = _local_distance(ax + x1 * ux, ay + x1 * uy, az + x1 * uz, h)
         else:
             lo, x1, f1 = x1, x2, f2
             x2 = lo + _PHI * (hi - lo)
-            f2 = point_box(a + x2 * (b - a), R, c, h)[0]
+            f2 = _local_distance(ax + x2 * ux, ay + x2 * uy, az + x2 * uz, h)
     best = 0.5 * (lo + hi)
-    d, n = point_box(a + best * (b - a), R, c, h)
+    d = _local_distance(ax + best * ux, ay + best * uy, az + best * uz, h)
     for s in (0.0, 1.0):  # a minimum at an end is found exactly
-        d_s, n_s = point_box(a + s * (b - a), R, c, h)
+        d_s = _local_distance(ax + s * ux, ay + s * uy, az + s * uz, h)
         if d_s < d:
-            best, d, n = s, d_s, n_s
-    return best, d, n
+            best, d = s, d_s
+    return best, d, point_box(a + best * (b - a), R, c, h)[1]
 
 
 @njit(cache=True)

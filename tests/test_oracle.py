@@ -204,3 +204,63 @@ def test_oracle_settings_are_recorded_and_a_resume_with_others_refused(tmp_path)
     _check_settings(tmp_path, OracleSettings(), config)  # the same: fine
     with pytest.raises(CampaignError, match="margin"):
         _check_settings(tmp_path, dc.replace(OracleSettings(), margin=0.02), config)
+
+
+def _human_reach_draw() -> Draw:
+    from srs_drake.assembly.scenario import load_scenario, resolve_scenarios_path
+
+    s = load_scenario("human-reach", resolve_scenarios_path("beyond"))
+    return Draw(s, 0.33, s.obstacle.human_arm.peak_speed())
+
+
+def test_a_persons_arm_is_covered_by_the_plans_spheres():
+    """The plan sees each capsule of a person's arm as spheres along its axis: every
+    point of each capsule, at any time of the reach, lies in one of them, and no sphere
+    reaches more than 0.12 r beyond its capsule."""
+    from srs_drake.core.geometry import segment_distances
+
+    d = _human_reach_draw()
+    assert d.capsules and len(d.bodies) == 3 and len(d.boxes) == 1
+    rng = np.random.default_rng(21)
+    for t in rng.uniform(0.0, d.duration, 200):
+        C = d.centers([t])[0]
+        for body in d.bodies:
+            R, p = body.pose(t)
+            a = p - 0.5 * body.length * R[:, 2]
+            b = p + 0.5 * body.length * R[:, 2]
+            # random points inside the capsule
+            s = rng.uniform(0.0, 1.0, 50)
+            v = rng.normal(size=(50, 3))
+            v *= (body.radius * rng.uniform(0.0, 1.0, 50) ** (1 / 3) / np.linalg.norm(v, axis=1))[
+                :, None
+            ]
+            points = a + s[:, None] * (b - a) + v
+            inside = (np.linalg.norm(points[:, None] - C[None], axis=2) - d.radii[None]).min(axis=1)
+            assert np.all(inside <= 1e-12)
+        # each sphere within its body inflated by 0.12 r (the nearest body's)
+        for j, c in enumerate(C):
+            reach = min(
+                float(
+                    segment_distances(
+                        body.pose(t)[1] - 0.5 * body.length * body.pose(t)[0][:, 2],
+                        body.pose(t)[1] + 0.5 * body.length * body.pose(t)[0][:, 2],
+                        c[None],
+                    )[0]
+                )
+                + d.radii[j]
+                - body.radius * 1.12
+                for body in d.bodies
+            )
+            assert reach <= 1e-9
+
+
+@pytest.mark.slow
+def test_a_persons_reach_beside_a_table_is_certified_avoidable():
+    """The human-reach scenario (a person's arm reaching for the elbow, a table at the
+    arm's side): the baseline is hit by the person; the oracle certifies a trajectory
+    that keeps off the person's three capsules, the floor, the arm itself and the table,
+    judged by the clearance monitor's exact capsule distances."""
+    row = draw_verdict(_human_reach_draw, OracleSettings(bisection_steps=1))
+    assert row["error"] == "" and row["baseline_collided_with"] == "obstacle"
+    assert row["avoidable"] and row["certified_min_clearance_m"] > 0.0
+    assert row["max_acceleration_ratio"] <= 1.02 and row["max_joint_speed_ratio"] <= 1.02

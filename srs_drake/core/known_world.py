@@ -132,6 +132,16 @@ def segment_box(a, b, R, c, h):
 
 
 @njit(cache=True)
+def segments_box(A, B, R, c, h):
+    """(M,): the signed distance of each segment [A[m], B[m]] to the box (R, c, h), as
+    segment_box's (a batch: the oracle's constraints for every sample and link)."""
+    out = np.empty(A.shape[0])
+    for m in range(A.shape[0]):
+        out[m] = segment_box(A[m], B[m], R, c, h)[1]
+    return out
+
+
+@njit(cache=True)
 def world_contacts(P, radii, base, world):
     """The contacts of the module docstring: (seg (m,) int, s (m,), d (m,), n (m, 3)),
     m = world_pairs(world); P (4, 3) the points S, E, W, T, radii the capsule radii of

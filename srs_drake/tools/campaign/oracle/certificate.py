@@ -2,8 +2,9 @@
 baseline's state at t0, the impedance controller tracking the planned spline, the same
 obstacle path. The plan's constraints are sampled and its arm model is kinematic; the
 re-simulation is judged at every 1 ms step by the same clearance series as the baseline
-(obstacle, floor and the arm's own links), and measures the speeds and accelerations the
-plant actually reached.
+(obstacle, floor, the arm's own links and any declared box; a capsule obstacle's
+clearance by the clearance monitor at its 10 ms samples, as the metrics take it), and
+measures the speeds and accelerations the plant actually reached.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ def certificate_diagram(scenario, trajectory):
     b.Connect(a.state, controller.GetInputPort("estimated_state"))
     b.Connect(controller.GetOutputPort("actuation"), a.plant.get_actuation_input_port(a.instance))
     a.log("arm_state", a.state)
+    if any(spec.shape != "sphere" for spec in a.obstacle.bodies):  # a capsule's clearance
+        a.add_clearance_monitor()
+        a.log("clearance", a.monitor.GetOutputPort("clearance"), 0.01)
     return a.build()
 
 
@@ -71,9 +75,10 @@ def certify(draw: Draw, t0: float, x0, trajectory) -> np.ndarray:
     )
     sim.Initialize()
     sim.AdvanceTo(draw.duration)
-    t, x = read_logs(built, sim.get_context())["arm_state"]
+    logs = read_logs(built, sim.get_context())
+    t, x = logs["arm_state"]
     measured = {
         "speed": joint_speed_ratio(draw.arm, x[7:]),
         "acceleration": measured_acceleration_ratio(draw.arm, t, x[7:]),
     }
-    return contact_series(draw, x[:7].T, t), measured
+    return contact_series(draw, x[:7].T, t, logs.get("clearance")), measured

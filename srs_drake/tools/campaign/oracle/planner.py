@@ -39,18 +39,49 @@ class Planner:
         g = draw.geometry
         self.moving = np.array([m >= 1 for m, _, _ in g.shapes])
         self.floor_shapes = sum(m >= 2 for m, _, _ in g.shapes)
+        if draw.boxes:
+            from srs_drake.plant.arm_geometry import LinkCapsules
+
+            self._capsules = LinkCapsules(g)
 
     # --- what is constrained ---------------------------------------------------------
     def values(self, Q: np.ndarray, C: np.ndarray, margins: np.ndarray) -> np.ndarray:
-        """(N, moving shapes + floor shapes): clearance minus the margin at each sample
-        (configuration Q[n], obstacle centre C[n]); floor heights minus the floor margin."""
+        """(N, spheres x moving shapes + floor shapes + boxes x moving shapes): clearance
+        minus the margin at each sample (configuration Q[n], the obstacle's covering
+        spheres' centres C[n] (S, 3)); floor heights minus the floor margin; each shape's
+        covering capsule's distance to each declared box minus the floor margin."""
         from srs_drake.plant.arm_contact import shape_heights
 
-        g = self.d.geometry
+        g, radii = self.d.geometry, self.d.radii
         T = g.joint_transforms(Q)
-        obstacle = g.shape_clearances(Q, C, self.d.spec.radius, T)[:, self.moving]
+        C = C.reshape(Q.shape[0], len(radii), 3)
+        obstacle = [
+            g.shape_clearances(Q, C[:, j], float(radii[j]), T)[:, self.moving]
+            - margins[:, None]
+            for j in range(len(radii))
+        ]
         floor = shape_heights(g, Q, T) - self.s.floor_margin
-        return np.hstack([obstacle - margins[:, None], floor])
+        return np.hstack([*obstacle, floor, *self._box_values(T)])
+
+    def _box_values(self, T) -> list:
+        """Per declared box, (N, moving shapes): each shape's covering capsule's distance
+        to the box (core.known_world's exact segment-box distance) minus the floor
+        margin; conservative, as the capsule covers the shape."""
+        if not self.d.boxes:
+            return []
+        from srs_drake.core.known_world import segments_box
+
+        caps = self._capsules
+        X = T[:, caps.moved_by]  # (N, shapes, 4, 4)
+        a = np.einsum("nkij,kj->nki", X[:, :, :3, :3], caps.a0) + X[:, :, :3, 3]
+        b = np.einsum("nkij,kj->nki", X[:, :, :3, :3], caps.b0) + X[:, :, :3, 3]
+        out = []
+        for box in self.d.boxes:
+            R, c = box.rotation(), np.asarray(box.position, float)
+            h = 0.5 * np.asarray(box.size, float)
+            d = segments_box(a.reshape(-1, 3), b.reshape(-1, 3), R, c, h).reshape(a.shape[:2])
+            out.append((d - caps.r - self.s.floor_margin)[:, self.moving])
+        return out
 
     def jacobian(self, Q, C, margins, h: float = 1e-6):
         """(values (N, m), d values / dq (N, m, 7)) by central differences, all 15
@@ -72,15 +103,17 @@ class Planner:
         dt = min(2 * s.sample_period, max(s.sample_period, 0.015 / d.speed))
         n = max(2, int(math.ceil((t_end - t0) / dt)))
         times = t0 + (t_end - t0) * np.arange(1, n + 1) / n
-        C = d.centers(times)
-        speed = np.linalg.norm(d.centers(times + 1e-3) - C, axis=1) / 1e-3
+        C = d.centers(times)  # (K, S, 3)
+        speed = np.linalg.norm(d.centers(times + 1e-3) - C, axis=2).max(axis=1) / 1e-3
         margins = s.margin + 0.5 * (t_end - t0) / n * (speed + s.arm_point_speed)
-        # After the spline: every position the obstacle passes, 1 cm apart.
+        # After the spline: every position the obstacle passes, 1 cm apart (its fastest
+        # sphere's).
         path = d.centers(np.linspace(t_end, d.duration, 200))
-        step = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+        moved = np.linalg.norm(np.diff(path, axis=0), axis=2).max(axis=1)
+        step = np.r_[0.0, np.cumsum(moved)]
         keep = np.unique(np.searchsorted(step, np.arange(0.0, step[-1] + 1e-9, 0.01)))
         hold = path[np.minimum(keep, len(path) - 1)]
-        return times, C, margins, hold, t_end
+        return times, C.reshape(len(times), -1), margins, hold.reshape(len(hold), -1), t_end
 
     # --- first guesses ---------------------------------------------------------------
     def goal(self, guess: str, q0: np.ndarray, t0: float):
@@ -136,7 +169,7 @@ class Planner:
         from pydrake.solvers import MathematicalProgram, SnoptSolver
 
         d = self.d
-        path = d.centers(np.linspace(t0, d.duration, 80))
+        path = d.centers(np.linspace(t0, d.duration, 80)).reshape(80, -1)
         margins = np.full(len(path), self.s.goal_clearance)
         prog = MathematicalProgram()
         q = prog.NewContinuousVariables(7, "q")

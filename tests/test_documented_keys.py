@@ -239,8 +239,8 @@ def test_a_campaign_recorded_before_the_move_is_still_its_campaign():
 
 
 def test_a_key_added_later_keeps_recorded_folders_only_at_its_neutral_value(tmp_path):
-    """A folder recorded before qp.known_world, barrier.free_return and the escape plan's
-    keys existed is still its campaign where they hold the value that changes no row, and
+    """A folder recorded before qp.known_world, rvg_plus.known_world and world_margin,
+    barrier.free_return and the escape plan's keys existed is still its campaign where they hold the value that changes no row, and
     is refused where one of them would change the rows."""
     import json
 
@@ -256,13 +256,17 @@ def test_a_key_added_later_keeps_recorded_folders_only_at_its_neutral_value(tmp_
     recorded = json.loads(dumps(fingerprint(config("barrier.free_return=false"))))
     # as a folder recorded before the keys existed holds it
     recorded["scenario"]["qp"].pop("known_world", None)
+    recorded["scenario"]["rvg_plus"].pop("known_world", None)
+    recorded["scenario"]["rvg_plus"].pop("world_margin", None)
     for key in [k for k in recorded["scenario"]["barrier"] if k.startswith("escape_")]:
         recorded["scenario"]["barrier"].pop(key)
     for key in ("free_return", "plan", "offset_cost"):
         recorded["scenario"]["barrier"].pop(key, None)
     (tmp_path / "campaign.json").write_text(json.dumps(recorded))
     check_out_dir(config("barrier.free_return=false", "barrier.escape_gain=50"), tmp_path)
-    for change in ("qp.known_world=true", "barrier.plan=escape"):
+    # world_margin is read only with the known world or a declared box
+    check_out_dir(config("barrier.free_return=false", "rvg_plus.world_margin=0.05"), tmp_path)
+    for change in ("qp.known_world=true", "rvg_plus.known_world=true", "barrier.plan=escape"):
         with pytest.raises(CampaignError, match="another configuration"):
             check_out_dir(config("barrier.free_return=false", change), tmp_path)
     with pytest.raises(CampaignError, match="another configuration"):

@@ -418,3 +418,47 @@ def test_the_tracker_times_velocities_by_capture_time_and_remembers_lost_points(
                 )
     np.testing.assert_array_equal(velocity[20], velocity[19])  # the repeated frame
     assert np.allclose(velocity[29], v_true, atol=1e-3)
+
+
+def test_with_the_known_world_every_target_keeps_off_the_floor_and_the_boxes():
+    """rvg-plus with known_world (core.feasibility.WorldCheck): on random pushes toward a
+    random box and the floor, every target handed on (paper's bisection and never-freeze
+    alike) puts the arm no nearer to the floor, the base column or the box than the
+    margin, or than it already was; without the check many of them would."""
+    from srs_drake.core.damper_qp import ArmAxes
+    from srs_drake.core.feasibility import WorldCheck
+    from srs_drake.core.known_world import world_contacts
+    from srs_drake.core.obstacle_path import BoxSpec
+
+    rng = np.random.default_rng(17)
+    params, cases = _hard_cases(rng, 300)
+    axes = ArmAxes(ARM)
+    radii = np.asarray(RADII)
+    checked = blocked = 0
+    for q, branch, lo, hi, current, rv in cases:
+        P = axes.at(q)[2]
+        box = BoxSpec(
+            size=list(rng.uniform(0.1, 0.5, 3)),
+            position=list(P[rng.integers(1, 4)] + rng.normal(0.0, 0.25, 3)),
+        )
+        world = WorldCheck.of(ARM, radii, [box], True, 0.03)
+
+        def distances(qx):
+            return world_contacts(axes.at(qx)[2], radii, np.asarray(ARM.p_WB), world.world)[2]
+
+        floor = np.minimum(distances(q), 0.03) - 1e-6
+        candidate = update_target(current, rv, current, 0.0)
+        for pose in (
+            feasible_target(ARM, branch, q, current, current, candidate, params, world)[0],
+            feasible_by_component(
+                ARM, branch, q, current, current, current, rv, params, ARM.points(q)["S"], world
+            )[0],
+        ):
+            q_t = ARM.ik_on_branch(pose[1], pose[0], pose[2], branch, q)
+            assert np.all(distances(np.asarray(q_t, float)) >= floor - 1e-9)
+            checked += 1
+        plain = feasible_target(ARM, branch, q, current, current, candidate, params)[0]
+        q_p = np.asarray(ARM.ik_on_branch(plain[1], plain[0], plain[2], branch, q), float)
+        blocked += bool(np.any(distances(q_p) < floor))
+    print(f"blocked {blocked} of {len(cases)}")
+    assert checked == 600 and blocked >= 100, blocked

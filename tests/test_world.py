@@ -301,6 +301,7 @@ def test_human_reach_draws_are_a_persons_reach_at_the_arm():
         # where each method's avoidance of the elbow experiment's obstacle carries the arm
         ("path-barrier", BoxSpec(size=[0.3, 0.2, 0.3], position=[0.27, -0.38, 0.5])),
         ("qp-vel", BoxSpec(size=[0.3, 0.1, 0.3], position=[0.27, -0.22, 0.6])),
+        ("rvg-plus", BoxSpec(size=[0.3, 0.2, 0.3], position=[0.27, -0.38, 0.5])),
     ],
 )
 def test_a_method_that_knows_a_declared_box_avoids_around_it(method, box):

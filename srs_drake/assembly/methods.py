@@ -142,6 +142,7 @@ def add_rvg(a):
             a.geometry.capsule_radii(),
             front_end=s.front_end,
             tracked=m.tracked,
+            boxes=s.boxes,
         ),
     )
     a.connect_obstacle(rvg)

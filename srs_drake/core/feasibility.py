@@ -17,16 +17,25 @@ summed in plain order, so the check is the same on every machine (no BLAS in the
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from srs_drake.core import srs_ik
+from srs_drake.core.barrier_qp import chain_axes
 from srs_drake.core.ik_common import BRANCHES
+from srs_drake.core.known_world import FIXED_PAIRS, world_contacts
 from srs_drake.core.reaction import RvgParams
 from srs_drake.core.so3 import compiled_rotation_exp, exp_matrix, log_matrix, orthonormalize
 
-__all__ = ["branch_limits", "feasible_by_component", "feasible_target", "path_is_feasible"]
+__all__ = [
+    "WorldCheck",
+    "branch_limits",
+    "feasible_by_component",
+    "feasible_target",
+    "path_is_feasible",
+]
 
 
 def branch_limits(arm, branch, params: RvgParams):
@@ -56,13 +65,44 @@ def _interpolate(a, b, f):
     return pa + f * (pb - pa), exp_matrix(f * log_matrix(Rb @ Ra.T)) @ Ra, sa + f * (sb - sa)
 
 
-def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -> bool:
+class WorldCheck(NamedTuple):
+    """The known world a target's path keeps clear of (rvg-plus with known_world): each
+    configuration along the path keeps every contact of core.known_world (the floor and
+    the base column when `fixed`, the declared boxes always) at least `margin` away, or no
+    nearer than the path's start already is (a target never moves the arm closer to a
+    world body it is already within the margin of)."""
+
+    chain: np.ndarray  # the S-R-S chain's constants (damper_qp.arm_constants' first 36)
+    radii: np.ndarray  # the capsule radii of the shoulder, upper arm, forearm and hand
+    world: np.ndarray  # core.known_world.world_array
+    fixed: bool
+    margin: float
+
+    @classmethod
+    def of(cls, arm, radii, boxes, fixed: bool, margin: float) -> "WorldCheck":
+        from srs_drake.core.damper_qp import arm_constants
+        from srs_drake.core.known_world import world_array
+
+        zeros = np.zeros(7)
+        chain = arm_constants(arm, np.zeros(4), zeros, zeros)[:36].copy()
+        world = world_array(0.0, boxes)  # the scene's floor is at z = 0
+        return cls(chain, np.asarray(radii, float), world, bool(fixed), float(margin))
+
+
+_NO_WORLD = (np.zeros(36), np.zeros(4), np.zeros(2), False, 0.0)
+
+
+def path_is_feasible(
+    arm, start, goal, branch, hint, lo, hi, path_points: int, world: WorldCheck | None = None
+) -> bool:
     """IK-feasible (tight limits) at `goal` and at path_points points on the straight
     path (position line, orientation geodesic, psi line) from `start`, without a joint
-    jump between neighbouring points."""
+    jump between neighbouring points; with `world`, clear of the known world along it
+    (WorldCheck)."""
     p0, R0, s0 = start
     p1, R1, s1 = goal
     w = log_matrix(R1 @ R0.T)
+    chain, radii, known, fixed, margin = _NO_WORLD if world is None else world
     return _path_feasible(
         arm.ik_kernel_constants,
         np.asarray(p0, float),
@@ -76,15 +116,34 @@ def path_is_feasible(arm, start, goal, branch, hint, lo, hi, path_points: int) -
         np.asarray(lo, float),
         np.asarray(hi, float),
         int(path_points),
+        world is not None,
+        chain,
+        radii,
+        known,
+        fixed,
+        margin,
     )
 
 
 @njit(cache=True)
-def _path_feasible(c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points):
+def _world_distances(q, chain, radii, world):
+    """The distances of core.known_world's contacts at q."""
+    _, _, P, _ = chain_axes(q, chain)
+    return world_contacts(P, radii, chain[33:36], world)[2]
+
+
+@njit(cache=True)
+def _path_feasible(
+    c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points, use_world, chain, radii, world,
+    fixed, margin,
+):
     out = np.empty((8, 8))
     R = np.empty((3, 3))
     p = np.empty(3)
     q_prev = hint.copy()
+    floor = np.zeros(1)
+    if use_world:  # each contact's floor: the margin, or the start's distance if nearer
+        floor = np.minimum(_world_distances(hint, chain, radii, world), margin) - 1e-6
     for i in range(1, path_points + 2):
         f = i / (path_points + 1)
         for k in range(3):
@@ -103,6 +162,11 @@ def _path_feasible(c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points):
             if abs(out[0, j] - q_prev[j]) > 1.0:  # crossed a singular arm angle
                 return False
         q_prev[:] = out[0, :7]
+        if use_world:
+            d = _world_distances(q_prev, chain, radii, world)
+            for j in range(d.shape[0]):
+                if (fixed or j >= FIXED_PAIRS) and d[j] < floor[j]:
+                    return False
     return True
 
 
@@ -127,20 +191,23 @@ def _clamp_psi(arm, pose, branch, lo, hi, margin: float = 1e-3):
     return None if best is None else psi + best
 
 
-def feasible_target(arm, branch, q_hint, command, previous, candidate, params: RvgParams):
+def feasible_target(
+    arm, branch, q_hint, command, previous, candidate, params: RvgParams, world=None
+):
     """The candidate target made IK-feasible on `branch` (see the module docstring).
 
     command: the vOTG's current pose command (the path starts there); previous: the last
     target handed on; candidate: the new one. Tries the candidate, then the candidate with
     psi clamped into the nearest feasible interval, then shrinks the step from `previous`
     by bisection. Returns (pose, factor) with factor 1 for the unchanged candidate, the
-    bisection factor in [0, 1) otherwise, and -1 if only `previous` could be kept.
+    bisection factor in [0, 1) otherwise, and -1 if only `previous` could be kept. world:
+    a WorldCheck every accepted path keeps, or None.
     """
     lo, hi = branch_limits(arm, branch, params)
     n = params.path_points
 
     def ok(pose):
-        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
+        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n, world)
 
     if ok(candidate):
         return candidate, 1.0
@@ -186,7 +253,9 @@ def _with_reaction(pose, reaction):
     return p + reaction.dp_WT, R_new, psi + reaction.dpsi
 
 
-def feasible_by_component(arm, branch, q_hint, command, previous, base, reaction, params, p_WS):
+def feasible_by_component(
+    arm, branch, q_hint, command, previous, base, reaction, params, p_WS, world=None
+):
     """[ext, rvg-plus "never freeze"] The new target built feasible part by part.
 
     The whole candidate (base plus the reaction) when it is feasible. Otherwise, base:
@@ -198,12 +267,12 @@ def feasible_by_component(arm, branch, q_hint, command, previous, base, reaction
     left of RV_T then slides along the boundary of the reach (its component along the
     shoulder (p_WS) to tip direction removed), again by its largest feasible share. A part
     that cannot move is dropped, the others still move. Returns (pose, parts) with parts
-    the number of reaction parts that were cut or dropped."""
+    the number of reaction parts that were cut or dropped. world: as feasible_target's."""
     lo, hi = branch_limits(arm, branch, params)
     n = params.path_points
 
     def ok(pose):
-        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n)
+        return path_is_feasible(arm, command, pose, branch, q_hint, lo, hi, n, world)
 
     whole = _with_reaction(base, reaction)
     if ok(whole):

@@ -148,6 +148,12 @@ class RvgPlusParams(Parameters):
     # Near self-filter (its numbers: front_end): obstacle points near the arm kept when
     # they join the obstacle's other points.
     near_filter: bool = True
+    # The known world (core.known_world): every target's path keeps the arm's segments
+    # world_margin from the floor and its base column and from each declared box (or no
+    # nearer than they already are); the boxes alone without it. Off: rvg-plus as the
+    # recorded campaigns ran it.
+    known_world: bool = False
+    world_margin: float = 0.02  # m
 
     def validate(self) -> None:
         """ParameterError naming the first field out of range."""
@@ -158,6 +164,11 @@ class RvgPlusParams(Parameters):
         ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
         self.require(ok, "contact_horizon", f"must be a finite number >= 0, got {v!r}")
         self.require(self.r_perp_min > 0.0, "r_perp_min", "must be > 0")
+        v = self.known_world
+        self.require(isinstance(v, bool), "known_world", f"must be true or false, got {v!r}")
+        v = self.world_margin
+        ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0
+        self.require(ok, "world_margin", f"must be a finite number >= 0, got {v!r}")
 
     def only(self, fix: str) -> "RvgPlusParams":
         """These parameters with `fix` alone switched on (the ablation)."""

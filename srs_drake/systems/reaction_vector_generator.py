@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from srs_drake.core.feasibility import feasible_by_component, feasible_target
+from srs_drake.core.feasibility import WorldCheck, feasible_by_component, feasible_target
 from srs_drake.core.obstacle_memory import FrontEndParams, Track, recall
 from srs_drake.core.pose import POSE_SIZE, pack_pose, pose_problem, unpack_pose
 from srs_drake.core.reaction import (
@@ -107,6 +107,7 @@ class ReactionVectorGenerator(LeafSystem):
         radii=None,
         front_end: FrontEndParams | None = None,
         tracked: bool = False,
+        boxes=(),
     ):
         super().__init__()
         self._front_end = front_end or FrontEndParams()
@@ -120,6 +121,13 @@ class ReactionVectorGenerator(LeafSystem):
             if plus.early and (radii is None or len(radii) != 4):
                 raise ValueError("the early fix needs the arm's 4 capsule radii")
         self._radii = None if radii is None else tuple(float(r) for r in radii)
+        # rvg-plus and the known world: each target's path clear of the declared boxes,
+        # and of the floor and the base column with known_world (core.feasibility).
+        self._world = None
+        if plus is not None and (plus.known_world or boxes):
+            if radii is None or len(radii) != 4:
+                raise ValueError("the known world needs the arm's 4 capsule radii")
+            self._world = WorldCheck.of(arm, radii, boxes, plus.known_world, plus.world_margin)
         self._period = float(self._params.period)
         self._K = int(self._params.num_points)
         self._weights = self._params.weights_for(self._K)
@@ -353,7 +361,16 @@ class ReactionVectorGenerator(LeafSystem):
         if self._plus is not None and self._plus.never_freeze and not (unmoved and lam == 0.0):
             base = update_target(previous, Reaction.none(), task_pose, lam)
             new, cut = feasible_by_component(
-                self._arm, self._branch, q, command, last, base, step, self._params, pts["S"]
+                self._arm,
+                self._branch,
+                q,
+                command,
+                last,
+                base,
+                step,
+                self._params,
+                pts["S"],
+                self._world,
             )
             status[RvgStatus._fields.index("feasibility_adjustments")] += cut > 0
         else:
@@ -374,7 +391,7 @@ class ReactionVectorGenerator(LeafSystem):
         if not moved:
             return last
         new, factor = feasible_target(
-            self._arm, self._branch, q, command, last, candidate, self._params
+            self._arm, self._branch, q, command, last, candidate, self._params, self._world
         )
         if factor != 1.0 or new[2] != candidate[2]:
             status[RvgStatus._fields.index("feasibility_adjustments")] += 1

@@ -77,6 +77,9 @@ def fingerprint(config: CampaignConfig) -> dict:
     for obstacle in [d["scenario"]["obstacle"], *d["scenario"]["obstacles"]]:
         if obstacle.get("shape") != "human_arm":
             obstacle.pop("human_arm", None)
+    plus = d["scenario"].get("rvg_plus")
+    if plus and not plus.get("known_world") and not d["scenario"].get("boxes"):
+        plus.pop("world_margin", None)  # no row reads it
     for section, key, neutral in _LATER_KEYS:  # at the value every recorded row had
         if section in d["scenario"] and d["scenario"][section].get(key) == neutral:
             d["scenario"][section].pop(key)
@@ -93,6 +96,7 @@ def fingerprint(config: CampaignConfig) -> dict:
 # recorded before them stay theirs (at any other value the rows differ: refused).
 _LATER_KEYS = (
     ("qp", "known_world", False),
+    ("rvg_plus", "known_world", False),
     ("barrier", "free_return", False),
     ("barrier", "plan", "arm-angle"),
 )

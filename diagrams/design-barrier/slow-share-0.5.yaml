@@ -1,0 +1,34 @@
+# This file: braking share 0.5 (0.5 tuned), today's code (free_return on), beside its
+# twin of the other share on the same draws.
+# Design draws of the path barrier, slow approaches: the randomised campaign's set-up
+# (0.2-0.5 m/s from 0.75 m away) on a seed of its own, 7002, that no benchmark, tuning or
+# held-out campaign uses; the path barrier with its tuned parameters.
+description: "Design draws, slow approaches (0.2-0.5 m/s): path-barrier, braking share 0.5"
+runs: 40
+seed: 7002
+methods: [path-barrier]
+start_pose_spread: 0.3
+task_amplitude: 0.08
+task_speed: 0.08
+obstacle_radius: 0.05
+speed: [0.2, 0.5]
+approach_distance: 0.75
+hold: 0.1
+park: 1.0
+after: 0.5
+target_range: [0.2, 1.0]
+scenario:
+  reaction:
+    attraction: 0.2
+  camera:
+    width: 320
+    height: 240
+    noise: true
+method_settings:
+  path-barrier:  # objective 0.2835
+    - "barrier.approach_gain=9.348386697927907"
+    - "barrier.horizon=0.11407423275046391"
+    - "barrier.influence_distance=0.380836827130399"
+    - "barrier.safety_distance=0.06467305680931962"
+    - "barrier.task_gain=5.058551264312509"
+    - "barrier.braking_share=0.5"

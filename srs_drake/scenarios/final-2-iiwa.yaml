@@ -1,0 +1,44 @@
+# `srs-drake sweep final-2-iiwa --out diagrams/final-2-iiwa`: the pre-registered final
+# judgement of the path barrier's freeze 2 (docs/benchmark.md). The held-out iiwa set-up
+# on the seed int(hash[:8], 16) + 3 = 1797929685, hash the freeze commit
+# 6b2a3ad2362eafb87f8b4db2e33ec9ee03eaf6b0 ("Freeze: ..."), written after it, so that no
+# design choice saw these draws. The path barrier with its frozen parameters
+# (diagrams/freeze-2/frozen.yaml: freeze 1's five and braking share 0.1); none as it is.
+# NEO (qp-vel) and rvg-plus join this folder with the known world (qp.known_world,
+# rvg_plus.known_world) once re-tuned with their budget on the tuning draws, before any
+# row of theirs runs here.
+description: "Final judgement 2, slow approaches on the iiwa 14 meshes: path-barrier (freeze 2), none; NEO and rvg-plus to join"
+runs: 216
+seed: 1797929685
+methods: [path-barrier, none]
+start_pose_spread: 0.3
+task_amplitude: 0.08
+task_speed: 0.08
+obstacle_radius: 0.05
+speed: [0.2, 0.5]
+approach_distance: 0.75
+hold: 0.1
+park: 1.0
+after: 0.5
+target_range: [0.2, 1.0]
+scenario:
+  arm:
+    model: package://pybullet_data/kuka_iiwa/model.urdf
+    tip_frame: lbr_iiwa_link_7
+    tip_offset: [0.0, 0.0, 0.045]
+    velocity_limits: [1.4835, 1.4835, 1.7453, 1.3090, 2.2689, 2.3562, 2.3562]
+    acceleration_limits: [10, 10, 10, 10, 10, 10, 10]
+  reaction:
+    attraction: 0.2
+  camera:
+    width: 320
+    height: 240
+    noise: true
+method_settings:
+  path-barrier:
+    - "barrier.approach_gain=9.348386697927907"
+    - "barrier.horizon=0.11407423275046391"
+    - "barrier.influence_distance=0.380836827130399"
+    - "barrier.safety_distance=0.06467305680931962"
+    - "barrier.task_gain=5.058551264312509"
+    - "barrier.braking_share=0.1"

@@ -1,0 +1,38 @@
+# `srs-drake sweep final-2-slow --out diagrams/final-2-slow`: the pre-registered final
+# judgement of the path barrier's freeze 2 (docs/benchmark.md). The held-out slow set-up
+# on the seed int(hash[:8], 16) + 1 = 1797929683, hash the freeze commit
+# 6b2a3ad2362eafb87f8b4db2e33ec9ee03eaf6b0 ("Freeze: ..."), written after it, so that no
+# design choice saw these draws. The path barrier with its frozen parameters
+# (diagrams/freeze-2/frozen.yaml: freeze 1's five and braking share 0.1); none as it is.
+# NEO (qp-vel) and rvg-plus join this folder with the known world (qp.known_world,
+# rvg_plus.known_world) once re-tuned with their budget on the tuning draws, before any
+# row of theirs runs here.
+description: "Final judgement 2, slow approaches (0.2-0.5 m/s): path-barrier (freeze 2), none; NEO and rvg-plus to join"
+runs: 216
+seed: 1797929683
+methods: [path-barrier, none]
+start_pose_spread: 0.3
+task_amplitude: 0.08
+task_speed: 0.08
+obstacle_radius: 0.05
+speed: [0.2, 0.5]
+approach_distance: 0.75
+hold: 0.1
+park: 1.0
+after: 0.5
+target_range: [0.2, 1.0]
+scenario:
+  reaction:
+    attraction: 0.2
+  camera:
+    width: 320
+    height: 240
+    noise: true
+method_settings:
+  path-barrier:
+    - "barrier.approach_gain=9.348386697927907"
+    - "barrier.horizon=0.11407423275046391"
+    - "barrier.influence_distance=0.380836827130399"
+    - "barrier.safety_distance=0.06467305680931962"
+    - "barrier.task_gain=5.058551264312509"
+    - "barrier.braking_share=0.1"

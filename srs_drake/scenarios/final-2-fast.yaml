@@ -4,13 +4,13 @@
 # 6b2a3ad2362eafb87f8b4db2e33ec9ee03eaf6b0 ("Freeze: ..."), written after it, so that no
 # design choice saw these draws. The path barrier with its frozen parameters
 # (diagrams/freeze-2/frozen.yaml: freeze 1's five and braking share 0.1); none as it is.
-# NEO (qp-vel) and rvg-plus join this folder with the known world (qp.known_world,
-# rvg_plus.known_world) once re-tuned with their budget on the tuning draws, before any
-# row of theirs runs here.
+# NEO (qp-vel) and rvg-plus with the known world (qp.known_world,
+# rvg_plus.known_world), re-tuned with their budget on the tuning draws
+# (diagrams/tuning-known-world/frozen.yaml) before any row of theirs ran here.
 description: "Final judgement 2, fast approaches (0.5-1.6 m/s): path-barrier (freeze 2), none; NEO and rvg-plus to join"
 runs: 216
 seed: 1797929684
-methods: [path-barrier, none]
+methods: [path-barrier, qp-vel, rvg-plus, none]
 start_pose_spread: 0.3
 task_amplitude: 0.08
 task_speed: 0.08
@@ -36,3 +36,17 @@ method_settings:
     - "barrier.safety_distance=0.06467305680931962"
     - "barrier.task_gain=5.058551264312509"
     - "barrier.braking_share=0.1"
+  rvg-plus:  # objective 2.2300
+    - "reaction.attraction=0.3372216480780631"
+    - "reaction.k_psi=2.8296416399885618"
+    - "reaction.k_theta=2.402568717128095"
+    - "reaction.rho=0.2122785919698005"
+    - "rvg_plus.contact_horizon=0.32809573268363523"
+    - "rvg_plus.known_world=true"
+  qp-vel:  # objective 0.2478
+    - "qp.damper_gain=0.824230100118927"
+    - "qp.influence_distance=0.5230975222462603"
+    - "qp.null_gain=1.5996710023115677"
+    - "qp.safety_distance=0.08514566027579193"
+    - "qp.task_gain=1.439536430356549"
+    - "qp.known_world=true"

@@ -179,10 +179,43 @@ def retreat_goals(q, c, points, found, v_o, reach, speed_max, lengths, lo, hi):
             for j in range(joint + 1):
                 J[:, j] = _cross(z[j], cp - o[j])
             e = target - cp
-            dq = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(3), e)
+            dq = _damped_step(J, e, 1e-3)
             qk = np.minimum(np.maximum(qk + dq, lo), hi)
         out[k] = qk
     return out
+
+
+@njit(cache=True)
+def _damped_step(J, e, damping):
+    """J^T (J J^T + damping I)^-1 e for a (3, 7) J, by hand: numba's matrix products and
+    solves call BLAS and LAPACK through scipy, which the package does not need otherwise."""
+    M = np.empty((3, 3))
+    for r in range(3):
+        for k in range(3):
+            acc = 0.0
+            for j in range(7):
+                acc += J[r, j] * J[k, j]
+            M[r, k] = acc + (damping if r == k else 0.0)
+    # the symmetric 3 x 3 inverse by cofactors (M is positive definite)
+    c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
+    c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
+    c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
+    det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+    inv = np.empty((3, 3))
+    inv[0, 0], inv[1, 0], inv[2, 0] = c00 / det, c01 / det, c02 / det
+    inv[0, 1] = (M[0, 2] * M[2, 1] - M[0, 1] * M[2, 2]) / det
+    inv[1, 1] = (M[0, 0] * M[2, 2] - M[0, 2] * M[2, 0]) / det
+    inv[2, 1] = (M[0, 1] * M[2, 0] - M[0, 0] * M[2, 1]) / det
+    inv[0, 2] = (M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]) / det
+    inv[1, 2] = (M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]) / det
+    inv[2, 2] = (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) / det
+    y = np.empty(3)
+    for r in range(3):
+        y[r] = inv[r, 0] * e[0] + inv[r, 1] * e[1] + inv[r, 2] * e[2]
+    dq = np.empty(7)
+    for j in range(7):
+        dq[j] = J[0, j] * y[0] + J[1, j] * y[1] + J[2, j] * y[2]
+    return dq
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-# `srs-drake sweep final-2-slow --out diagrams/final-2-slow`: the pre-registered final
+# `srs-drake sweep final-2-slow --out DIR` (a folder of its name): the pre-registered final
 # judgement of the path barrier's freeze 2 (docs/benchmark.md). The held-out slow set-up
 # on the seed int(hash[:8], 16) + 1 = 1797929683, hash the freeze commit
 # 6b2a3ad2362eafb87f8b4db2e33ec9ee03eaf6b0 ("Freeze: ..."), written after it, so that no

@@ -240,8 +240,9 @@ def test_a_campaign_recorded_before_the_move_is_still_its_campaign():
 
 def test_a_key_added_later_keeps_recorded_folders_only_at_its_neutral_value(tmp_path):
     """A folder recorded before qp.known_world, rvg_plus.known_world and world_margin,
-    barrier.free_return and the escape plan's keys existed is still its campaign where they hold the value that changes no row, and
-    is refused where one of them would change the rows."""
+    barrier.free_return and the escape plan's keys existed is still its campaign where they
+    hold the value that changes no row, and is refused where one of them would change the
+    rows."""
     import json
 
     from srs_drake.assembly.scenario import Overrides
@@ -251,7 +252,9 @@ def test_a_key_added_later_keeps_recorded_folders_only_at_its_neutral_value(tmp_
     from srs_drake.tools.outputs import dumps
 
     def config(*sets):
-        return load_campaign(campaign_path("final-fast"), overrides=Overrides([f"scenario.{x}" for x in sets]))
+        return load_campaign(
+            campaign_path("final-fast"), overrides=Overrides([f"scenario.{x}" for x in sets])
+        )
 
     recorded = json.loads(dumps(fingerprint(config("barrier.free_return=false"))))
     # as a folder recorded before the keys existed holds it

@@ -435,7 +435,7 @@ def test_with_the_known_world_every_target_keeps_off_the_floor_and_the_boxes():
     axes = ArmAxes(ARM)
     radii = np.asarray(RADII)
     checked = blocked = 0
-    for q, branch, lo, hi, current, rv in cases:
+    for q, branch, _lo, _hi, current, rv in cases:
         P = axes.at(q)[2]
         box = BoxSpec(
             size=list(rng.uniform(0.1, 0.5, 3)),
@@ -443,7 +443,7 @@ def test_with_the_known_world_every_target_keeps_off_the_floor_and_the_boxes():
         )
         world = WorldCheck.of(ARM, radii, [box], True, 0.03)
 
-        def distances(qx):
+        def distances(qx, world=world):
             return world_contacts(axes.at(qx)[2], radii, np.asarray(ARM.p_WB), world.world)[2]
 
         floor = np.minimum(distances(q), 0.03) - 1e-6

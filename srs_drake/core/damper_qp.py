@@ -342,7 +342,9 @@ def tick_rows(
     bl[n : n + 6] = nu
     bu[n + 6 : n + 6 + k3] = INF
     bu[n + 6 : n + 6 + count] = bounds[:count]
-    world_damper_rows(o, z, P, radii, c[33:36], world, fixed, d_i, d_s, gain, A, bu, 6 + k3, n + 6 + k3)
+    world_damper_rows(
+        o, z, P, radii, c[33:36], world, fixed, d_i, d_s, gain, A, bu, 6 + k3, n + 6 + k3
+    )
     return rows, bounds, count, d_min, lower, upper
 
 
@@ -404,16 +406,16 @@ class DaqpTaskQp:
 class DaqpDamperQp(DaqpTaskQp):
     """The damper QP (a DaqpTaskQp) over y = [qdot (7), delta (6), sigma (3k)]:
 
-        min 1/2 (lambda + mu) |qdot|^2 - mu qdot_ref^T qdot + 1/2 w |delta|^2
-            + 1/2 w_s |sigma|^2
-        s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
-             A qdot - sigma <= ub (the active damper rows; the others unbounded)
+            min 1/2 (lambda + mu) |qdot|^2 - mu qdot_ref^T qdot + 1/2 w |delta|^2
+                + 1/2 w_s |sigma|^2
+            s.t. J qdot + delta = nu (the tip's twist), lower <= qdot <= upper, sigma >= 0,
+                 A qdot - sigma <= ub (the active damper rows; the others unbounded)
 
-with 3 k obstacle rows, then `world` rows of the known world (one per contact of
-core.known_world, the same slack weight).
+    with 3 k obstacle rows, then `world` rows of the known world (one per contact of
+    core.known_world, the same slack weight).
 
-    tick_rows writes f, the constraint rows and the bounds into `problem`; solve() returns
-    (qdot, sigma, ok)."""
+        tick_rows writes f, the constraint rows and the bounds into `problem`; solve() returns
+        (qdot, sigma, ok)."""
 
     def __init__(
         self, num_points: int, velocity_cost, null_cost, slack_cost, damper_slack_cost, world=0

@@ -79,7 +79,7 @@ class WorldCheck(NamedTuple):
     margin: float
 
     @classmethod
-    def of(cls, arm, radii, boxes, fixed: bool, margin: float) -> "WorldCheck":
+    def of(cls, arm, radii, boxes, fixed: bool, margin: float) -> WorldCheck:
         from srs_drake.core.damper_qp import arm_constants
         from srs_drake.core.known_world import world_array
 
@@ -134,8 +134,24 @@ def _world_distances(q, chain, radii, world):
 
 @njit(cache=True)
 def _path_feasible(
-    c, p0, R0, s0, p1, s1, w, branch, hint, lo, hi, path_points, use_world, chain, radii, world,
-    fixed, margin,
+    c,
+    p0,
+    R0,
+    s0,
+    p1,
+    s1,
+    w,
+    branch,
+    hint,
+    lo,
+    hi,
+    path_points,
+    use_world,
+    chain,
+    radii,
+    world,
+    fixed,
+    margin,
 ):
     out = np.empty((8, 8))
     R = np.empty((3, 3))

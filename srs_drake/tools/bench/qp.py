@@ -112,9 +112,7 @@ def bench_qp(quick: bool = False) -> dict[str, float]:
     _, t_world = _time_pair(fast, world, states[:20])
     t_plain, t_world = _time_pair(fast, world, states)
     out["qp_tick_p99_us_known_world"] = float(np.percentile(t_world, 99))
-    out["qp_known_world_p99_ratio"] = float(
-        np.percentile(t_world, 99) / np.percentile(t_plain, 99)
-    )
+    out["qp_known_world_p99_ratio"] = float(np.percentile(t_world, 99) / np.percentile(t_plain, 99))
     return out
 
 

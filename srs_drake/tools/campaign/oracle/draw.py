@@ -131,7 +131,9 @@ class Draw:
             poses = {}
             for j, (body, along) in enumerate(self._cover):
                 if id(body) not in poses:
-                    poses[id(body)] = body.pose(t) if body.shape != "sphere" else (None, body.position(t))
+                    poses[id(body)] = (
+                        body.pose(t) if body.shape != "sphere" else (None, body.position(t))
+                    )
                 R, p = poses[id(body)]
                 out[n, j] = p if R is None else p + along * float(body.length) * R[:, 2]
         return out

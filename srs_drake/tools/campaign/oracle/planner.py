@@ -56,8 +56,7 @@ class Planner:
         T = g.joint_transforms(Q)
         C = C.reshape(Q.shape[0], len(radii), 3)
         obstacle = [
-            g.shape_clearances(Q, C[:, j], float(radii[j]), T)[:, self.moving]
-            - margins[:, None]
+            g.shape_clearances(Q, C[:, j], float(radii[j]), T)[:, self.moving] - margins[:, None]
             for j in range(len(radii))
         ]
         floor = shape_heights(g, Q, T) - self.s.floor_margin

@@ -331,7 +331,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
     m = obs + WORLD_ROWS
     box_seg, box_s = np.zeros(FIXED_PAIRS, np.int64), np.zeros(FIXED_PAIRS)
     box_d, box_n = np.zeros(FIXED_PAIRS), np.zeros((FIXED_PAIRS, 3))
-    if world is not None:  # the declared boxes' contacts, after the fixed pairs
+    if world is not None and world[1] > 0.0:  # the declared boxes' contacts, after the fixed pairs
         box_seg, box_s, box_d, box_n = world_contacts(P, radii, c[33:36], world)
         m += box_d.shape[0] - FIXED_PAIRS
     box_margin = c[88]

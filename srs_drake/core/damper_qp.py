@@ -275,6 +275,10 @@ def world_damper_rows(o, z, P, radii, base, world, fixed, d_i, d_s, gain, A, bu,
     bounds bound_at.. of bu (one slot per contact, an inactive one unbounded):
     n^T J_c qdot <= gain (d - d_s) / (d_i - d_s), n from the arm's point toward the world
     body. Returns the least world distance."""
+    if not fixed and world[1] == 0.0:  # nothing known: every slot inactive
+        A[first : first + FIXED_PAIRS, :7] = 0.0
+        bu[bound_at : bound_at + FIXED_PAIRS] = INF
+        return np.inf
     seg, s, d, n = world_contacts(P, radii, base, world)
     d_min = np.inf
     for j in range(d.shape[0]):

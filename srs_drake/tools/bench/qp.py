@@ -109,8 +109,8 @@ def bench_qp(quick: bool = False) -> dict[str, float]:
     # The known world's rows (the floor, the base column and a table beside the arm) on
     # the same states, timed against the plain tick in turns.
     world = _known_world_route(built)
-    _, t_world = _time_pair(fast, world, states[:20])
-    t_plain, t_world = _time_pair(fast, world, states)
+    compare_routes(fast, world, states[:20])
+    t_plain, t_world = (compare_routes(fast, world, states)[:, :2] * 1e6).T
     out["qp_tick_p99_us_known_world"] = float(np.percentile(t_world, 99))
     out["qp_known_world_p99_ratio"] = float(np.percentile(t_world, 99) / np.percentile(t_plain, 99))
     return out
@@ -129,16 +129,3 @@ def _known_world_route(built):
     params = dc.replace(s.qp, known_world=True)
     radii = built.geometry.capsule_radii()
     return DamperQp(built.arm, params, radii, s.reaction.num_points, s.votg, [table])
-
-
-def _time_pair(a, b, states):
-    """(seconds of a, seconds of b) per state, solved in turns."""
-    ta, tb = [], []
-    for q, qdot_prev, task, points, found, v_o in states:
-        t0 = time.perf_counter()
-        a.solve(q, qdot_prev, task, points, found, v_o)
-        t1 = time.perf_counter()
-        b.solve(q, qdot_prev, task, points, found, v_o)
-        ta.append(t1 - t0)
-        tb.append(time.perf_counter() - t1)
-    return np.array(ta) * 1e6, np.array(tb) * 1e6

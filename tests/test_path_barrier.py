@@ -17,6 +17,7 @@ from srs_drake.core.barrier_qp import (
 )
 from srs_drake.core.checks import ParameterError
 from srs_drake.core.damper_qp import ArmAxes, qp_budget
+from srs_drake.core.known_world import SEGMENTS
 from srs_drake.core.pose import pack_pose
 from srs_drake.core.pose_otg import VotgConfig
 
@@ -255,3 +256,74 @@ def test_the_plan_and_the_system_take_a_state_where_the_arm_angle_is_undefined(a
     near = np.array([[0.3, 0.2, 0.6]])
     psi, q_ref = plan.plan(np.zeros(7), task, near, np.array([True]), np.zeros((1, 3)), 0.0)
     assert np.isfinite(psi) and np.all(np.isfinite(q_ref))
+
+
+def _least_obstacle_distance(arm, hidden_depth, cameras, q, point):
+    p = BarrierParams(hidden_depth=hidden_depth)
+    v_max, a_max = qp_budget(arm, p)
+    votg = VotgConfig()
+    v_tip = (votg.position_v_max, votg.orientation_v_max)
+    c = barrier_constants(arm, RADII, v_max, a_max, p, v_tip, cameras)
+    qp = DaqpBarrierQp(1, 0.01, 0.05, 100.0, 1e4, 1e6)
+    _, _, P, R = ArmAxes(arm).at(q)
+    f, A, bu, bl = qp.problem
+    _, d_obs, _ = barrier_tick(
+        q,
+        np.zeros(7),
+        pack_pose(P[3], R, 0.0),
+        q,
+        point[None],
+        np.array([True]),
+        np.zeros((1, 3)),
+        c,
+        f,
+        A,
+        bu,
+        bl,
+    )
+    return d_obs
+
+
+def test_a_link_behind_a_seen_point_counts_as_closer_by_the_hidden_depth(arm):
+    """A camera sees an obstacle's near side: with hidden_depth h, a link lying at least
+    h behind the perceived point along the ray of every camera counts h closer; a link in
+    front of it (for any one camera) or h = 0 leaves the perceived distance; in between
+    the share ramps with the depth behind, continuously. Random configurations, points
+    and cameras."""
+    rng = np.random.default_rng(11)
+    axes = ArmAxes(arm)
+    checked = 0
+    for _ in range(200):
+        q = rng.uniform(arm.q_lower * 0.8, arm.q_upper * 0.8)
+        _, _, P, _ = axes.at(q)
+        E = P[1]
+        away = rng.normal(size=3)
+        away /= np.linalg.norm(away)
+        point = E + 0.25 * away  # well clear of the upper arm's and forearm's capsules
+        plain = _least_obstacle_distance(arm, 0.0, [], q, point)
+        # The closest link point, from the plain distance's geometry: the cameras are
+        # placed on the line through it and the point.
+        best, link = np.inf, None
+        for first, last, _, part in SEGMENTS[:3]:
+            s = np.linspace(0, 1, 2001)[:, None]
+            x = P[first] + s * (P[last] - P[first])
+            dist = np.linalg.norm(x - point, axis=1) - RADII[part]
+            j = int(np.argmin(dist))
+            if dist[j] < best:
+                best, link = dist[j], x[j]
+        assert plain == pytest.approx(best, abs=1e-3)
+        ray = (point - link) / np.linalg.norm(point - link)  # from the link to the point
+        behind_cam = point + 1.5 * ray  # the link is behind the point for this camera
+        front_cam = link - 1.5 * ray  # the link is in front of the point for this one
+        depth = np.linalg.norm(point - link)  # how far behind, along the ray
+        for h in (0.05, 0.1):
+            hidden = _least_obstacle_distance(arm, h, [behind_cam], q, point)
+            # the closest row may change as the others are shifted less: <= the row's shift
+            assert hidden <= plain - min(1.0, depth / h) * h + 1e-6
+            assert hidden >= plain - h - 1e-9
+            assert _least_obstacle_distance(arm, h, [front_cam], q, point) == plain
+            both = _least_obstacle_distance(arm, h, [behind_cam, front_cam], q, point)
+            assert both == pytest.approx(plain, abs=h * 0.05 + 1e-9)
+        assert _least_obstacle_distance(arm, 0.0, [behind_cam], q, point) == plain
+        checked += 1
+    assert checked == 200

@@ -202,6 +202,7 @@ def add_path_barrier(a):
             votg=s.votg,
             time_step=s.arm.time_step,
             boxes=s.boxes,
+            cameras=[camera.position for camera in s.all_cameras()],
         ),
     )
     b.Connect(a.state, barrier.GetInputPort("arm_state"))

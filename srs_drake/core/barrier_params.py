@@ -30,6 +30,10 @@ class BarrierParams(Parameters):
     # closing speed), beside its path's: away from where the obstacle is as well as out of
     # where it goes.
     point_rows: bool = True
+    # m: how far the obstacle may reach behind the point a camera sees (the camera sees
+    # its near side only): a link behind a perceived point along every camera's ray
+    # through it counts as up to this much closer (0: the perceived distance).
+    hidden_depth: float = 0.0
     task_gain: float = 4.0  # 1/s: tip velocity wanted = gain x pose error (saturated)
     task_damping: float = 20.0  # 1/s: tip acceleration = damping x velocity error
     null_gain: float = 2.0  # 1/s: joint velocity toward the planned configuration
@@ -129,6 +133,7 @@ class BarrierParams(Parameters):
             "escape_young",
             "escape_discount",
             "escape_dwell",
+            "hidden_depth",
         ):
             value = getattr(self, name)
             self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")

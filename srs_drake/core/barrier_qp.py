@@ -51,6 +51,16 @@ point, its velocity u in the closing speed (d_dot = g v - n^T u). Where the obst
 stops at the arm (as it often does) moving away from where it is helps; where it flies
 on, moving out of its path does: the QP weighs both.
 
+The hidden depth. A depth camera sees an obstacle's near side only, so a perceived point
+lies on the obstacle's surface facing the camera and the obstacle reaches behind it, away
+from the camera. A link behind the point (on the far side of it along the ray from the
+camera through it) may therefore be closer to the obstacle than the point says: with
+`hidden_depth` h and the cameras at c_j, an obstacle row's distance is d - h share, share
+= min over the cameras of clip((x - o) . u_j / h, 0, 1), x the link's closest point, o the
+other body's, u_j the unit ray from c_j through the perceived point. A link in front of
+the point for any one camera keeps d (that camera saw the gap); the ramp keeps d
+continuous as a link moves behind. h = 0 (the default) is the perceived distance.
+
 The floor (z = floor_height + floor_margin) and the base column (from the base to the
 shoulder) are the known world: rows for the elbow, wrist and tip against the floor, and
 for the forearm and hand segments against the base column, with a larger slack weight
@@ -164,10 +174,12 @@ def elbow_clearance(P, radii, paths, found, floor_z):
     return best, P[1, 2] - max(radii[1], radii[2]) - floor_z
 
 
-def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
+def barrier_constants(arm, radii, v_max, a_max, p, v_tip, cameras=()) -> np.ndarray:
     """The constants of barrier_tick as one float array: the S-R-S chain (as
-    damper_qp.tick_constants), the capsule radii (4), q_lower, q_upper, v_max, a_max, then
-    BarrierParams' numbers in the order barrier_tick reads them."""
+    damper_qp.tick_constants), the capsule radii (4), q_lower, q_upper, v_max, a_max,
+    BarrierParams' numbers in the order barrier_tick reads them, then the cameras'
+    positions (their count, then x, y, z each: where the hidden depth is measured from)."""
+    cameras = np.asarray(cameras, float).reshape(-1, 3)
     return np.concatenate(
         [
             arm_constants(arm, radii, v_max, a_max),
@@ -193,7 +205,10 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip) -> np.ndarray:
                 p.escape_speed,
                 float(p.point_rows),
                 p.floor_margin,  # kept from a declared box too
+                p.hidden_depth,
+                float(cameras.shape[0]),
             ],
+            cameras.ravel(),
         ]
     ).astype(float)
 
@@ -306,6 +321,28 @@ def _row_geometry(row, k, found, point_rows, paths, P, base, radii):
 
 
 @njit(cache=True)
+def _hidden_share(point, other, seen, c):
+    """How far (0 to 1, of hidden_depth) the link point `point` lies behind the obstacle
+    body `other` as the cameras see the perceived point `seen`: min over the cameras of
+    (point - other) . u / hidden_depth, clipped to [0, 1], u the unit ray from the camera
+    through `seen`. A camera sees an obstacle's near side only, so a link on the far side
+    of a seen point along every camera's ray may be closer than the point says; the ramp
+    keeps the row's distance continuous. 0 without hidden_depth or cameras."""
+    hidden, cams = c[89], int(c[90])
+    if hidden <= 0.0 or cams == 0:
+        return 0.0
+    share = 1.0
+    for j in range(cams):
+        ray = seen - c[91 + 3 * j : 94 + 3 * j]
+        norm = math.sqrt(vec_dot(ray, ray))
+        if norm < 1e-9:
+            return 0.0
+        behind = vec_dot(point - other, ray) / (norm * hidden)
+        share = min(share, max(0.0, min(1.0, behind)))
+    return share
+
+
+@njit(cache=True)
 def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, world=None):
     """Everything of one tick but the solve, written into DAQP's arrays (DaqpBarrierQp's
     problem): the tip's task, the null-space reference, the barrier rows and the qdd box.
@@ -316,6 +353,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
     d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
     null_gain, null_damping, mu, floor_z = c[79], c[80], c[81], c[83]
     latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
+    hidden = c[89]
     o, z, P, R_tip = chain_axes(q, c)
     o_p, z_p, P_p, _ = chain_axes(q + _EPS * v, c)
     o_m, z_m, P_m, _ = chain_axes(q - _EPS * v, c)
@@ -371,6 +409,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
                 continue  # on the other body's axis: no normal
             nrm, d = gap / dist, dist - radius
         if row < obs:
+            d -= _hidden_share(point, other, paths[i, 0], c) * hidden
             d_obstacle = min(d_obstacle, d)
             # The obstacle reaches this point of its path only after tau: the link has
             # that long to get clear, worth escape_speed x tau of distance now.

@@ -332,7 +332,17 @@ class PathBarrier(LeafSystem):
     """
 
     def __init__(
-        self, arm, q0, params: BarrierParams, *, radii, num_points, votg, time_step, boxes=()
+        self,
+        arm,
+        q0,
+        params: BarrierParams,
+        *,
+        radii,
+        num_points,
+        votg,
+        time_step,
+        boxes=(),
+        cameras=(),
     ):
         super().__init__()
         params.validate()
@@ -344,7 +354,11 @@ class PathBarrier(LeafSystem):
         self._radii = np.asarray(radii, float)
         self.v_max, self.a_max = qp_budget(arm, params)
         v_tip = (votg.position_v_max, votg.orientation_v_max)
-        self._constants = barrier_constants(arm, radii, self.v_max, self.a_max, params, v_tip)
+        # The cameras' positions: a link behind a seen point along their rays counts as
+        # up to hidden_depth closer (core.barrier_qp).
+        self._constants = barrier_constants(
+            arm, radii, self.v_max, self.a_max, params, v_tip, cameras
+        )
         # While the escape plan moves the arm, the pull toward its goal is the rollout's
         # law (kp = null_gain x null_damping, kd = null_damping), and the tip's speed
         # toward the goal's pose is bounded by escape_tip_speed times the task's bound
@@ -356,7 +370,7 @@ class PathBarrier(LeafSystem):
         )
         v_escape = tuple(params.escape_tip_speed * x for x in v_tip)
         self._escape_constants = barrier_constants(
-            arm, radii, self.v_max, self.a_max, escape, v_escape
+            arm, radii, self.v_max, self.a_max, escape, v_escape, cameras
         )
         self._qp = DaqpBarrierQp(
             k,

@@ -99,6 +99,7 @@ _LATER_KEYS = (
     ("rvg_plus", "known_world", False),
     ("barrier", "free_return", False),
     ("barrier", "plan", "arm-angle"),
+    ("barrier", "hidden_depth", 0.0),
 )
 
 

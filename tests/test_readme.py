@@ -38,15 +38,24 @@ LABELS = {
     "rvg": "rvg (the paper's)",
     "none": "none",
 }
-# The pre-registered final judgement's campaigns (those with a committed report) and the
-# methods they run.
-FINAL = ("final-slow", "final-fast", "final-iiwa")
-FINAL_LABELS = {
-    "path-barrier": "path-barrier (srs-drake's, freeze 1)",
-    "qp-vel": "NEO (`qp-vel`, tuned)",
-    "rvg-plus": "rvg-plus (tuned)",
-    "none": "none",
+# The pre-registered final judgements' campaigns per freeze (those with a committed report)
+# and the methods they run: the table `final` is freeze 1's, `final-N` freeze N's.
+FINALS = {
+    1: ("final-slow", "final-fast", "final-iiwa"),
+    2: ("final-2-slow", "final-2-fast", "final-2-iiwa"),
+    3: ("final-3-slow", "final-3-fast", "final-3-iiwa"),
 }
+
+
+def final_labels(freeze: int) -> dict:
+    return {
+        "path-barrier": f"path-barrier (srs-drake's, freeze {freeze})",
+        "qp-vel": "NEO (`qp-vel`, tuned)",
+        "rvg-plus": "rvg-plus (tuned)",
+        "none": "none",
+    }
+
+
 MARKER = re.compile(r"(<!-- table: ([\w-]+)[^\n]*-->\n)(.*?)(<!-- end -->)", re.S)
 
 
@@ -102,11 +111,12 @@ def headline_table() -> str:
     return _collisions_table(HELDOUT, LABELS, "tip deviation median (mm), slow / fast / iiwa")
 
 
-def final_table() -> str:
-    """Collisions per method on the final campaigns that have a report, and the task's
-    cost."""
-    names = [n for n in FINAL if (ROOT / "diagrams" / n / "summary.json").is_file()]
-    return _collisions_table(names, FINAL_LABELS, f"tip deviation median (mm), {' / '.join(names)}")
+def final_table(freeze: int = 1) -> str:
+    """Collisions per method on freeze `freeze`'s final campaigns that have a report, and
+    the task's cost."""
+    names = [n for n in FINALS[freeze] if (ROOT / "diagrams" / n / "summary.json").is_file()]
+    tips = f"tip deviation median (mm), {' / '.join(names)}"
+    return _collisions_table(names, final_labels(freeze), tips)
 
 
 def campaign_table(name: str) -> str:
@@ -218,6 +228,7 @@ def scenario_keys_table() -> str:
 TABLES = {
     "headline": headline_table,
     "final": final_table,
+    **{f"final-{k}": (lambda k=k: final_table(k)) for k in FINALS if k > 1},
     "scenario-keys": scenario_keys_table,
     **{name: (lambda name=name: campaign_table(name)) for name in HELDOUT},
     "paired": paired_table,

@@ -1,4 +1,4 @@
-"""The path barrier's escape plan (core.escape_plan, systems.path_barrier.EscapePlan)."""
+"""The path barrier's escape plan (core.escape_plan, core.barrier_plans.EscapePlan)."""
 
 import math
 
@@ -209,7 +209,7 @@ def test_a_retreat_moves_the_threatened_point_away_from_the_path(arm):
 
 
 def _plan(arm, **settings):
-    from srs_drake.systems.path_barrier import EscapePlan
+    from srs_drake.core.barrier_plans import EscapePlan
 
     params = BarrierParams(plan="escape", **settings)
     c, _, _ = _constants(arm, params)

@@ -221,7 +221,7 @@ def test_a_swung_elbow_returns_to_the_tasks_arm_angle_while_an_obstacle_stays_in
     """The arm-angle plan with the obstacle still seen but far (a person back at rest):
     every plan from a swung arm angle comes back to the task's, where the change cost
     (larger than the pull to the task) used to hold it; without free_return it stays."""
-    from srs_drake.systems.path_barrier import ArmAnglePlan
+    from srs_drake.core.barrier_plans import ArmAnglePlan
 
     q_task = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
     R, p = arm.tip_pose_matrix(q_task)
@@ -247,7 +247,7 @@ def test_a_swung_elbow_returns_to_the_tasks_arm_angle_while_an_obstacle_stays_in
 def test_the_plan_and_the_system_take_a_state_where_the_arm_angle_is_undefined(arm):
     """q = 0 (a real arm's processes before the first status) puts the wrist on joint 1's
     axis: the plan falls back to the task's arm angle instead of raising."""
-    from srs_drake.systems.path_barrier import ArmAnglePlan
+    from srs_drake.core.barrier_plans import ArmAnglePlan
 
     q_task = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
     R, p = arm.tip_pose_matrix(q_task)

@@ -2,7 +2,7 @@
 # no benchmark, tuning, held-out or final campaign uses) beside its hidden-depth
 # correction: a link behind a perceived point along the camera's ray counts as up to
 # hidden_depth closer (the camera sees the obstacle's near side only).
-# Freeze 2's own rows on these draws (today's code reproduces them):
+# Freeze 2's own rows on these draws (recorded by freeze 2's code, not re-run):
 # diagrams/design-barrier-2/share-0.1/. This file: barrier.hidden_depth 0.05.
 description: "Design draws 4, fast approaches (0.5-1.6 m/s): path-barrier, freeze 2 with barrier.hidden_depth 0.05"
 runs: 80

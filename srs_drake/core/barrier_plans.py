@@ -1,6 +1,5 @@
 """The path barrier's two planners (systems.path_barrier runs one every plan period).
 
-
 - ArmAnglePlan: the analytic IK gives, for the task's tip pose, one configuration per arm
   angle psi; candidates are walked outward from the current arm angle in both directions
   (a direction ends where the elbow's clearance of the obstacle's predicted paths would

@@ -17,7 +17,13 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import LcmImageArrayToImages
 
-from srs_drake.assembly.real_arm import RealArmError, check_start, timing_report
+from srs_drake.assembly.real_arm import (
+    HostSteal,
+    RealArmError,
+    check_start,
+    format_timing,
+    timing_report,
+)
 from srs_drake.assembly.scenario import load_scenarios, resolve_scenarios_path
 from srs_drake.core.command_limits import limit_step
 from srs_drake.core.perception import CameraConfig
@@ -372,3 +378,20 @@ def test_timing_report_measures_lateness_against_the_earliest_tick():
     assert r["tick_lateness_max_ms"] == pytest.approx(4.0, abs=1e-6)
     assert r["ticks_late_over_1ms"] == 1
     assert r["status_rate"] == pytest.approx(199 / (0.999 / 0.005))
+
+
+def test_host_steal_is_the_steal_column_over_all_cpu_time_between_two_reads(tmp_path):
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  100 5 20 800 3 0 2 10 7 0\ncpu0 50 2 10 400 1 0 1 5 3 0\n")
+    steal = HostSteal(str(stat))
+    assert steal.share() == 0.0  # nothing elapsed
+    # 200 more ticks in all, 50 of them stolen (the guest column is inside user's).
+    stat.write_text("cpu  160 5 40 860 3 0 12 60 40 0\n")
+    assert steal.share() == pytest.approx(50 / 200)
+    assert HostSteal(str(tmp_path / "absent")).share() is None
+    real = HostSteal().share()
+    assert real is None or 0.0 <= real <= 1.0
+    st = SafetyStatus(RUNNING, 199, 1, 200, 0, 0, 0.999, math.inf, 0.0)
+    timing = timing_report([(k * 1e-3, k * 1e-3) for k in range(1000)], st, 0.005)
+    line = format_timing({**timing, "host_steal_share": 0.25})
+    assert line.endswith("the host took 25.0% of the CPU (steal)")

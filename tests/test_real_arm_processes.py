@@ -1,7 +1,10 @@
 """`srs-drake robot-sim` and `srs-drake control` as separate processes over UDP multicast
 (each test on its own port), in real time: the elbow experiment against `run`, the
 faults, and the paper's four experiments. Marked `realtime`: they need the machine's
-cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`)."""
+cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`). A run
+during which the virtual machine's host took more than STEAL_LIMIT of its CPU (steal)
+says nothing of real time: it is run again, and the test skipped, saying so, when the host
+took that much in every attempt."""
 
 from __future__ import annotations
 
@@ -18,11 +21,16 @@ import pytest
 from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_scope
 from pydrake.lcm import DrakeLcm
 
+from srs_drake.assembly.real_arm import HostSteal
 from srs_drake.plant.lcm_guard import MessageGuard
 
 pytestmark = pytest.mark.realtime
 
 PERIOD = 0.005  # the driver's status period (the scenarios' default)
+# The host's share of the CPU (steal) above which a run is not a real-time result: with
+# 20-65 % steal (seen here) robot-sim falls 0.1-0.2 s behind real time within a second;
+# a healthy host reads 0-1 % under the same load.
+STEAL_LIMIT = 0.02
 _PORTS = iter(range(20420, 20500))
 
 
@@ -186,20 +194,48 @@ class Pair:
         )
 
 
+def _stolen(steal: float, attempts: int):
+    pytest.skip(
+        f"the host took {steal:.0%} of this virtual machine's CPU (steal, more than "
+        f"{STEAL_LIMIT:.0%}) in each of {attempts} runs: no real-time result"
+    )
+
+
+def quiet(make, attempts: int = 3):
+    """make() again until a run in which the host took at most STEAL_LIMIT of the CPU;
+    the test is skipped if it took more in all `attempts` runs."""
+    for _ in range(attempts):
+        steal = HostSteal()
+        result = make()
+        share = steal.share() or 0.0
+        if share <= STEAL_LIMIT:
+            return result
+    _stolen(share, attempts)
+
+
 def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, noise=False) -> Pair:
-    """A Pair that ran to the end. On this class of machine (a VM on 2 cores) the host now
-    and then stalls both processes for 15-110 ms; robot-sim then really is silent for
+    """A Pair that ran to the end, on a host that left the CPU to it. On this class of
+    machine (a VM on 2 cores) the host now and then stalls both processes for 15-110 ms,
+    or takes a fifth or more of the CPU for minutes; robot-sim then really is silent for
     more than 3 status periods and control's watchdog stops it, as it must (exit 3). Such
-    a run says nothing of the experiment, so it is run again (at most `attempts` times),
-    but only when robot-sim itself reports having fallen that far behind real time."""
+    a run says nothing of the experiment, so it is run again (at most `attempts` times):
+    when the host took more than STEAL_LIMIT of the CPU during it, or when robot-sim
+    itself reports having fallen that far behind real time. The test is skipped if the
+    host took that much in the last attempt."""
     for attempt in range(attempts):
+        steal = HostSteal()
         pair = Pair(tmp / f"attempt{attempt}", name, robot, control, noise=noise)
+        pair.steal = steal.share() or 0.0
+        if pair.steal > STEAL_LIMIT:
+            continue
         stalled = pair.control_code == 3 and pair.robot_code == 0
         if stalled:
             lag = pair.robot_metrics()["max_lag_behind_real_time_s"]
             stalled = lag > 3 * PERIOD
         if not stalled:
             return pair
+    if pair.steal > STEAL_LIMIT:
+        _stolen(pair.steal, attempts)
     return pair
 
 
@@ -264,7 +300,7 @@ def test_elbow_through_two_processes_matches_run(tmp_path):
 
 
 def test_robot_killed_mid_run_stops_control_with_code_3(tmp_path):
-    pair = Pair(tmp_path, "elbow", kill_robot_after=2.0)
+    pair = quiet(lambda: Pair(tmp_path / "run", "elbow", kill_robot_after=2.0))
     assert pair.control_code == 3, pair.explain()
     assert "Traceback" not in pair.control_err
     mine = [line for line in pair.control_err.splitlines() if line.startswith("control:")]

@@ -11,7 +11,7 @@ talk over LCM with Drake's own messages (plant.lcm_messages).
                    real robot: the 1 kHz command process (build_command) and the
                    perception process (build_perception)
   runtime          running them in wall-clock time: warm_up, realtime_priority,
-                   realtime_simulator, StatusListener, wait_for_message
+                   realtime_simulator, StatusListener, wait_for_message, HostSteal
   runs             the processes' runs and reports: run_control, run_perception,
                    run_robot_sim, their metrics, timing_report, check_start
 
@@ -44,6 +44,7 @@ from srs_drake.assembly.real_arm.runs import (
 )
 from srs_drake.assembly.real_arm.runtime import (
     FIFO_PRIORITY,
+    HostSteal,
     StatusListener,
     realtime_priority,
     realtime_simulator,
@@ -54,6 +55,7 @@ from srs_drake.assembly.real_arm.runtime import (
 __all__ = [
     "control_methods",
     "FIFO_PRIORITY",
+    "HostSteal",
     "FRAME_POLL",
     "LINK_TIMEOUT_PERIODS",
     "REACTION_PERIOD",

@@ -23,6 +23,7 @@ from srs_drake.assembly.real_arm.controller_side import build_command, build_per
 from srs_drake.assembly.real_arm.protocol import RealArmError, dropped_messages, make_lcm
 from srs_drake.assembly.real_arm.robot_side import build_robot
 from srs_drake.assembly.real_arm.runtime import (
+    HostSteal,
     StatusListener,
     realtime_priority,
     realtime_simulator,
@@ -77,11 +78,13 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
     listener.fresh()
     del listener  # its LCM closes
     sim.ResetStatistics()  # real time from now
+    steal = HostSteal()
     sim.AdvanceTo(duration)
     ctx = sim.get_context()
     st = SafetyStatus(*safety.GetOutputPort("status").Eval(safety.GetMyContextFromRoot(ctx)))
     logs = read_logs(built, ctx)
     timing = _control_timing(built, safety, st, s.driver.status_period, scheduling)
+    timing["host_steal_share"] = steal.share()
     metrics = control_metrics(built, logs, st, timing, method, duration)
     if st.stage in (STOPPED, WAITING):  # waiting to the end: no status, nothing sent
         e = _stopped(s, st)
@@ -203,6 +206,8 @@ def format_timing(timing: dict) -> str:
     """The line `control` prints of its loop's timing (and the bad messages dropped)."""
     if "tick_lateness_p99_ms" not in timing:
         return "control timing: too few ticks"
+    steal = timing.get("host_steal_share")
+    host = "" if steal is None else f"; the host took {steal:.1%} of the CPU (steal)"
     return format_dropped(
         timing.get("dropped_messages", {}),
         (
@@ -210,7 +215,8 @@ def format_timing(timing: dict) -> str:
             "{tick_lateness_p99_ms:.3f} ms, max {tick_lateness_max_ms:.2f} ms; real-time rate "
             "{realtime_rate:.3f}; status {status_rate:.1%} of nominal ({status_missed} missed); "
             "commands {command_rate:.1%} of nominal; scheduling {scheduling}"
-        ).format(**{"scheduling": "?", **timing}),
+        ).format(**{"scheduling": "?", **timing})
+        + host,
     )
 
 
@@ -303,6 +309,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     sim = realtime_simulator(built, stop)
     scheduling = realtime_priority()
     sim.ResetStatistics()  # real time from now
+    steal = HostSteal()
     t0 = time.perf_counter()
     sim.AdvanceTo(wait + duration + 1.0)
     wall = time.perf_counter() - t0
@@ -322,6 +329,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     metrics["scheduling"] = scheduling
     metrics["max_lag_behind_real_time_s"] = lag[1]
     metrics["max_lag_at_s"] = lag[2] - start
+    metrics["host_steal_share"] = steal.share()
     metrics["dropped_messages"] = dropped_messages(built)
     return built, logs, metrics
 

@@ -1,7 +1,8 @@
 """Running a real arm's diagram in wall-clock time: paying one-time costs before the loop
 (warm_up), the SCHED_FIFO class for the 1 kHz loops (realtime_priority), a Simulator paced
 at real time that ends on a stop reason (realtime_simulator), and listening for the
-robot before the loop starts (StatusListener, wait_for_message).
+robot before the loop starts (StatusListener, wait_for_message), and how much of the
+machine's CPU its hypervisor took meanwhile (HostSteal).
 
 Every process runs in real time (Simulator target rate 1) and with periodic events, so
 the diagram never skips ahead. The 1 kHz loops run in the SCHED_FIFO class where the
@@ -27,6 +28,38 @@ from srs_drake.plant.lcm_guard import MessageGuard
 
 # The real-time priority of the 1 kHz loops (robot-sim's and control's), when permitted.
 FIFO_PRIORITY = 10
+
+
+class HostSteal:
+    """The share of this machine's CPU time that its hypervisor gave to other guests from
+    this object's creation to share(): Linux's `steal` column of /proc/stat over all its
+    columns up to steal (the guest columns are inside `user`). On a virtual machine whose
+    host is oversubscribed, steal, not the code, is what leaves a 1 kHz loop tens of
+    milliseconds late (no in-guest priority helps); a robot's own computer reads 0.
+    share() is None where /proc/stat is not there."""
+
+    def __init__(self, path: str = "/proc/stat"):
+        self.path = path
+        self._start = self.read()
+
+    def read(self) -> tuple[int, int] | None:
+        """(steal, total) in clock ticks since boot, or None."""
+        try:
+            with open(self.path) as f:
+                fields = f.readline().split()
+        except OSError:
+            return None
+        if len(fields) < 9 or fields[0] != "cpu":
+            return None
+        ticks = [int(v) for v in fields[1:9]]
+        return ticks[7], sum(ticks)
+
+    def share(self) -> float | None:
+        now = self.read()
+        if now is None or self._start is None:
+            return None
+        total = now[1] - self._start[1]
+        return (now[0] - self._start[0]) / total if total > 0 else 0.0
 
 
 def wait_for_message(url: str, channel: str, lcm_type, timeout: float):

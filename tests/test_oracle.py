@@ -264,3 +264,36 @@ def test_a_persons_reach_beside_a_table_is_certified_avoidable():
     assert row["error"] == "" and row["baseline_collided_with"] == "obstacle"
     assert row["avoidable"] and row["certified_min_clearance_m"] > 0.0
     assert row["max_acceleration_ratio"] <= 1.02 and row["max_joint_speed_ratio"] <= 1.02
+
+
+def test_the_planners_clearances_measured_only_where_needed_are_the_same_numbers():
+    """values() with a mask measures only the entries it marks, each exactly as the full
+    evaluation does (the columns: every sphere against every moving shape from
+    shape_clearances, then the floor heights); the central-difference Jacobian too."""
+    from srs_drake.plant.arm_contact import shape_heights
+
+    d = hand_made_draw(0.3, 0.1, 0.2).observe()
+    p = Planner(d, QUICK)
+    g = d.geometry
+    rng = np.random.default_rng(33)
+    N = 200
+    Q = np.asarray(d.scenario.arm.q_task) + rng.normal(scale=0.6, size=(N, 7))
+    C = d.centers(rng.uniform(0.0, d.duration, N)).reshape(N, -1)
+    C += rng.normal(scale=0.2, size=C.shape)
+    margins = rng.uniform(0.0, 0.05, N)
+    full = p.values(Q, C, margins)
+    assert full.shape == (N, p.n_columns) and np.all(np.isfinite(full))
+    spheres = C.reshape(N, len(d.radii), 3)
+    expected = [
+        g.shape_clearances(Q, spheres[:, j], float(r))[:, p.moving] - margins[:, None]
+        for j, r in enumerate(d.radii)
+    ]
+    expected.append(shape_heights(g, Q) - QUICK.floor_margin)
+    assert np.allclose(full, np.hstack(expected), rtol=0.0, atol=1e-12)
+    need = rng.uniform(size=full.shape) < 0.2
+    part = p.values(Q, C, margins, need)
+    assert np.array_equal(part[need], full[need]) and np.all(np.isinf(part[~need]))
+    f, J = p.jacobian(Q[:20], C[:20], margins[:20])
+    fp, Jp = p.jacobian(Q[:20], C[:20], margins[:20], need[:20])
+    assert np.array_equal(fp[need[:20]], f[need[:20]])
+    assert np.array_equal(Jp[need[:20]], J[need[:20]])

@@ -36,25 +36,26 @@ def shape_heights(geometry, q, T=None) -> np.ndarray:
     z = 0, in the order of geometry.shapes (the oracle's floor constraints). T:
     geometry.joint_transforms(q) if already computed."""
     T = geometry.joint_transforms(np.atleast_2d(q)) if T is None else T
-    out = []
-    for moved_by, shape, X0 in geometry.shapes:
-        if moved_by < 2:
-            continue
-        X = T[:, moved_by] @ X0
-        c, Rz = X[:, 2, 3], X[:, 2, :3]  # the centre's height, the frame's axes' z parts
-        if shape.kind == "sphere":
-            z = c - shape.dims[0]
-        elif shape.kind == "capsule":
-            r, L = shape.dims
-            z = c - 0.5 * L * np.abs(Rz[:, 2]) - r
-        elif shape.kind == "cylinder":
-            r, L = shape.dims
-            a = np.abs(Rz[:, 2])
-            z = c - 0.5 * L * a - r * np.sqrt(np.maximum(0.0, 1.0 - a * a))
-        else:
-            z = c + (shape.polytope.vertices @ Rz.T).min(axis=0)
-        out.append(z)
+    out = [shape_height(entry, T) for entry in geometry.shapes if entry[0] >= 2]
     return np.stack(out, axis=1) if out else np.zeros((T.shape[0], 0))
+
+
+def shape_height(entry, T: np.ndarray) -> np.ndarray:
+    """One shape's lowest point above z = 0, (N,): entry (moved_by, shape, X0) of
+    geometry.shapes, T the joint transforms (N, 8, 4, 4) of the rows wanted."""
+    moved_by, shape, X0 = entry
+    X = T[:, moved_by] @ X0
+    c, Rz = X[:, 2, 3], X[:, 2, :3]  # the centre's height, the frame's axes' z parts
+    if shape.kind == "sphere":
+        return c - shape.dims[0]
+    if shape.kind == "capsule":
+        r, L = shape.dims
+        return c - 0.5 * L * np.abs(Rz[:, 2]) - r
+    if shape.kind == "cylinder":
+        r, L = shape.dims
+        a = np.abs(Rz[:, 2])
+        return c - 0.5 * L * a - r * np.sqrt(np.maximum(0.0, 1.0 - a * a))
+    return c + (shape.polytope.vertices @ Rz.T).min(axis=0)
 
 
 class _ProbePlant:

@@ -203,12 +203,17 @@ class ArmGeometry:
         is not smooth). T: joint_transforms(q) if already computed."""
         T = self.joint_transforms(q) if T is None else T
         centers = np.atleast_2d(centers)
-        out = np.empty((centers.shape[0], len(self.shapes)))
-        for j, (moved_by, shape, X0) in enumerate(self.shapes):
-            X = T[:, moved_by] @ X0
-            p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
-            out[:, j] = shape.local_signed_distance(p)
-        return out - radius
+        return np.stack(
+            [self.shape_clearance(j, T, centers, radius) for j in range(len(self.shapes))], axis=1
+        )
+
+    def shape_clearance(self, j: int, T: np.ndarray, centers: np.ndarray, radius: float):
+        """shape_clearances' column j alone, (N,), from the joint transforms T (N, 8, 4, 4)
+        of the rows wanted (the oracle measures only the pairs it constrains)."""
+        moved_by, shape, X0 = self.shapes[j]
+        X = T[:, moved_by] @ X0
+        p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
+        return shape.local_signed_distance(p) - radius
 
     def clearance(self, q: np.ndarray, centers: np.ndarray, radius: float) -> np.ndarray:
         """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,); one

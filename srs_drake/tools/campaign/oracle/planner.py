@@ -43,24 +43,49 @@ class Planner:
             from srs_drake.plant.arm_geometry import LinkCapsules
 
             self._capsules = LinkCapsules(g)
+        # The columns of values(): (sphere, shape) pairs, sphere by sphere; then the floor
+        # shapes; then (box, shape) pairs.
+        moving = np.flatnonzero(self.moving)
+        self._pairs = [(j, int(k)) for j in range(len(draw.radii)) for k in moving]
+        self._floors = [k for k, (m, _, _) in enumerate(g.shapes) if m >= 2]
+        n = len(self._pairs)
+        self.floor_columns = slice(n, n + len(self._floors))
+        self.n_columns = n + len(self._floors) + len(draw.boxes) * len(moving)
 
     # --- what is constrained ---------------------------------------------------------
-    def values(self, Q: np.ndarray, C: np.ndarray, margins: np.ndarray) -> np.ndarray:
+    def values(self, Q: np.ndarray, C: np.ndarray, margins: np.ndarray, need=None) -> np.ndarray:
         """(N, spheres x moving shapes + floor shapes + boxes x moving shapes): clearance
         minus the margin at each sample (configuration Q[n], the obstacle's covering
         spheres' centres C[n] (S, 3)); floor heights minus the floor margin; each shape's
-        covering capsule's distance to each declared box minus the floor margin."""
-        from srs_drake.plant.arm_contact import shape_heights
+        covering capsule's distance to each declared box minus the floor margin. With
+        `need` (N, columns) only the entries it marks are measured (the rest are inf):
+        each entry is the same arithmetic either way."""
+        from srs_drake.plant.arm_contact import shape_height
 
         g, radii = self.d.geometry, self.d.radii
+        N = Q.shape[0]
         T = g.joint_transforms(Q)
-        C = C.reshape(Q.shape[0], len(radii), 3)
-        obstacle = [
-            g.shape_clearances(Q, C[:, j], float(radii[j]), T)[:, self.moving] - margins[:, None]
-            for j in range(len(radii))
-        ]
-        floor = shape_heights(g, Q, T) - self.s.floor_margin
-        return np.hstack([*obstacle, floor, *self._box_values(T)])
+        C = C.reshape(N, len(radii), 3)
+        out = np.full((N, self.n_columns), np.inf)
+        every = np.arange(N)
+
+        def rows(col):
+            return every if need is None else np.flatnonzero(need[:, col])
+
+        for col, (j, k) in enumerate(self._pairs):
+            r = rows(col)
+            if r.size:
+                d = g.shape_clearance(k, T[r], C[r, j], float(radii[j]))
+                out[r, col] = d - margins[r]
+        for i, k in enumerate(self._floors):
+            col = self.floor_columns.start + i
+            r = rows(col)
+            if r.size:
+                out[r, col] = shape_height(g.shapes[k], T[r]) - self.s.floor_margin
+        boxes = self.floor_columns.stop
+        if self.d.boxes and (need is None or need[:, boxes:].any()):
+            out[:, boxes:] = np.hstack(self._box_values(T))
+        return out
 
     def _box_values(self, T) -> list:
         """Per declared box, (N, moving shapes): each shape's covering capsule's distance
@@ -82,13 +107,14 @@ class Planner:
             out.append((d - caps.r - self.s.floor_margin)[:, self.moving])
         return out
 
-    def jacobian(self, Q, C, margins, h: float = 1e-6):
+    def jacobian(self, Q, C, margins, need=None, h: float = 1e-6):
         """(values (N, m), d values / dq (N, m, 7)) by central differences, all 15
-        configurations of each sample in one batch."""
+        configurations of each sample in one batch (only the entries `need` marks)."""
         N = Q.shape[0]
         steps = np.vstack([np.zeros(7), h * np.eye(7), -h * np.eye(7)])  # (15, 7)
         Qs = (Q[None, :, :] + steps[:, None, :]).reshape(-1, 7)
-        f = self.values(Qs, np.tile(C, (15, 1)), np.tile(margins, 15)).reshape(15, N, -1)
+        need = None if need is None else np.tile(need, (15, 1))
+        f = self.values(Qs, np.tile(C, (15, 1)), np.tile(margins, 15), need).reshape(15, N, -1)
         J = (f[1:8] - f[8:]) / (2 * h)  # (7, N, m)
         return f[0], np.moveaxis(J, 0, -1)
 
@@ -175,6 +201,11 @@ class Planner:
         prog.AddBoundingBoxConstraint(self.lo, self.hi, q)
         prog.AddQuadraticErrorCost(np.eye(7), q0, q)
 
+        # One configuration for every path point: its floor heights are measured once.
+        floor = self.floor_columns
+        need = np.ones((len(path), self.n_columns), bool)
+        need[1:, floor] = False
+
         def constraint(x):
             from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
@@ -182,8 +213,11 @@ class Planner:
             xv = ExtractValue(x).reshape(-1) if ad else np.asarray(x, float)
             Q = np.tile(xv, (len(path), 1))
             if not ad:
-                return self.values(Q, path, margins).reshape(-1)
-            f, J = self.jacobian(Q, path, margins)
+                f = self.values(Q, path, margins, need)
+                f[1:, floor] = f[0, floor]
+                return f.reshape(-1)
+            f, J = self.jacobian(Q, path, margins, need)
+            f[1:, floor], J[1:, floor] = f[0, floor], J[0, floor]
             return InitializeAutoDiff(f.reshape(-1), J.reshape(-1, 7) @ ExtractGradient(x)).reshape(
                 -1
             )
@@ -302,6 +336,9 @@ class _SampleConstraint:
         self.rows = rows
         self.k = np.unique(rows[:, 0])
         self.where = np.searchsorted(self.k, rows[:, 0])
+        # The (sample, column) entries these rows read: only they are measured.
+        self.need = np.zeros((len(self.k), planner.n_columns), bool)
+        self.need[self.where, rows[:, 1]] = True
 
     def __call__(self, x):
         from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -312,9 +349,9 @@ class _SampleConstraint:
         Bk = self.B[self.k]
         Q = Bk @ P
         if not ad:
-            f = self.p.values(Q, self.C[self.k], self.m[self.k])
+            f = self.p.values(Q, self.C[self.k], self.m[self.k], self.need)
             return f[self.where, self.rows[:, 1]]
-        f, J = self.p.jacobian(Q, self.C[self.k], self.m[self.k])
+        f, J = self.p.jacobian(Q, self.C[self.k], self.m[self.k], self.need)
         fr = f[self.where, self.rows[:, 1]]
         Jq = J[self.where, self.rows[:, 1]]  # (R, 7)
         Jx = (Bk[self.where][:, :, None] * Jq[:, None, :]).reshape(len(fr), -1)

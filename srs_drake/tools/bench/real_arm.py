@@ -52,4 +52,7 @@ def bench_real_arm(quick: bool = False) -> dict[str, float]:
         "real_arm_command_rate": t["command_rate"],
         "real_arm_fifo": float(t.get("scheduling") == "fifo"),
         "real_arm_min_clearance_m": r["min_clearance_m"],
+        # The host's share of the CPU meanwhile: above a few per cent, the lateness above
+        # is the hypervisor's, not the loop's.
+        "real_arm_host_steal_share": t.get("host_steal_share") or 0.0,
     }

@@ -116,3 +116,32 @@ def test_compiled_hull_distance_equals_its_definition():
         assert np.all(short[~exact] >= cap[~exact] - 1e-12)
         capped += int((~exact).sum())
     assert outside > 2000 and capped > 500
+
+
+def test_hull_distance_gradient_is_the_closest_features_direction():
+    """Random convex polytopes and 6,000 points in and around them: the gradient that
+    comes with the compiled distance is a unit vector, and moving a point along it by a
+    small step changes the distance by that step, to first order: it equals central
+    differences to 1e-6 wherever the one-sided slopes agree (at a kink, where two facets
+    or features are equally near, no gradient exists)."""
+    import trimesh
+
+    rng = np.random.default_rng(82)
+    h, checked = 1e-6, 0
+    for _ in range(20):
+        mesh = trimesh.creation.icosphere(subdivisions=int(rng.integers(1, 4)))
+        A = rng.normal(size=(3, 3)) * 0.1
+        mesh.vertices = mesh.vertices @ A.T + rng.normal(size=3) * 0.05
+        hull = ConvexPolytope(mesh.vertices, mesh.faces)
+        points = rng.normal(size=(300, 3)) * np.abs(mesh.vertices).max()
+        d, g = hull.signed_distance_gradient(points)
+        np.testing.assert_array_equal(d, hull.signed_distance(points))
+        np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-12)
+        for e in np.eye(3):
+            ahead = (hull.signed_distance(points + h * e) - d) / h
+            behind = (d - hull.signed_distance(points - h * e)) / h
+            smooth = np.abs(ahead - behind) < 1e-3  # a kink's one-sided slopes differ by O(1)
+            central = 0.5 * (ahead + behind)
+            np.testing.assert_allclose((g @ e)[smooth], central[smooth], rtol=0.0, atol=1e-6)
+            checked += int(smooth.sum())
+    assert checked > 17000

@@ -266,13 +266,23 @@ def test_a_persons_reach_beside_a_table_is_certified_avoidable():
     assert row["max_acceleration_ratio"] <= 1.02 and row["max_joint_speed_ratio"] <= 1.02
 
 
-def test_the_planners_clearances_measured_only_where_needed_are_the_same_numbers():
+@pytest.mark.parametrize("arm", ["shipped", "iiwa"])
+def test_the_planners_clearances_measured_only_where_needed_are_the_same_numbers(arm):
     """values() with a mask measures only the entries it marks, each exactly as the full
     evaluation does (the columns: every sphere against every moving shape from
-    shape_clearances, then the floor heights); the central-difference Jacobian too."""
+    shape_clearances, then the floor heights); jacobian() gives the same values and
+    gradients that central differences confirm on 200 random configurations."""
     from srs_drake.plant.arm_contact import shape_heights
 
-    d = hand_made_draw(0.3, 0.1, 0.2).observe()
+    if arm == "shipped":  # spheres, cylinders and capsules
+        d = hand_made_draw(0.3, 0.1, 0.2).observe()
+    else:  # the iiwa 14's meshes: convex hulls
+        from srs_drake.tools.campaign.oracle.draw import observation_diagram
+
+        d = Draw.of_campaign(load_campaign(resolve_campaign_path("heldout-iiwa")), 1)
+        built = observation_diagram(d.scenario)
+        d.arm, d.geometry = built.arm, built.geometry
+        assert d.geometry.has_hulls
     p = Planner(d, QUICK)
     g = d.geometry
     rng = np.random.default_rng(33)
@@ -293,7 +303,19 @@ def test_the_planners_clearances_measured_only_where_needed_are_the_same_numbers
     need = rng.uniform(size=full.shape) < 0.2
     part = p.values(Q, C, margins, need)
     assert np.array_equal(part[need], full[need]) and np.all(np.isinf(part[~need]))
-    f, J = p.jacobian(Q[:20], C[:20], margins[:20])
-    fp, Jp = p.jacobian(Q[:20], C[:20], margins[:20], need[:20])
-    assert np.array_equal(fp[need[:20]], f[need[:20]])
-    assert np.array_equal(Jp[need[:20]], J[need[:20]])
+    f, J = p.jacobian(Q, C, margins)
+    assert np.array_equal(f, full)
+    fp, Jp = p.jacobian(Q, C, margins, need)
+    assert np.array_equal(fp[need], f[need]) and np.array_equal(Jp[need], J[need])
+    # The exact gradients (the closest and the lowest points' motion under each joint)
+    # against central differences, wherever the one-sided slopes agree (no kink).
+    h = 1e-6
+    for i in range(7):
+        step = np.zeros(7)
+        step[i] = h
+        ahead = (p.values(Q + step, C, margins) - full) / h
+        behind = (full - p.values(Q - step, C, margins)) / h
+        smooth = np.abs(ahead - behind) < 1e-3
+        assert smooth.mean() > 0.99
+        central = 0.5 * (ahead + behind)
+        np.testing.assert_allclose(J[..., i][smooth], central[smooth], rtol=0.0, atol=1e-6)

@@ -187,6 +187,20 @@ class ConvexPolytope:
         lower, upper = _polytope_bounds(points, self.normals, self.offsets, self.vertices)
         return lower, np.where(lower <= 0.0, lower, np.maximum(upper, lower))
 
+    def signed_distance_gradient(self, points: np.ndarray):
+        """(signed distance (N,), its gradient in the point (N, 3), a unit vector)."""
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
+        return _polytope_distance_normal(
+            points,
+            np.full(points.shape[0], np.inf),
+            self.normals,
+            self.offsets,
+            self.starts,
+            self.edges,
+            self.lengths2,
+            self.inward,
+        )
+
     def signed_distance(self, points: np.ndarray, upper=None) -> np.ndarray:
         """Signed distance of points (N, 3) in the polytope's frame. With `upper` (N,), a
         point whose lower bound is already >= upper gets that bound instead: a minimum
@@ -287,18 +301,34 @@ def _polytope_bounds(points, normals, offsets, vertices):
 
 @njit(cache=True)
 def _polytope_distance(points, upper, normals, offsets, starts, edges, lengths2, inward):
+    return _polytope_distance_normal(
+        points, upper, normals, offsets, starts, edges, lengths2, inward
+    )[0]
+
+
+@njit(cache=True)
+def _polytope_distance_normal(points, upper, normals, offsets, starts, edges, lengths2, inward):
+    """Signed distances (N,) and their gradients in the point (N, 3): the facet's normal
+    inside and where the closest point is inside a facet, else the unit vector from the
+    closest edge point to the point (the lower bound's facet normal where `upper` cut
+    the search short)."""
     n, m = points.shape[0], normals.shape[0]
     out = np.empty(n)
+    grad = np.empty((n, 3))
     plane = np.empty(m)
     for i in range(n):
         x, y, z = points[i, 0], points[i, 1], points[i, 2]
         d = _planes(x, y, z, normals, offsets, plane)
         if d <= 0.0 or not d < upper[i]:  # inside (exact), or no nearer than `upper`
             out[i] = d
+            j = np.argmax(plane)
+            grad[i, 0], grad[i, 1], grad[i, 2] = normals[j, 0], normals[j, 1], normals[j, 2]
             continue
         # Outside: the triangles whose plane has the point on its outer side.
         face = np.inf
+        face_j = -1
         edge2 = np.inf
+        gx, gy, gz = 0.0, 0.0, 0.0
         for j in range(m):
             if plane[j] <= 0.0:
                 continue
@@ -316,10 +346,19 @@ def _polytope_distance(points, upper, normals, offsets, starts, edges, lengths2,
                 r2 = rx * rx + ry * ry + rz * rz
                 if r2 < edge2:
                     edge2 = r2
+                    gx, gy, gz = rx, ry, rz
             if inside and plane[j] < face:
                 face = plane[j]
-        out[i] = min(face, np.sqrt(edge2))
-    return out
+                face_j = j
+        edge = np.sqrt(edge2)
+        if face_j >= 0 and face <= edge:
+            out[i] = face
+            grad[i, 0], grad[i, 1] = normals[face_j, 0], normals[face_j, 1]
+            grad[i, 2] = normals[face_j, 2]
+        else:
+            out[i] = edge
+            grad[i, 0], grad[i, 1], grad[i, 2] = gx / edge, gy / edge, gz / edge
+    return out, grad
 
 
 def cross3(a, b) -> np.ndarray:

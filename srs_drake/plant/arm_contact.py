@@ -43,19 +43,44 @@ def shape_heights(geometry, q, T=None) -> np.ndarray:
 def shape_height(entry, T: np.ndarray) -> np.ndarray:
     """One shape's lowest point above z = 0, (N,): entry (moved_by, shape, X0) of
     geometry.shapes, T the joint transforms (N, 8, 4, 4) of the rows wanted."""
+    return shape_lowest(entry, T)[0]
+
+
+def shape_lowest(entry, T: np.ndarray):
+    """(shape_height (N,), the lowest point in the world (N, 3))."""
     moved_by, shape, X0 = entry
     X = T[:, moved_by] @ X0
     c, Rz = X[:, 2, 3], X[:, 2, :3]  # the centre's height, the frame's axes' z parts
+    o, u = X[:, :3, 3], X[:, :3, 2]  # the centre, the frame's z axis (a primitive's axis)
+    down = np.array([0.0, 0.0, -1.0])
     if shape.kind == "sphere":
-        return c - shape.dims[0]
-    if shape.kind == "capsule":
-        r, L = shape.dims
-        return c - 0.5 * L * np.abs(Rz[:, 2]) - r
-    if shape.kind == "cylinder":
+        r = shape.dims[0]
+        return c - r, o + r * down
+    if shape.kind in ("capsule", "cylinder"):
         r, L = shape.dims
         a = np.abs(Rz[:, 2])
-        return c - 0.5 * L * a - r * np.sqrt(np.maximum(0.0, 1.0 - a * a))
-    return c + (shape.polytope.vertices @ Rz.T).min(axis=0)
+        end = o - (np.where(Rz[:, 2] < 0.0, -0.5, 0.5) * L)[:, None] * u  # the lower end
+        if shape.kind == "capsule":
+            return c - 0.5 * L * a - r, end + r * down
+        rim = np.sqrt(np.maximum(0.0, 1.0 - a * a))
+        w = down - (u @ down)[:, None] * u  # down across the axis: to the lowest rim point
+        w /= np.where(rim > 1e-12, rim, 1.0)[:, None]
+        return c - 0.5 * L * a - r * rim, end + r * w
+    heights = shape.polytope.vertices @ Rz.T  # (vertices, N)
+    k = heights.argmin(axis=0)
+    low = np.einsum("nij,nj->ni", X[:, :3, :3], shape.polytope.vertices[k]) + o
+    return c + heights[k, np.arange(len(k))], low
+
+
+def shape_height_jacobian(entry, T: np.ndarray, screws):
+    """shape_height (N,) and its gradient in q (N, 7): turning joint i (axis a_i through
+    p_i) moves the lowest point x at a_i x (x - p_i), whose z part is the height's rate
+    (the envelope theorem); screws: geometry.joint_screws(T)."""
+    z, x = shape_lowest(entry, T)
+    m = entry[0]
+    J = np.zeros((len(z), 7))
+    J[:, :m] = np.cross(screws[0][:, :m], x[:, None] - screws[1][:, :m])[..., 2]
+    return z, J
 
 
 class _ProbePlant:

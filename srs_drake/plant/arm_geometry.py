@@ -48,6 +48,18 @@ class ArmShape(NamedTuple):
             return segment_distances(np.array([0, 0, -L / 2]), np.array([0, 0, L / 2]), p) - r
         return self.polytope.signed_distance(p, upper)
 
+    def local_signed_distance_gradient(self, p: np.ndarray, h: float = 1e-7):
+        """(signed distance (N,), its gradient in the point (N, 3)): a hull's exact (the
+        closest feature's direction), a primitive's by central differences of its closed
+        form."""
+        if self.kind == "polytope":
+            return self.polytope.signed_distance_gradient(p)
+        steps = [
+            (self.local_signed_distance(p + e) - self.local_signed_distance(p - e)) / (2 * h)
+            for e in h * np.eye(3)
+        ]
+        return self.local_signed_distance(p), np.stack(steps, axis=1)
+
 
 def arm_shape(inspector, geometry_id) -> ArmShape:
     """The ArmShape of a SceneGraph geometry; ModelError for a shape it cannot measure."""
@@ -214,6 +226,30 @@ class ArmGeometry:
         X = T[:, moved_by] @ X0
         p = np.einsum("nji,nj->ni", X[:, :3, :3], centers - X[:, :3, 3])
         return shape.local_signed_distance(p) - radius
+
+    def joint_screws(self, T: np.ndarray):
+        """Each joint's axis and a point on it in the world at the configurations of the
+        joint transforms T (N, 8, 4, 4): (a, p), (N, 7, 3) each."""
+        R, o = T[:, :7, :3, :3], T[:, :7, :3, 3]
+        a = np.einsum("nkij,kj->nki", R, self.axes)
+        return a, np.einsum("nkij,kj->nki", R, self.points) + o
+
+    def shape_clearance_jacobian(self, j: int, T, centers, radius: float, screws):
+        """shape_clearance (N,) and its gradient in q (N, 7). By the envelope theorem, the
+        clearance changes as the shape's surface moves along its outward normal n at the
+        closest point: turning joint i (axis a_i through p_i) moves the shape so that the
+        clearance to the fixed centre c changes at -n . (a_i x (c - p_i)); the joints
+        beyond those that move the shape contribute 0. screws: joint_screws(T)."""
+        moved_by, shape, X0 = self.shapes[j]
+        X = T[:, moved_by] @ X0
+        R = X[:, :3, :3]
+        p = np.einsum("nji,nj->ni", R, centers - X[:, :3, 3])
+        d, g = shape.local_signed_distance_gradient(p)
+        n = np.einsum("nij,nj->ni", R, g)
+        a, q = screws[0][:, :moved_by], screws[1][:, :moved_by]
+        J = np.zeros((len(d), 7))
+        J[:, :moved_by] = -np.einsum("ni,nki->nk", n, np.cross(a, centers[:, None] - q))
+        return d - radius, J
 
     def clearance(self, q: np.ndarray, centers: np.ndarray, radius: float) -> np.ndarray:
         """Signed clearance of a sphere obstacle (centres (N, 3)) at each sample (N,); one

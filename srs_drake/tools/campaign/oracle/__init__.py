@@ -21,9 +21,10 @@ derivative's control points (so they hold everywhere), acceleration bounds, posi
 limits, and one clearance constraint per sample time (every `sample_period`) and
 collision shape (a minimum over shapes is not smooth), with a margin for the motion
 between samples; the held end configuration is constrained against every obstacle
-position after the spline ends. Gradients of the clearances are central differences in q
-of the exact per-shape distances, chained through the B-spline's basis; only the
-(sample, shape) pairs near the current solution are constrained, and a solution that
+position after the spline ends. The clearances' and floor heights' gradients in q are
+exact (the closest or lowest point's motion under each joint; the declared boxes' by
+central differences), chained through the B-spline's basis. Only the (sample, shape)
+pairs near the current solution are constrained (and measured), and a solution that
 violates a pair left out is solved again with it (an active set). SNOPT solves it from
 several first guesses, each a smooth move within the budget to a configuration: the
 nearest one that stays `goal_clearance` from the obstacle's remaining path ("clear"),

@@ -60,13 +60,25 @@ class Planner:
         covering capsule's distance to each declared box minus the floor margin. With
         `need` (N, columns) only the entries it marks are measured (the rest are inf):
         each entry is the same arithmetic either way."""
-        from srs_drake.plant.arm_contact import shape_height
+        return self._evaluate(Q, C, margins, need, False)[0]
+
+    def jacobian(self, Q, C, margins, need=None, h: float = 1e-6):
+        """(values (N, m), d values / dq (N, m, 7)), only the entries `need` marks. The
+        obstacle's and the floor's rows exactly (ArmGeometry.shape_clearance_jacobian,
+        arm_contact.shape_height_jacobian: the closest or lowest point's motion under
+        each joint), the boxes' by central differences (step h)."""
+        return self._evaluate(Q, C, margins, need, True, h)
+
+    def _evaluate(self, Q, C, margins, need, gradient: bool, h: float = 1e-6):
+        from srs_drake.plant.arm_contact import shape_height, shape_height_jacobian
 
         g, radii = self.d.geometry, self.d.radii
         N = Q.shape[0]
         T = g.joint_transforms(Q)
+        screws = g.joint_screws(T) if gradient else None
         C = C.reshape(N, len(radii), 3)
-        out = np.full((N, self.n_columns), np.inf)
+        f = np.full((N, self.n_columns), np.inf)
+        J = np.zeros((N, self.n_columns, 7)) if gradient else None
         every = np.arange(N)
 
         def rows(col):
@@ -74,18 +86,35 @@ class Planner:
 
         for col, (j, k) in enumerate(self._pairs):
             r = rows(col)
-            if r.size:
+            if not r.size:
+                continue
+            if gradient:
+                sub = (screws[0][r], screws[1][r])
+                d, J[r, col] = g.shape_clearance_jacobian(k, T[r], C[r, j], float(radii[j]), sub)
+            else:
                 d = g.shape_clearance(k, T[r], C[r, j], float(radii[j]))
-                out[r, col] = d - margins[r]
+            f[r, col] = d - margins[r]
         for i, k in enumerate(self._floors):
             col = self.floor_columns.start + i
             r = rows(col)
-            if r.size:
-                out[r, col] = shape_height(g.shapes[k], T[r]) - self.s.floor_margin
+            if not r.size:
+                continue
+            if gradient:
+                z, J[r, col] = shape_height_jacobian(
+                    g.shapes[k], T[r], (screws[0][r], screws[1][r])
+                )
+            else:
+                z = shape_height(g.shapes[k], T[r])
+            f[r, col] = z - self.s.floor_margin
         boxes = self.floor_columns.stop
         if self.d.boxes and (need is None or need[:, boxes:].any()):
-            out[:, boxes:] = np.hstack(self._box_values(T))
-        return out
+            f[:, boxes:] = np.hstack(self._box_values(T))
+            if gradient:
+                steps = np.vstack([h * np.eye(7), -h * np.eye(7)])  # (14, 7)
+                Qs = (Q[None, :, :] + steps[:, None, :]).reshape(-1, 7)
+                fb = np.hstack(self._box_values(g.joint_transforms(Qs))).reshape(14, N, -1)
+                J[:, boxes:] = np.moveaxis((fb[:7] - fb[7:]) / (2 * h), 0, -1)
+        return f, J
 
     def _box_values(self, T) -> list:
         """Per declared box, (N, moving shapes): each shape's covering capsule's distance
@@ -106,17 +135,6 @@ class Planner:
             d = segments_box(a.reshape(-1, 3), b.reshape(-1, 3), R, c, h).reshape(a.shape[:2])
             out.append((d - caps.r - self.s.floor_margin)[:, self.moving])
         return out
-
-    def jacobian(self, Q, C, margins, need=None, h: float = 1e-6):
-        """(values (N, m), d values / dq (N, m, 7)) by central differences, all 15
-        configurations of each sample in one batch (only the entries `need` marks)."""
-        N = Q.shape[0]
-        steps = np.vstack([np.zeros(7), h * np.eye(7), -h * np.eye(7)])  # (15, 7)
-        Qs = (Q[None, :, :] + steps[:, None, :]).reshape(-1, 7)
-        need = None if need is None else np.tile(need, (15, 1))
-        f = self.values(Qs, np.tile(C, (15, 1)), np.tile(margins, 15), need).reshape(15, N, -1)
-        J = (f[1:8] - f[8:]) / (2 * h)  # (7, N, m)
-        return f[0], np.moveaxis(J, 0, -1)
 
     def samples(self, t0: float):
         """Sample times, their centres and margins over the spline, the held end's

@@ -202,11 +202,11 @@ def _stolen(steal: float, attempts: int):
 
 
 def quiet(make, attempts: int = 3):
-    """make() again until a run in which the host took at most STEAL_LIMIT of the CPU;
-    the test is skipped if it took more in all `attempts` runs."""
-    for _ in range(attempts):
+    """make(attempt) again until a run in which the host took at most STEAL_LIMIT of the
+    CPU; the test is skipped if it took more in all `attempts` runs."""
+    for attempt in range(attempts):
         steal = HostSteal()
-        result = make()
+        result = make(attempt)
         share = steal.share() or 0.0
         if share <= STEAL_LIMIT:
             return result
@@ -300,7 +300,7 @@ def test_elbow_through_two_processes_matches_run(tmp_path):
 
 
 def test_robot_killed_mid_run_stops_control_with_code_3(tmp_path):
-    pair = quiet(lambda: Pair(tmp_path / "run", "elbow", kill_robot_after=2.0))
+    pair = quiet(lambda k: Pair(tmp_path / f"attempt{k}", "elbow", kill_robot_after=2.0))
     assert pair.control_code == 3, pair.explain()
     assert "Traceback" not in pair.control_err
     mine = [line for line in pair.control_err.splitlines() if line.startswith("control:")]

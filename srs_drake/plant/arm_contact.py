@@ -43,11 +43,12 @@ def shape_heights(geometry, q, T=None) -> np.ndarray:
 def shape_height(entry, T: np.ndarray) -> np.ndarray:
     """One shape's lowest point above z = 0, (N,): entry (moved_by, shape, X0) of
     geometry.shapes, T the joint transforms (N, 8, 4, 4) of the rows wanted."""
-    return shape_lowest(entry, T)[0]
+    return shape_lowest(entry, T, point=False)[0]
 
 
-def shape_lowest(entry, T: np.ndarray):
-    """(shape_height (N,), the lowest point in the world (N, 3))."""
+def shape_lowest(entry, T: np.ndarray, point: bool = True):
+    """(shape_height (N,), the lowest point in the world (N, 3), or None without
+    `point`)."""
     moved_by, shape, X0 = entry
     X = T[:, moved_by] @ X0
     c, Rz = X[:, 2, 3], X[:, 2, :3]  # the centre's height, the frame's axes' z parts
@@ -55,18 +56,24 @@ def shape_lowest(entry, T: np.ndarray):
     down = np.array([0.0, 0.0, -1.0])
     if shape.kind == "sphere":
         r = shape.dims[0]
-        return c - r, o + r * down
+        return c - r, (o + r * down if point else None)
     if shape.kind in ("capsule", "cylinder"):
         r, L = shape.dims
         a = np.abs(Rz[:, 2])
-        end = o - (np.where(Rz[:, 2] < 0.0, -0.5, 0.5) * L)[:, None] * u  # the lower end
+        end = None
+        if point:
+            end = o - (np.where(Rz[:, 2] < 0.0, -0.5, 0.5) * L)[:, None] * u  # the lower end
         if shape.kind == "capsule":
-            return c - 0.5 * L * a - r, end + r * down
+            return c - 0.5 * L * a - r, (end + r * down if point else None)
         rim = np.sqrt(np.maximum(0.0, 1.0 - a * a))
+        if not point:
+            return c - 0.5 * L * a - r * rim, None
         w = down - (u @ down)[:, None] * u  # down across the axis: to the lowest rim point
         w /= np.where(rim > 1e-12, rim, 1.0)[:, None]
         return c - 0.5 * L * a - r * rim, end + r * w
     heights = shape.polytope.vertices @ Rz.T  # (vertices, N)
+    if not point:
+        return c + heights.min(axis=0), None
     k = heights.argmin(axis=0)
     low = np.einsum("nij,nj->ni", X[:, :3, :3], shape.polytope.vertices[k]) + o
     return c + heights[k, np.arange(len(k))], low

@@ -189,26 +189,19 @@ class ConvexPolytope:
 
     def signed_distance_gradient(self, points: np.ndarray):
         """(signed distance (N,), its gradient in the point (N, 3), a unit vector)."""
-        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
-        return _polytope_distance_normal(
-            points,
-            np.full(points.shape[0], np.inf),
-            self.normals,
-            self.offsets,
-            self.starts,
-            self.edges,
-            self.lengths2,
-            self.inward,
-        )
+        return self._distances(points, None)
 
     def signed_distance(self, points: np.ndarray, upper=None) -> np.ndarray:
         """Signed distance of points (N, 3) in the polytope's frame. With `upper` (N,), a
         point whose lower bound is already >= upper gets that bound instead: a minimum
         over shapes is then still exact, for less work."""
+        return self._distances(points, upper)[0]
+
+    def _distances(self, points, upper):
         points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
         n = points.shape[0]
         upper = np.full(n, np.inf) if upper is None else np.asarray(upper, float)
-        return _polytope_distance(
+        return _polytope_distance_normal(
             points,
             np.ascontiguousarray(np.broadcast_to(upper, (n,))),
             self.normals,
@@ -297,13 +290,6 @@ def _polytope_bounds(points, normals, offsets, vertices):
         lower[i] = best
         upper[i] = np.sqrt(near)
     return lower, upper
-
-
-@njit(cache=True)
-def _polytope_distance(points, upper, normals, offsets, starts, edges, lengths2, inward):
-    return _polytope_distance_normal(
-        points, upper, normals, offsets, starts, edges, lengths2, inward
-    )[0]
 
 
 @njit(cache=True)

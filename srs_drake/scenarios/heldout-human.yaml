@@ -4,7 +4,9 @@
 # (0.5-1.5 m/s), holds and pulls back; a table on the arm's other side in half the draws.
 # One camera (the paper's Kinect). The seed, 35035, was chosen before any of its draws was
 # run and is used by no design, tuning or other campaign. Every method of the final
-# judgement with its frozen parameters (path-barrier: freeze 1 as frozen).
+# judgement with its frozen parameters: path-barrier as freeze 3 froze it; NEO
+# (qp-vel) and rvg-plus with the known world (the floor and the table) and their final-3
+# settings. The methods' settings were brought to freeze 3 before any draw was run.
 description: "A person's reach, one camera: path-barrier, NEO, rvg-plus, rvg, none"
 runs: 216
 seed: 35035
@@ -32,22 +34,25 @@ scenario:
     height: 240
     noise: true
 method_settings:
-  rvg-plus:  # objective 2.2300
-    - "reaction.attraction=0.3372216480780631"
-    - "reaction.k_psi=2.8296416399885618"
-    - "reaction.k_theta=2.402568717128095"
-    - "reaction.rho=0.21227859196980053"
-    - "rvg_plus.contact_horizon=0.32809573268363523"
-  qp-vel:  # objective 0.2479
-    - "qp.damper_gain=0.824230100118927"
-    - "qp.influence_distance=0.5230975222462603"
-    - "qp.null_gain=1.5996710023115677"
-    - "qp.safety_distance=0.08514566027579193"
-    - "qp.task_gain=1.439536430356549"
-  path-barrier:  # objective 0.2835
+  path-barrier:  # freeze 3 (diagrams/freeze-3/frozen.yaml)
     - "barrier.approach_gain=9.348386697927907"
     - "barrier.horizon=0.11407423275046391"
     - "barrier.influence_distance=0.380836827130399"
     - "barrier.safety_distance=0.06467305680931962"
     - "barrier.task_gain=5.058551264312509"
-    - "barrier.free_return=false"  # freeze 1 as frozen
+    - "barrier.braking_share=0.1"
+    - "barrier.hidden_depth=0.05"
+  rvg-plus:  # objective 2.2300
+    - "reaction.attraction=0.3372216480780631"
+    - "reaction.k_psi=2.8296416399885618"
+    - "reaction.k_theta=2.402568717128095"
+    - "reaction.rho=0.2122785919698005"
+    - "rvg_plus.contact_horizon=0.32809573268363523"
+    - "rvg_plus.known_world=true"
+  qp-vel:  # objective 0.2478
+    - "qp.damper_gain=0.824230100118927"
+    - "qp.influence_distance=0.5230975222462603"
+    - "qp.null_gain=1.5996710023115677"
+    - "qp.safety_distance=0.08514566027579193"
+    - "qp.task_gain=1.439536430356549"
+    - "qp.known_world=true"

@@ -327,3 +327,33 @@ def test_a_link_behind_a_seen_point_counts_as_closer_by_the_hidden_depth(arm):
         assert _least_obstacle_distance(arm, 0.0, [behind_cam], q, point) == plain
         checked += 1
     assert checked == 200
+
+
+def test_across_the_shoulder_singularity_the_plan_keeps_a_candidate_with_nearest_branch(arm):
+    """Joint 2 measured just below 0 while the task's configuration has it just above:
+    the measured branch's shoulder sign is the other one, on which the task pose needs
+    joints 1 and 3 turned by about pi. Without nearest_branch the plan then finds no
+    candidate on 200 random such states often and holds the measured configuration;
+    with it, never: its planned configuration holds the task's tip pose and stays near
+    the measured one."""
+    from srs_drake.core.barrier_plans import ArmAnglePlan
+
+    rng = np.random.default_rng(35)
+    obstacle, found, still = np.array([[0.35, 0.35, 0.7]]), np.array([True]), np.zeros((1, 3))
+    gave_up = {True: 0, False: 0}
+    for _ in range(200):
+        q_task = np.array(
+            [rng.uniform(-0.5, 0.5), 0.02, rng.uniform(-0.5, 0.5), -1.7, 0.0, 0.8, 0.0]
+        )
+        R, p = arm.tip_pose_matrix(q_task)
+        task = pack_pose(p, R, arm.arm_angle(q_task))
+        q = q_task.copy()
+        q[1] = -0.02
+        for nearest in (True, False):
+            plan = ArmAnglePlan(arm, RADII, BarrierParams(nearest_branch=nearest))
+            _, q_ref = plan.plan(q, task, obstacle, found, still, arm.arm_angle(q_task))
+            gave_up[nearest] += bool(np.array_equal(q_ref, q))
+            if nearest:
+                np.testing.assert_allclose(arm.tip_pose_matrix(q_ref)[1], p, atol=1e-6)
+                assert np.all(np.abs(q_ref[:3] - q[:3]) < 1.5)  # not the pi-turned shoulder
+    assert gave_up[True] == 0 and gave_up[False] >= 40

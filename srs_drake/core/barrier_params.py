@@ -60,6 +60,13 @@ class BarrierParams(Parameters):
     psi_change_cost: float = 0.08  # m per rad from the last plan
     psi_hysteresis: float = 0.05  # m: a new plan must score this much better
     free_return: bool = True
+    # The arm-angle plan solves the IK on the measured configuration's branch (the signs
+    # of the shoulder, elbow and wrist). Near the shoulder's singularity (joint 2 near 0)
+    # that sign flips with noise, and on the flipped branch the task pose needs joints 1
+    # and 3 turned by about pi, often beyond their limits, so the plan finds no candidate
+    # and gives up. With nearest_branch each candidate is solved with both shoulder signs
+    # and the solution within the limits nearest the measured configuration is taken.
+    nearest_branch: bool = False
     # The plan: "arm-angle" (the arm angle alone, scored by the elbow's clearance of the
     # predicted paths) or "escape" (core.escape_plan: tip offsets and arm angles, each
     # rolled out over escape_horizon against the obstacle's predicted motion).

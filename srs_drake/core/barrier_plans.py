@@ -38,6 +38,11 @@ from srs_drake.core.srs_fk import branch_flags
 __all__ = ["ArmAnglePlan", "EscapePlan"]
 
 
+def _gap(a, b) -> float:
+    """The squared joint-space distance of two configurations (rad^2)."""
+    return float(np.sum((a - b) ** 2))
+
+
 def _wrap(x: float) -> float:
     return (x + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -57,15 +62,27 @@ class ArmAnglePlan:
         lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
         self._lo, self._hi = lo + params.joint_margin, hi - params.joint_margin
 
-    def _candidate(self, R, p, psi, branch, q, paths, found):
-        """(clearance, q) of the task pose at arm angle psi; None if out of reach, beyond
-        the joint limits or with the elbow on the floor. The clearance is the elbow's of
-        the predicted paths, and the arm's of the declared boxes."""
+    def _solve(self, R, p, psi, branch, q):
+        """The IK of the pose at arm angle psi on `branch` (hint q); None if out of reach
+        or beyond the joint limits (less joint_margin)."""
         try:
             q_c = np.asarray(self.arm.ik_on_branch(R, p, psi, branch, q))
         except (IkError, ArithmeticError):
             return None
         if not (np.all(np.isfinite(q_c)) and np.all(q_c >= self._lo) and np.all(q_c <= self._hi)):
+            return None
+        return q_c
+
+    def _candidate(self, R, p, psi, branch, q, paths, found):
+        """(clearance, q) of the task pose at arm angle psi; None if out of reach, beyond
+        the joint limits or with the elbow on the floor. The clearance is the elbow's of
+        the predicted paths, and the arm's of the declared boxes."""
+        q_c = self._solve(R, p, psi, branch, q)
+        if self.p.nearest_branch:  # the other shoulder sign too; the nearer of the two
+            other = self._solve(R, p, psi, (-branch[0], branch[1], branch[2]), q)
+            if q_c is None or (other is not None and _gap(other, q) < _gap(q_c, q)):
+                q_c = other
+        if q_c is None:
             return None
         _, _, P, _ = self.axes.at(q_c)
         clearance, height = elbow_clearance(P, self.radii, paths, found, self._floor)

@@ -100,6 +100,7 @@ _LATER_KEYS = (
     ("barrier", "free_return", False),
     ("barrier", "plan", "arm-angle"),
     ("barrier", "hidden_depth", 0.0),
+    ("barrier", "nearest_branch", False),
 )
 
 

@@ -357,3 +357,96 @@ def test_across_the_shoulder_singularity_the_plan_keeps_a_candidate_with_nearest
                 np.testing.assert_allclose(arm.tip_pose_matrix(q_ref)[1], p, atol=1e-6)
                 assert np.all(np.abs(q_ref[:3] - q[:3]) < 1.5)  # not the pi-turned shoulder
     assert gave_up[True] == 0 and gave_up[False] >= 40
+
+
+def test_the_late_tier_asks_no_more_than_its_row_and_holds_when_the_early_one_yields(arm):
+    """With late_share, each obstacle row has a twin after the world rows: the same
+    normal, a bound from the later braking parabola (a larger share, a steeper gain, a
+    smaller d_s) and so never above its row's, on random states; the rest of the problem
+    is the one the path barrier has without the tier. So with the early rows free, the
+    QP's optimum never costs more than with the rows at full weight."""
+    rng = np.random.default_rng(21)
+    base = BarrierParams(braking_share=0.1)
+    late = BarrierParams(
+        braking_share=0.1, late_share=1.0, late_gain=30.0, late_safety_distance=0.03
+    )
+    v_max, a_max = qp_budget(arm, base)
+    votg = VotgConfig()
+    v_tip = (votg.position_v_max, votg.orientation_v_max)
+    c0 = barrier_constants(arm, RADII, v_max, a_max, base, v_tip)
+    c1 = barrier_constants(arm, RADII, v_max, a_max, late, v_tip)
+    k = 2
+    qp0 = DaqpBarrierQp(k, 0.01, 0.05, 100.0, 1e4, 1e6)
+    qp1 = DaqpBarrierQp(k, 0.01, 0.05, 100.0, 1e4, 1e6, early_slack_cost=1e-3)
+    m0 = 6 * k + WORLD_ROWS
+    axes = ArmAxes(arm)
+    compared, solved = 0, 0
+    for _ in range(400):
+        q = rng.uniform(arm.q_lower * 0.8, arm.q_upper * 0.8)
+        v = rng.normal(scale=0.3, size=7)
+        _, _, P, R = axes.at(q)
+        task = pack_pose(P[3], R, 0.0)
+        seg = rng.integers(3)
+        point = P[seg] + rng.uniform(0.2, 0.8) * (P[seg + 1] - P[seg])
+        pts = point + rng.normal(scale=0.2, size=(k, 3))
+        found = np.array([True, rng.random() < 0.5])
+        v_o = rng.normal(scale=0.5, size=(k, 3))
+        out = []
+        for c, qp in ((c0, qp0), (c1, qp1)):
+            f, A, bu, bl = qp.problem
+            barrier_tick(q, v, task, q, pts, found, v_o, c, f, A, bu, bl)
+            out.append((f.copy(), A.copy(), bl.copy(), bu.copy()))
+        (f0, A0, bl0, bu0), (f1, A1, bl1, bu1) = out
+        n0, n1 = f0.shape[0], f1.shape[0]
+        assert n1 == n0 + 6 * k
+        # the early rows and the world rows are the problem without the tier
+        assert np.array_equal(A1[: 6 + m0, :7], A0[:, :7])
+        assert np.array_equal(bl1[n1 : n1 + 6 + m0], bl0[n0:])
+        assert np.array_equal(bl1[:7], bl0[:7]) and np.array_equal(bu1[:7], bu0[:7])
+        for row in range(6 * k):
+            early, twin = bl1[n1 + 6 + row], bl1[n1 + 6 + m0 + row]
+            if early <= -1e29:
+                assert twin <= -1e29
+                continue
+            assert np.array_equal(A1[6 + m0 + row, :7], A1[6 + row, :7])
+            assert twin <= early + 1e-9
+            compared += 1
+        costs = []
+        for qp, (f, A, bl, _) in ((qp0, out[0]), (qp1, out[1])):
+            qdd, sigma, ok = qp.solve()
+            assert ok and np.all(np.isfinite(qdd))
+            n = f.shape[0]
+            y = np.r_[qdd, bl[n : n + 6] - A[:6, :7] @ qdd, sigma]
+            costs.append(0.5 * (np.diag(qp._H) * y) @ y + f @ y)
+        # rows weaker than the rows (the twins) cost no more to hold, the early rows free
+        assert costs[1] <= costs[0] + 1e-6 * (1.0 + abs(costs[0]))
+        solved += 1
+    assert compared > 300 and solved == 400
+
+
+def test_a_longer_sighted_plan_swings_the_elbow_for_an_obstacle_still_far(arm):
+    """An obstacle 0.6-0.9 m from the elbow coming at it at 1 m/s: with the rows' short
+    horizon (0.1 s) the arm-angle plan sees nothing near and keeps the task's arm angle;
+    with plan_horizon 0.8 s the predicted path reaches the elbow and the plan swings it,
+    on random directions of approach, holding the task pose either way."""
+    from srs_drake.core.barrier_plans import ArmAnglePlan
+
+    q_task = np.array([0.0, 0.6, 0.0, -1.6, 0.0, 0.9, 0.0])
+    R, p = arm.tip_pose_matrix(q_task)
+    psi_task = arm.arm_angle(q_task)
+    task = pack_pose(p, R, psi_task)
+    _, _, P, _ = ArmAxes(arm).at(q_task)
+    rng = np.random.default_rng(55)
+    swung = {0.0: 0, 0.8: 0}
+    for _ in range(30):
+        u = rng.normal(size=3)
+        u[2] = abs(u[2])  # from above the arm's plane, away from the floor
+        u /= np.linalg.norm(u)
+        start = P[1] + rng.uniform(0.6, 0.9) * u
+        for ahead in swung:
+            plan = ArmAnglePlan(arm, RADII, BarrierParams(horizon=0.1, plan_horizon=ahead))
+            psi, q_ref = plan.plan(q_task, task, start[None], np.array([True]), -u[None], psi_task)
+            swung[ahead] += abs(math.remainder(psi - psi_task, 2 * math.pi)) > 0.1
+            R_ref, p_ref = arm.tip_pose_matrix(q_ref)
+            assert np.allclose(p_ref, p, atol=1e-6) and np.allclose(R_ref, R, atol=1e-6)
+    assert swung[0.0] == 0 and swung[0.8] >= 20

@@ -67,6 +67,17 @@ class BarrierParams(Parameters):
     # and gives up. With nearest_branch each candidate is solved with both shoulder signs
     # and the solution within the limits nearest the measured configuration is taken.
     nearest_branch: bool = False
+    # s: how far ahead the arm-angle plan predicts the paths it scores (0: horizon, the
+    # rows'): a plan that looks further swings the elbow before the rows need the tip.
+    plan_horizon: float = 0.0
+    # The late tier (late_share > 0): each obstacle row gets a twin with the braking
+    # parabola of late_share (the last moment braking at that share of the box holds),
+    # weighted at slack_cost, while the row itself (braking_share: giving way early)
+    # weighs early_slack_cost and so trades against the tip's task.
+    late_share: float = 0.0
+    early_slack_cost: float = 300.0
+    late_gain: float = 0.0  # 1/s: the late tier's gamma (0: approach_gain)
+    late_safety_distance: float = 0.0  # m: the late tier's d_s (0: safety_distance)
     # The plan: "arm-angle" (the arm angle alone, scored by the elbow's clearance of the
     # predicted paths) or "escape" (core.escape_plan: tip offsets and arm angles, each
     # rolled out over escape_horizon against the obstacle's predicted motion).
@@ -117,6 +128,7 @@ class BarrierParams(Parameters):
             "escape_speed_scale",
             "escape_weight",
             "escape_tip_speed",
+            "early_slack_cost",
         )
         for name in positive:
             value = getattr(self, name)
@@ -141,11 +153,15 @@ class BarrierParams(Parameters):
             "escape_discount",
             "escape_dwell",
             "hidden_depth",
+            "plan_horizon",
+            "late_gain",
+            "late_safety_distance",
         ):
             value = getattr(self, name)
             self.require(math.isfinite(value) and value >= 0.0, name, "must be >= 0")
         self.require(math.isfinite(self.floor_height), "floor_height", "must be finite")
         self.require(0.0 < self.braking_share <= 1.0, "braking_share", "must be in (0, 1]")
+        self.require(0.0 <= self.late_share <= 1.0, "late_share", "must be in [0, 1]")
         self.require(
             self.safety_distance < self.influence_distance,
             "safety_distance",

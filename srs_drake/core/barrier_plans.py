@@ -8,7 +8,8 @@
   clear_enough) less psi_cost per radian from the task's arm angle and psi_change_cost
   per radian from the last plan; the best is the planned configuration q_ref (the last
   plan kept unless another scores psi_hysteresis better). The elbow swings, the tip keeps
-  its pose.
+  its pose. The paths it scores reach plan_horizon ahead (the rows' horizon unless set):
+  a plan that looks further than the rows swings the elbow before they take the tip.
 - EscapePlan (core.escape_plan's kernels): candidates that move the tip pose as well,
   each rolled out over a short horizon against the obstacle's predicted motion.
 
@@ -102,7 +103,8 @@ class ArmAnglePlan:
             hit = self._candidate(R_task, p_task, psi_task, branch, q, np.zeros((0, 2, 3)), found)
             return (psi_task, hit[1]) if hit else (psi_task, q)
         P = self.p
-        paths = obstacle_paths(points, found, v_o, P.obstacle_speed_max, P.latency + P.horizon)
+        ahead = P.plan_horizon if P.plan_horizon > 0.0 else P.horizon
+        paths = obstacle_paths(points, found, v_o, P.obstacle_speed_max, P.latency + ahead)
         try:
             psi_now = self.arm.arm_angle(q)
         except (IkError, ArithmeticError):  # the arm angle undefined here

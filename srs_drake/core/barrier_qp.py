@@ -51,6 +51,16 @@ point, its velocity u in the closing speed (d_dot = g v - n^T u). Where the obst
 stops at the arm (as it often does) moving away from where it is helps; where it flies
 on, moving out of its path does: the QP weighs both.
 
+The late tier (late_share > 0). The braking parabola above, with a small share of the
+box, starts a row early: it moves the link while the obstacle is far, before it is known
+whether that was needed, and at full weight it takes the tip off its task to do so. With
+the tier each obstacle row has a twin after the world rows, with the same normal and the
+bound of the last moment: the parabola of late_share (1: the whole box along n), the gain
+late_gain and the boundary late_safety_distance; below that boundary it asks to move apart
+no faster than its row does, so a twin never asks more than its row. The twin's slack
+weighs slack_cost, the row's early_slack_cost: the row now trades against the tip's task
+(an early move the task can make up for), the twin holds.
+
 The hidden depth. A depth camera sees an obstacle's near side only, so a perceived point
 lies on the obstacle's surface facing the camera and the obstacle reaches behind it, away
 from the camera. A link behind the point (on the far side of it along the ray from the
@@ -206,6 +216,9 @@ def barrier_constants(arm, radii, v_max, a_max, p, v_tip, cameras=()) -> np.ndar
                 float(p.point_rows),
                 p.floor_margin,  # kept from a declared box too
                 p.hidden_depth,
+                p.late_share,
+                p.late_gain if p.late_gain > 0.0 else p.approach_gain,
+                p.late_safety_distance if p.late_safety_distance > 0.0 else p.safety_distance,
                 float(cameras.shape[0]),
             ],
             cameras.ravel(),
@@ -328,12 +341,12 @@ def _hidden_share(point, other, seen, c):
     through `seen`. A camera sees an obstacle's near side only, so a link on the far side
     of a seen point along every camera's ray may be closer than the point says; the ramp
     keeps the row's distance continuous. 0 without hidden_depth or cameras."""
-    hidden, cams = c[89], int(c[90])
+    hidden, cams = c[89], int(c[93])
     if hidden <= 0.0 or cams == 0:
         return 0.0
     share = 1.0
     for j in range(cams):
-        ray = seen - c[91 + 3 * j : 94 + 3 * j]
+        ray = seen - c[94 + 3 * j : 97 + 3 * j]
         norm = math.sqrt(vec_dot(ray, ray))
         if norm < 1e-9:
             return 0.0
@@ -353,7 +366,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
     d_i, d_s, gamma, share, kappa, reach, speed_max = c[68:75]
     null_gain, null_damping, mu, floor_z = c[79], c[80], c[81], c[83]
     latency, escape_speed, point_rows = c[85], c[86], c[87] > 0.5
-    hidden = c[89]
+    hidden, late_share, late_gain, late_d_s = c[89], c[90], c[91], c[92]
     o, z, P, R_tip = chain_axes(q, c)
     o_p, z_p, P_p, _ = chain_axes(q + _EPS * v, c)
     o_m, z_m, P_m, _ = chain_axes(q - _EPS * v, c)
@@ -372,6 +385,7 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
     if world is not None and world[1] > 0.0:  # the declared boxes' contacts, after the fixed pairs
         box_seg, box_s, box_d, box_n = world_contacts(P, radii, c[33:36], world)
         m += box_d.shape[0] - FIXED_PAIRS
+    late = m  # the late tier's first slot (late_share > 0): one twin per obstacle row
     box_margin = c[88]
     n = f.shape[0]
     f[:7] = -mu * qdd_null
@@ -436,6 +450,17 @@ def barrier_tick(q, v, task_pose, q_ref, points, found, v_o, c, f, A, bu, bl, wo
         A[6 + row, :7] = g
         bl[n + 6 + row] = bound
         count += 1
+        if row < obs and late_share > 0.0:
+            # The late tier: the same row with the braking parabola of late_share, the
+            # last moment braking at that share still holds.
+            if d < late_d_s:  # apart no faster than the row asks: never above it
+                late_rate = gamma * (late_d_s - d)
+            else:
+                late_rate = _allowed_rate(d, late_d_s, late_gain, late_share * a_n)
+            late_bound = kappa * (late_rate - rate)
+            late_bound = min(late_bound - vec_dot(nrm, accel), a_n - vec_dot(nrm, accel))
+            A[6 + late + row, :7] = g
+            bl[n + 6 + late + row] = late_bound
     return count, d_obstacle, d_world
 
 
@@ -455,10 +480,13 @@ class DaqpBarrierQp(DaqpTaskQp):
         slack_cost,
         world_slack_cost,
         boxes: int = 0,
+        early_slack_cost: float | None = None,
     ):
         k = int(num_points)
+        late = early_slack_cost is not None
         costs = np.r_[
-            np.full(6 * k, float(slack_cost)),
+            np.full(6 * k, float(early_slack_cost if late else slack_cost)),
             np.full(WORLD_ROWS + 3 * int(boxes), float(world_slack_cost)),
+            np.full(6 * k if late else 0, float(slack_cost)),
         ]
         super().__init__(velocity_cost + null_cost, task_cost, costs, 1.0)

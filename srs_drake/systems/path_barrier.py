@@ -126,6 +126,7 @@ class PathBarrier(LeafSystem):
             params.slack_cost,
             params.world_slack_cost,
             len(boxes),
+            params.early_slack_cost if params.late_share > 0.0 else None,
         )
         self._plan = ArmAnglePlan(arm, radii, params, self._world)
         self._escape = EscapePlan(arm, self._constants, params) if params.plan == "escape" else None

@@ -101,6 +101,11 @@ _LATER_KEYS = (
     ("barrier", "plan", "arm-angle"),
     ("barrier", "hidden_depth", 0.0),
     ("barrier", "nearest_branch", False),
+    ("barrier", "late_share", 0.0),
+    ("barrier", "early_slack_cost", 300.0),
+    ("barrier", "late_gain", 0.0),
+    ("barrier", "late_safety_distance", 0.0),
+    ("barrier", "plan_horizon", 0.0),
 )
 
 

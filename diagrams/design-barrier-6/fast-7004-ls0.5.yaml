@@ -1,8 +1,8 @@
-# Design draws 6: freeze 3 with the late tier and a longer-sighted arm-angle plan (fast, seed 7004, early rows 30).
-# Every obstacle row has a twin at the physical braking limit (late_share 1, gain 30 1/s,
+# Design draws 6: freeze 3 with the late tier and a longer-sighted arm-angle plan (fast, seed 7004, late share 0.5, early rows 100).
+# Every obstacle row has a twin at the physical braking limit (here late_share 0.5, gain 30 1/s,
 # d_s 3 cm) at full weight, while the row itself trades against the tip's task; the plan
 # scores paths 0.5 s ahead with the elbow's clearance capped at 0.25 m. Design seeds only.
-description: "Design draws 6 (fast, seed 7004, early rows 30): path-barrier, freeze 3 + late tier + plan 0.5 s"
+description: "Design draws 6 (fast, seed 7004, late share 0.5, early rows 100): path-barrier, freeze 3 + late tier + plan 0.5 s"
 runs: 80
 seed: 7004
 methods: [path-barrier]
@@ -32,9 +32,9 @@ method_settings:
     - "barrier.task_gain=5.058551264312509"
     - "barrier.braking_share=0.1"
     - "barrier.hidden_depth=0.05"
-    - "barrier.late_share=1.0"
+    - "barrier.late_share=0.5"
     - "barrier.late_gain=30"
     - "barrier.late_safety_distance=0.03"
     - "barrier.plan_horizon=0.5"
     - "barrier.clear_enough=0.25"
-    - "barrier.early_slack_cost=30"
+    - "barrier.early_slack_cost=100"

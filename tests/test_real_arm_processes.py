@@ -1,15 +1,19 @@
 """`srs-drake robot-sim` and `srs-drake control` as separate processes over UDP multicast
 (each test on its own port), in real time: the elbow experiment against `run`, the
 faults, and the paper's four experiments. Marked `realtime`: they need the machine's
-cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`). A run
-during which the virtual machine's host took more than STEAL_LIMIT of its CPU (steal)
-says nothing of real time: it is run again, and the test skipped, saying so, when the host
-took that much in every attempt."""
+cores to themselves and run one at a time (`python3 -m pytest -m realtime -n 0`).
+
+A run that did not happen in real time says nothing of the experiment: one during which
+the virtual machine's host took more than STEAL_LIMIT of its CPU (steal), the camera
+skipped more than CAMERA_SKIP_LIMIT of its frames (late), or the perception process fell
+more than PERCEPTION_LAG_LIMIT behind real time. Such a run is run again, and the test
+skipped, saying why, when every attempt was one."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import threading
@@ -29,12 +33,19 @@ pytestmark = pytest.mark.realtime
 PERIOD = 0.005  # the driver's status period (the scenarios' default)
 # The host's share of the CPU (steal) above which a run is not a real-time result: with
 # 20-65 % steal (seen here) robot-sim falls 0.1-0.2 s behind real time within a second;
-# a healthy host reads 0 % under the same load. Below it, a run in which robot-sim fell
-# more than 3 status periods behind is the host's doing only if the host took something
-# (more than STALL_STEAL: seen here with 0.6-1.8 %); on a host that took nothing it is
-# the code's.
+# a healthy host reads 0 % under the same load. A run in which robot-sim fell silent for
+# more than 3 status periods (control's watchdog stop) is the host's only if the host
+# took something (more than STALL_STEAL: seen here with 0.6-1.8 %), or if the machine
+# could not keep the other processes in real time either; otherwise it is the code's.
 STEAL_LIMIT = 0.02
 STALL_STEAL = 0.003
+# The camera is a device: when it falls a frame behind it skips to the present. A run in
+# which it skipped more than this share of its frames had no 30 Hz camera (here: the
+# four processes need about two cores, the machine has two).
+CAMERA_SKIP_LIMIT = 0.1
+# The perception process more than this behind real time sends a reaction that control's
+# own link watchdog (3 camera periods) would call dead.
+PERCEPTION_LAG_LIMIT = 0.1
 _PORTS = iter(range(20420, 20500))
 
 
@@ -171,6 +182,21 @@ class Pair:
         self.commands = wire.commands
         self.name = name
 
+    def not_real_time(self) -> list[str]:
+        """Why this run did not happen in real time (empty: it did), from what the camera
+        and perception processes report as they end."""
+        why = []
+        m = re.search(r"(\d+) frames published, (\d+) withheld, (\d+) skipped", self.robot_err)
+        if m:
+            published, withheld, skipped = map(int, m.groups())
+            share = skipped / max(1, published + withheld + skipped)
+            if share > CAMERA_SKIP_LIMIT:
+                why.append(f"the camera skipped {share:.0%} of its frames")
+        m = re.search(r"perception: ended; at most (\d+) ms behind", self.control_err)
+        if m and int(m.group(1)) * 1e-3 > PERCEPTION_LAG_LIMIT:
+            why.append(f"perception fell {m.group(1)} ms behind real time")
+        return why
+
     def control_metrics(self) -> dict:
         return json.loads((self.tmp / "control" / self.name / "control.json").read_text())
 
@@ -198,57 +224,57 @@ class Pair:
         )
 
 
-def _stolen(steal: float, attempts: int):
-    pytest.skip(
-        f"the host took {steal:.0%} of this virtual machine's CPU (steal, more than "
-        f"{STEAL_LIMIT:.0%}) in each of {attempts} runs: no real-time result"
-    )
-
-
 def quiet(make, attempts: int = 3):
-    """make(attempt) again until a run in which the host took at most STEAL_LIMIT of the
-    CPU; the test is skipped if it took more in all `attempts` runs."""
+    """make(attempt) again until a run in real time (Pair.not_real_time, and the host
+    taking at most STEAL_LIMIT of the CPU); the test is skipped, saying why, when no
+    attempt was."""
+    why = []
     for attempt in range(attempts):
         steal = HostSteal()
         result = make(attempt)
         share = steal.share() or 0.0
-        if share <= STEAL_LIMIT:
+        reasons = result.not_real_time()
+        if share > STEAL_LIMIT:
+            reasons.append(f"the host took {share:.1%} of the CPU")
+        if not reasons:
             return result
-    _stolen(share, attempts)
+        why.append("; ".join(reasons))
+    _no_real_time(why)
+
+
+def _no_real_time(why: list[str]):
+    pytest.skip(f"no run of {len(why)} happened in real time on this machine: " + " | ".join(why))
 
 
 def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, noise=False) -> Pair:
-    """A Pair that ran to the end, on a host that left the CPU to it. On this class of
-    machine (a VM on 2 cores) the host now and then stalls both processes for 15-110 ms,
-    or takes a fifth or more of the CPU for minutes; robot-sim then really is silent for
-    more than 3 status periods and control's watchdog stops it, as it must (exit 3). Such
-    a run says nothing of the experiment, so it is run again (at most `attempts` times):
-    when the host took more than STEAL_LIMIT of the CPU during it, or when robot-sim
-    itself reports having fallen that far behind real time. The test is skipped if every
-    attempt was the host's (more than STEAL_LIMIT, or a stall with more than STALL_STEAL);
-    a stall on a host that took nothing is returned, for the test to fail on."""
-    disturbed = []
+    """A Pair that ran to the end in real time. On this class of machine (a VM on 2
+    cores) the host now and then stalls the processes for 15-110 ms or takes a fifth or
+    more of the CPU for minutes, and the four processes need about both cores, so that
+    any other work makes one fall behind; robot-sim may then be silent for more than 3
+    status periods, and control's watchdog stops it, as it must (exit 3). Such a run says
+    nothing of the experiment, so it is run again (at most `attempts` times); the test
+    is skipped, saying why, when no attempt ran in real time. A watchdog stop in a run
+    that was otherwise in real time, with the host taking nothing (at most STALL_STEAL),
+    is the code's: when every attempt was that or out of real time, the last such run is
+    returned, for the test to fail on."""
+    why, evidence = [], None
     for attempt in range(attempts):
         steal = HostSteal()
         pair = Pair(tmp / f"attempt{attempt}", name, robot, control, noise=noise)
         pair.steal = steal.share() or 0.0
-        stalled = pair.control_code == 3 and pair.robot_code == 0
-        if stalled:
-            lag = pair.robot_metrics()["max_lag_behind_real_time_s"]
-            stalled = lag > 3 * PERIOD
-        if pair.steal <= STEAL_LIMIT and not stalled:
+        reasons = pair.not_real_time()
+        if pair.steal > STEAL_LIMIT:
+            reasons.append(f"the host took {pair.steal:.1%} of the CPU")
+        stopped = pair.control_code == 3 and pair.robot_code == 0
+        if not reasons and not stopped:
             return pair
-        if pair.steal > STALL_STEAL:  # the host's: over STEAL_LIMIT, or a stall it caused
-            disturbed.append(pair.steal)
-        else:  # a stall on a host that took nothing: the code's
-            evidence = pair
-    if len(disturbed) == attempts:
-        pytest.skip(
-            f"the host took {', '.join(f'{s:.1%}' for s in disturbed)} of this virtual "
-            f"machine's CPU (steal) in the {attempts} runs, each of them stalled or over "
-            f"{STEAL_LIMIT:.0%}: no real-time result"
-        )
-    return evidence
+        if stopped and not reasons and pair.steal <= STALL_STEAL:
+            evidence = pair  # robot-sim silent on a machine that kept real time
+        else:
+            why.append("; ".join(reasons or [f"a stall while the host took {pair.steal:.1%}"]))
+    if evidence is not None:
+        return evidence
+    _no_real_time(why)
 
 
 def _simulated(name: str, method: str) -> dict:

@@ -90,3 +90,7 @@ class ExperimentClock(LeafSystem):
 
     def start_time(self, context) -> float:
         return float(context.get_discrete_state(self._status).value()[1])
+
+    def started(self, context) -> bool:
+        """Whether the first command has come (the experiment running)."""
+        return bool(context.get_discrete_state(self._status).value()[0])

@@ -160,12 +160,19 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
     if args.part == "camera":
         real_arm.warm_up(lambda lcm: real_arm.build_camera(s, lcm, outages))
         built = real_arm.build_camera(s, real_arm.make_lcm(s.lcm_url), outages)
-        sim = real_arm.realtime_simulator(built, _end_on_sigterm())
+        clock = built.systems["experiment_clock"]
+        lag = real_arm.RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
+        sim = real_arm.realtime_simulator(built, _end_on_sigterm(), lag)
+        real_arm.perception_priority()
         _say_ready()
         sim.ResetStatistics()  # real time from now
         t0 = time.perf_counter()
+        lag.start()
+        skipped = 0
         try:
-            sim.AdvanceTo(s.driver.wait + s.duration + 5.0)
+            skipped = real_arm.advance_as_a_device(
+                sim, s.driver.wait + s.duration + 5.0, s.first_camera().period
+            )
         finally:
             status = (
                 built.systems["depth_image_publisher"]
@@ -177,7 +184,9 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
             wall = time.perf_counter() - t0
             line = (
                 f"robot-sim camera: {int(status[0])} frames published, {int(status[1])} "
-                f"withheld; real-time rate {sim.get_context().get_time() / wall:.3f}"
+                f"withheld, {skipped} skipped (late); real-time rate "
+                f"{sim.get_context().get_time() / wall:.3f}, at most {lag.worst * 1e3:.0f} ms "
+                "behind real time"
             )
             print(real_arm.format_dropped(real_arm.dropped_messages(built), line), file=sys.stderr)
         return 0

@@ -24,7 +24,9 @@ from srs_drake.assembly.real_arm.protocol import RealArmError, dropped_messages,
 from srs_drake.assembly.real_arm.robot_side import build_robot
 from srs_drake.assembly.real_arm.runtime import (
     HostSteal,
+    RealTimeLag,
     StatusListener,
+    perception_priority,
     realtime_priority,
     realtime_simulator,
     warm_up,
@@ -254,14 +256,18 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
             ended.append(reason)
         return reason
 
-    sim = realtime_simulator(built, stop_or_orphaned)
+    def commanded(root):  # the command loop running: its pose command coming
+        age = link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0]
+        return math.isfinite(age)
+
+    lag = RealTimeLag(commanded)
+    sim = realtime_simulator(built, stop_or_orphaned, lag)
+    perception_priority()
     if ready is not None:
         ready()
     sim.ResetStatistics()  # real time from now, not from the warm-up
+    lag.start()
     sim.AdvanceTo(duration)
-    line = format_dropped(dropped_messages(built), "control perception: ended")
-    if line != "control perception: ended":
-        _log.warning(line)
     if ended and ended[0] == "no command process":
         raise RealArmError(
             f"control perception: no {POSE_COMMAND_CHANNEL} on {s.lcm_url} within "
@@ -269,6 +275,12 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
             "running?); nothing was sent",
             3,
         )
+    _log.warning(
+        format_dropped(
+            dropped_messages(built),
+            f"control perception: ended; at most {lag.worst * 1e3:.0f} ms behind real time",
+        )
+    )
 
 
 # ------------------------------------------------------------------ the robot process
@@ -293,24 +305,20 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     clock = built.systems["experiment_clock"]
     wait = s.driver.wait
 
-    lag = [math.inf, 0.0, 0.0]  # (wall - sim) at its least, the largest lag behind it, when
-
     def stop(root):
         t = root.get_time()
-        behind = time.perf_counter() - t
-        lag[0] = min(lag[0], behind)
-        if behind - lag[0] > lag[1]:
-            lag[1], lag[2] = behind - lag[0], t
         start = clock.start_time(clock.GetMyContextFromRoot(root))
         if math.isfinite(start):
             return "done" if t >= start + duration - 1e-9 else ""
         return "no command" if t > wait else ""
 
-    sim = realtime_simulator(built, stop)
+    lag = RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
+    sim = realtime_simulator(built, stop, lag)
     scheduling = realtime_priority()
     sim.ResetStatistics()  # real time from now
     steal = HostSteal()
     t0 = time.perf_counter()
+    lag.start()
     sim.AdvanceTo(wait + duration + 1.0)
     wall = time.perf_counter() - t0
     ctx = sim.get_context()
@@ -327,8 +335,8 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     metrics["command_rate"] = float(within * s.driver.status_period / duration)
     metrics["realtime_factor"] = float(ctx.get_time() / wall)
     metrics["scheduling"] = scheduling
-    metrics["max_lag_behind_real_time_s"] = lag[1]
-    metrics["max_lag_at_s"] = lag[2] - start
+    metrics["max_lag_behind_real_time_s"] = lag.worst
+    metrics["max_lag_at_s"] = lag.at - start
     metrics["host_steal_share"] = steal.share()
     metrics["dropped_messages"] = dropped_messages(built)
     return built, logs, metrics

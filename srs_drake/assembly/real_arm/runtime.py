@@ -18,7 +18,13 @@ import time
 
 from drake import lcmt_iiwa_status
 from pydrake.lcm import DrakeLcm
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig,
+    InitializeParams,
+    Simulator,
+    SimulatorConfig,
+    SimulatorStatus,
+)
 from pydrake.systems.framework import EventStatus
 
 from srs_drake.assembly.diagram import BuiltDiagram
@@ -28,6 +34,9 @@ from srs_drake.plant.lcm_guard import MessageGuard
 
 # The real-time priority of the 1 kHz loops (robot-sim's and control's), when permitted.
 FIFO_PRIORITY = 10
+# The nice value of the camera and perception processes, when permitted: above the
+# machine's other work in the normal class, below the 1 kHz loops.
+PERCEPTION_NICE = -10
 
 
 class HostSteal:
@@ -116,9 +125,58 @@ def realtime_priority(priority: int = FIFO_PRIORITY) -> str:
     return "fifo"
 
 
-def realtime_simulator(built: BuiltDiagram, stop) -> Simulator:
+def perception_priority(nice: int = PERCEPTION_NICE) -> str:
+    """Gives this process the nice value `nice` where the system permits it (the camera
+    and perception processes: the 1 kHz loops stay above them, in the SCHED_FIFO class).
+    In the normal class a process shares the CPU with all the machine's other work by
+    weight: at nice 0 one busy program elsewhere takes half of a core from it, and the
+    reaction falls a camera period behind; at nice -10 it takes about a tenth. Not
+    SCHED_FIFO: a frame rendered or processed in that class holds its core for 5-25 ms,
+    which starves the kernel's network work (status messages are lost). Returns
+    "nice N", or "normal (the reason)"."""
+    import os
+
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except (AttributeError, OSError) as e:
+        return f"normal ({getattr(e, 'strerror', None) or e})"
+    return f"nice {nice}"
+
+
+class RealTimeLag:
+    """How far a simulation paced at real time fell behind the wall clock during the
+    experiment: observe(root) at every step (the simulator's monitor); start() arms it
+    just before the run (the steps of Initialize and of the set-up before it are not the
+    run's). A paced simulation is never ahead, so the least (wall - simulated time) seen
+    since start() is its on-time offset; `worst` is the most it fell behind that offset
+    (s) while window(root) held (the experiment running; always, without a window) and
+    `at` the simulated time it did (NaN until then). The offset is kept from before the
+    window, so a process still behind from the others' start-up when the experiment
+    begins counts as behind. A process that falls behind acts on an old world: the robot
+    sends old states, the camera old frames, perception an old reaction."""
+
+    def __init__(self, window=None):
+        self._window = window
+        self._armed = False
+        self._least = math.inf
+        self.worst, self.at = 0.0, math.nan
+
+    def start(self) -> None:
+        self._armed = True
+
+    def observe(self, root) -> None:
+        if not self._armed:
+            return
+        t = root.get_time()
+        behind = time.perf_counter() - t
+        self._least = min(self._least, behind)
+        if behind - self._least > self.worst and (self._window is None or self._window(root)):
+            self.worst, self.at = behind - self._least, t
+
+
+def realtime_simulator(built: BuiltDiagram, stop, lag: RealTimeLag | None = None) -> Simulator:
     """A Simulator paced at real time whose monitor ends the run when stop(context)
-    returns a reason (a string)."""
+    returns a reason (a string), and feeds `lag` (if given) every step."""
     sim = Simulator(built.diagram)
     # A fixed 1 ms step: SimIiwaDriver's filters are continuous states, and the default
     # error-controlled integrator now and then takes 15-20 ms of wall time for one 1 ms
@@ -135,6 +193,8 @@ def realtime_simulator(built: BuiltDiagram, stop) -> Simulator:
     )
 
     def monitor(root):
+        if lag is not None:
+            lag.observe(root)
         reason = stop(root)
         if reason:
             return EventStatus.ReachedTermination(built.diagram, reason)
@@ -147,6 +207,31 @@ def realtime_simulator(built: BuiltDiagram, stop) -> Simulator:
     gc.collect()
     gc.freeze()
     return sim
+
+
+def advance_as_a_device(sim: Simulator, end: float, period: float) -> int:
+    """Advances a simulator paced at real time (just reset) to `end` as a device keeps
+    time: when it has fallen more than `period` behind the wall clock, it jumps to the
+    present by whole periods (the phase held), dropping the frames it could not make,
+    instead of catching up flat out (a camera rendering a burst of late frames holds a
+    core that the reaction needs). Stops early on the monitor's termination. Returns
+    the number of periods skipped."""
+    ctx = sim.get_mutable_context()
+    t0, wall0, skipped = ctx.get_time(), time.perf_counter(), 0
+    while ctx.get_time() < end:
+        status = sim.AdvanceTo(min(end, ctx.get_time() + period))
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            break
+        behind = (time.perf_counter() - wall0) - (ctx.get_time() - t0)
+        if behind > period:
+            k = math.floor(behind / period)
+            ctx.SetTime(ctx.get_time() + k * period)
+            # Drake asks for Initialize after a change of time (its initialization
+            # events are not the run's: suppressed). It also resets the real-time pacing,
+            # now on time again.
+            sim.Initialize(InitializeParams(suppress_initialization_events=True))
+            skipped += k
+    return skipped
 
 
 class StatusListener:

@@ -163,7 +163,7 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         clock = built.systems["experiment_clock"]
         lag = real_arm.RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
         sim = real_arm.realtime_simulator(built, _end_on_sigterm(), lag)
-        real_arm.perception_priority()
+        real_arm.device_priority()
         _say_ready()
         sim.ResetStatistics()  # real time from now
         t0 = time.perf_counter()

@@ -43,13 +43,14 @@ from srs_drake.assembly.real_arm.runs import (
     timing_report,
 )
 from srs_drake.assembly.real_arm.runtime import (
+    DEVICE_NICE,
     FIFO_PRIORITY,
-    PERCEPTION_NICE,
     HostSteal,
     RealTimeLag,
     StatusListener,
     advance_as_a_device,
-    perception_priority,
+    device_priority,
+    normal_priority,
     realtime_priority,
     realtime_simulator,
     wait_for_message,
@@ -58,8 +59,8 @@ from srs_drake.assembly.real_arm.runtime import (
 
 __all__ = [
     "control_methods",
+    "DEVICE_NICE",
     "FIFO_PRIORITY",
-    "PERCEPTION_NICE",
     "HostSteal",
     "RealTimeLag",
     "FRAME_POLL",
@@ -68,6 +69,7 @@ __all__ = [
     "RealArmError",
     "StatusListener",
     "advance_as_a_device",
+    "device_priority",
     "build_camera",
     "build_command",
     "build_perception",
@@ -80,7 +82,7 @@ __all__ = [
     "format_timing",
     "make_lcm",
     "reaction_fields",
-    "perception_priority",
+    "normal_priority",
     "realtime_priority",
     "realtime_simulator",
     "robot_metrics",

@@ -20,13 +20,18 @@ from srs_drake.assembly.metrics import (
     read_logs,
 )
 from srs_drake.assembly.real_arm.controller_side import build_command, build_perception
-from srs_drake.assembly.real_arm.protocol import RealArmError, dropped_messages, make_lcm
+from srs_drake.assembly.real_arm.protocol import (
+    LINK_TIMEOUT_PERIODS,
+    RealArmError,
+    dropped_messages,
+    make_lcm,
+)
 from srs_drake.assembly.real_arm.robot_side import build_robot
 from srs_drake.assembly.real_arm.runtime import (
     HostSteal,
     RealTimeLag,
     StatusListener,
-    perception_priority,
+    normal_priority,
     realtime_priority,
     realtime_simulator,
     warm_up,
@@ -82,6 +87,9 @@ def run_control(s: Scenario, method: str, duration: float, move_to_task: bool = 
     sim.ResetStatistics()  # real time from now
     steal = HostSteal()
     sim.AdvanceTo(duration)
+    normal_priority()
+    if child is not None:  # its work ends with the loop, before the metrics are computed
+        child.end()
     ctx = sim.get_context()
     st = SafetyStatus(*safety.GetOutputPort("status").Eval(safety.GetMyContextFromRoot(ctx)))
     logs = read_logs(built, ctx)
@@ -256,13 +264,13 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
             ended.append(reason)
         return reason
 
+    live = LINK_TIMEOUT_PERIODS * c.period
+
     def commanded(root):  # the command loop running: its pose command coming
-        age = link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0]
-        return math.isfinite(age)
+        return link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0] <= live
 
     lag = RealTimeLag(commanded)
     sim = realtime_simulator(built, stop_or_orphaned, lag)
-    perception_priority()
     if ready is not None:
         ready()
     sim.ResetStatistics()  # real time from now, not from the warm-up
@@ -321,6 +329,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     lag.start()
     sim.AdvanceTo(wait + duration + 1.0)
     wall = time.perf_counter() - t0
+    normal_priority()
     ctx = sim.get_context()
     start = clock.start_time(clock.GetMyContextFromRoot(ctx))
     if not math.isfinite(start):

@@ -34,9 +34,8 @@ from srs_drake.plant.lcm_guard import MessageGuard
 
 # The real-time priority of the 1 kHz loops (robot-sim's and control's), when permitted.
 FIFO_PRIORITY = 10
-# The nice value of the camera and perception processes, when permitted: above the
-# machine's other work in the normal class, below the 1 kHz loops.
-PERCEPTION_NICE = -10
+# The nice value of robot-sim's camera: below the machine's normal work.
+DEVICE_NICE = 5
 
 
 class HostSteal:
@@ -125,15 +124,14 @@ def realtime_priority(priority: int = FIFO_PRIORITY) -> str:
     return "fifo"
 
 
-def perception_priority(nice: int = PERCEPTION_NICE) -> str:
-    """Gives this process the nice value `nice` where the system permits it (the camera
-    and perception processes: the 1 kHz loops stay above them, in the SCHED_FIFO class).
-    In the normal class a process shares the CPU with all the machine's other work by
-    weight: at nice 0 one busy program elsewhere takes half of a core from it, and the
-    reaction falls a camera period behind; at nice -10 it takes about a tenth. Not
-    SCHED_FIFO: a frame rendered or processed in that class holds its core for 5-25 ms,
-    which starves the kernel's network work (status messages are lost). Returns
-    "nice N", or "normal (the reason)"."""
+def device_priority(nice: int = DEVICE_NICE) -> str:
+    """Gives this process the nice value `nice` where the system permits it: the camera
+    that robot-sim simulates, which on a real robot is a device of its own and takes
+    nothing from the controller's computer. Here it shares the machine, and it must not
+    take the CPU from the perception process or from the kernel's network work (a camera
+    rendering above them delays status messages past control's watchdog): below them it
+    takes what is left, and skips the frames it cannot make (advance_as_a_device).
+    Returns "nice N", or "normal (the reason)"."""
     import os
 
     try:
@@ -141,6 +139,17 @@ def perception_priority(nice: int = PERCEPTION_NICE) -> str:
     except (AttributeError, OSError) as e:
         return f"normal ({getattr(e, 'strerror', None) or e})"
     return f"nice {nice}"
+
+
+def normal_priority() -> None:
+    """Back to the normal class once a 1 kHz loop has ended: what a process does after
+    its loop (the metrics, the logs) must not starve the processes still running."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
 
 
 class RealTimeLag:

@@ -16,6 +16,11 @@ from srs_drake.core.checks import Parameters
 CONTROL_MODES = ("position", "position_and_torque")
 # LCM's default multicast group, on the loopback only (ttl=0).
 DEFAULT_LCM_URL = "udpm://239.241.129.92:20185?ttl=0"
+# The depth images' bus: the same group on the next port. UDP multicast hands every
+# datagram of a bus to every process on it, so on one bus the two 1 kHz loops would
+# also receive, reassemble and drop every frame (about 190 KB each, 30 a second); on a
+# bus of their own only the camera and perception see them.
+DEFAULT_CAMERA_LCM_URL = "udpm://239.241.129.92:20186?ttl=0"
 
 
 @dataclass

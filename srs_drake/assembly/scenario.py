@@ -11,7 +11,11 @@ import math
 import typing
 from pathlib import Path
 
-from srs_drake.assembly.driver_settings import DEFAULT_LCM_URL, DriverConfig
+from srs_drake.assembly.driver_settings import (
+    DEFAULT_CAMERA_LCM_URL,
+    DEFAULT_LCM_URL,
+    DriverConfig,
+)
 from srs_drake.assembly.methods import method_names
 from srs_drake.core.barrier_params import BarrierParams
 from srs_drake.core.checks import ParameterError
@@ -90,6 +94,9 @@ class Scenario:
     front_end: FrontEndParams = dc.field(default_factory=FrontEndParams)
     # On a real arm (srs-drake robot-sim / control): the LCM bus and the arm's driver.
     lcm_url: str = DEFAULT_LCM_URL
+    # The depth images' LCM bus (the camera's and perception's only); lcm_url's value
+    # puts them on the one bus.
+    camera_lcm_url: str = DEFAULT_CAMERA_LCM_URL
     driver: DriverConfig = dc.field(default_factory=DriverConfig)
     # Set by the loader (not a YAML key): the scenario's name and file.
     name: str = ""

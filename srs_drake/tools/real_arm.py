@@ -126,6 +126,8 @@ def _scenario(args):
     s = load_scenario(args.name, args.scenarios, overrides)
     if args.lcm is not None:
         s.lcm_url = args.lcm
+    if args.camera_lcm is not None:
+        s.camera_lcm_url = args.camera_lcm
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ScenarioError(f"--duration must be > 0, got {args.duration}")
@@ -159,7 +161,8 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         outages.append((a, a + b))
     if args.part == "camera":
         real_arm.warm_up(lambda lcm: real_arm.build_camera(s, lcm, outages))
-        built = real_arm.build_camera(s, real_arm.make_lcm(s.lcm_url), outages)
+        lcm = real_arm.make_lcm(s.lcm_url)
+        built = real_arm.build_camera(s, lcm, outages, real_arm.image_bus(s, lcm))
         clock = built.systems["experiment_clock"]
         lag = real_arm.RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
         sim = real_arm.realtime_simulator(built, _end_on_sigterm(), lag)

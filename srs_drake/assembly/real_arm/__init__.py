@@ -27,6 +27,7 @@ from srs_drake.assembly.real_arm.protocol import (
     check_control_method,
     control_methods,
     dropped_messages,
+    image_bus,
     make_lcm,
     reaction_fields,
 )
@@ -80,6 +81,7 @@ __all__ = [
     "dropped_messages",
     "format_dropped",
     "format_timing",
+    "image_bus",
     "make_lcm",
     "reaction_fields",
     "normal_priority",

@@ -23,7 +23,7 @@ import numpy as np
 from drake import lcmt_iiwa_status, lcmt_image_array, lcmt_scope
 from pydrake.manipulation import IiwaStatusReceiver
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.lcm import LcmPublisherSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
@@ -68,15 +68,18 @@ def _status_state(a: DiagramAssembly, lcm) -> None:
 
 
 # ------------------------------------------------------------------- perception
-def build_perception(s: Scenario, method: str, lcm) -> BuiltDiagram:
-    """The perception process's diagram (see the module docstring)."""
+def build_perception(s: Scenario, method: str, lcm, image_lcm=None) -> BuiltDiagram:
+    """The perception process's diagram (see the module docstring); the depth images
+    come from `image_lcm` (their own bus; default `lcm`)."""
     a = DiagramAssembly(s, method, 0.01)
     b = a.builder
     a.add_plant_model()
     add_lcm(a, lcm)
+    if image_lcm is not None and image_lcm is not lcm:
+        a.add("image_lcm", LcmInterfaceSystem(image_lcm))
     _status_state(a, lcm)
     c = s.one_camera()
-    images = subscribe(a, "image_subscriber", c.channel, lcmt_image_array, lcm)
+    images = subscribe(a, "image_subscriber", c.channel, lcmt_image_array, image_lcm or lcm)
     receiver = a.add(
         "depth_image_receiver", DepthImageReceiver(c, FRAME_POLL, c.channel, wall_clock=True)
     )

@@ -9,7 +9,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem
 
 from srs_drake.assembly.diagram import BuiltDiagram, DiagramAssembly
 from srs_drake.assembly.methods import REGISTRY
-from srs_drake.assembly.scenario import ScenarioError
+from srs_drake.assembly.scenario import Scenario, ScenarioError
 from srs_drake.core.pose import POSE_SIZE
 from srs_drake.plant.lcm_guard import guarded_subscriber
 
@@ -60,14 +60,23 @@ def check_control_method(method: str) -> None:
         )
 
 
-def make_lcm(url: str) -> DrakeLcm:
-    """The LCM of a scenario's lcm_url, refused in one line when it is not a URL (DrakeLcm
-    would otherwise fall back to its default and talk to whoever listens there)."""
+def make_lcm(url: str, key: str = "lcm_url") -> DrakeLcm:
+    """The LCM of a scenario's lcm_url (or of its `key`), refused in one line when it is
+    not a URL (DrakeLcm would otherwise fall back to its default and talk to whoever
+    listens there)."""
     if not url or "://" not in url:
         raise ScenarioError(
-            f"lcm_url: {url!r} is not an LCM URL (e.g. udpm://239.241.129.92:20185?ttl=0)"
+            f"{key}: {url!r} is not an LCM URL (e.g. udpm://239.241.129.92:20185?ttl=0)"
         )
     return DrakeLcm(url)
+
+
+def image_bus(s: Scenario, lcm: DrakeLcm) -> DrakeLcm:
+    """The depth images' LCM: `lcm` when the scenario's camera_lcm_url is its lcm_url,
+    else one of its own (make_lcm's one-line refusal when it is not a URL)."""
+    if s.camera_lcm_url == s.lcm_url:
+        return lcm
+    return make_lcm(s.camera_lcm_url, "camera_lcm_url")
 
 
 def add_lcm(a: DiagramAssembly, lcm) -> None:

@@ -136,8 +136,10 @@ def _add_driver(a: DiagramAssembly, lcm, command):
     return driver
 
 
-def build_camera(s: Scenario, lcm, outages=()) -> BuiltDiagram:
-    """The camera process's diagram (see the module docstring)."""
+def build_camera(s: Scenario, lcm, outages=(), image_lcm=None) -> BuiltDiagram:
+    """The camera process's diagram (see the module docstring): the arm's status and the
+    first command from `lcm`, the depth images published on `image_lcm` (the images' own
+    bus; default `lcm`)."""
     # The plant only carries the arm's geometry here: stepped at the frame rate.
     s = dc.replace(s, arm=dc.replace(s.arm, time_step=s.one_camera().period))
     a = DiagramAssembly(s, "none", 0.01)
@@ -170,7 +172,9 @@ def build_camera(s: Scenario, lcm, outages=()) -> BuiltDiagram:
     c = s.first_camera()
     publisher = a.add(
         "depth_image_publisher",
-        DepthImagePublisher(lcm, c.channel, c.width, c.height, c.period, outages, wall_stamps=True),
+        DepthImagePublisher(
+            image_lcm or lcm, c.channel, c.width, c.height, c.period, outages, wall_stamps=True
+        ),
     )
     b.Connect(sensor.GetOutputPort("depth_image"), publisher.GetInputPort("depth_image"))
     b.Connect(sensor.GetOutputPort("capture_time"), publisher.GetInputPort("capture_time"))

@@ -24,6 +24,7 @@ from srs_drake.assembly.real_arm.protocol import (
     LINK_TIMEOUT_PERIODS,
     RealArmError,
     dropped_messages,
+    image_bus,
     make_lcm,
 )
 from srs_drake.assembly.real_arm.robot_side import build_robot
@@ -243,6 +244,7 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
     """The perception process: builds and warms up (then calls ready()) and runs for
     duration seconds (or until its parent ends it)."""
     lcm = make_lcm(s.lcm_url)
+    image_lcm = image_bus(s, lcm)
     c = s.first_camera()
 
     def a_frame(lcm):  # a wall 2 m away, for the extractor's kernels
@@ -250,7 +252,7 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
         lcm.Publish(c.channel, frame.encode(), 0.0)
 
     warm_up(lambda lcm: build_perception(s, method, lcm), feed=a_frame)
-    built = build_perception(s, method, lcm)
+    built = build_perception(s, method, lcm, image_lcm)
     link = built.systems["pose_command_link"]
     timeout = s.driver.connect_timeout
     ended = []

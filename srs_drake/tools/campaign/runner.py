@@ -64,7 +64,7 @@ def fingerprint(config: CampaignConfig) -> dict:
     if config.obstacle_kind == "sphere":  # keys that postdate the sphere campaigns
         d.pop("obstacle_kind")
         d.pop("human")
-    for key in ("source", "name", "lcm_url", "driver"):
+    for key in ("source", "name", "lcm_url", "camera_lcm_url", "driver"):
         d["scenario"].pop(key, None)
     for name in method_names():  # a method's own section, where it does not run
         own = get_method(name).own_section

@@ -10,6 +10,10 @@ import argparse
 from srs_drake.tools.commands.common import OVERRIDES, SCENARIOS, add_command, describe
 
 LCM = (("--lcm",), {"metavar": "URL", "help": "the LCM URL (default: the scenario's lcm_url)"})
+CAMERA_LCM = (
+    ("--camera-lcm",),
+    {"metavar": "URL", "help": "the depth images' LCM URL (default: camera_lcm_url)"},
+)
 DURATION = (("--duration",), {"type": float, "metavar": "S", "help": "override the duration (s)"})
 # Which of a command's processes this one is (set by the command for its child only).
 PART = (("--part",), {"choices": ["camera", "perception"], "help": argparse.SUPPRESS})
@@ -34,6 +38,7 @@ def _add_robot_sim(sub, exit_codes: str) -> None:
             NAME,
             SCENARIOS,
             LCM,
+            CAMERA_LCM,
             (("--out",), {"default": "results", "metavar": "DIR", "help": "output folder"}),
             DURATION,
             (
@@ -62,6 +67,7 @@ def _add_control(sub, exit_codes: str) -> None:
             NAME,
             SCENARIOS,
             LCM,
+            CAMERA_LCM,
             DURATION,
             (("--method",), {"metavar": "M", "help": "the method (default: the scenario's)"}),
             (

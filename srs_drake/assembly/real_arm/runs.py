@@ -288,7 +288,8 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
     _log.warning(
         format_dropped(
             dropped_messages(built),
-            f"control perception: ended; at most {lag.worst * 1e3:.0f} ms behind real time",
+            f"control perception: ended; at most {lag.worst * 1e3:.0f} ms behind real time"
+            f" (at t={lag.at:.2f} s)",
         )
     )
 

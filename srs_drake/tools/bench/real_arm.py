@@ -19,11 +19,13 @@ def bench_real_arm(quick: bool = False) -> dict[str, float]:
     status and command rates over nominal, the real-time rate; with the perception and
     the camera in their processes beside it, as `control` and `robot-sim` run them."""
     duration = 3.0 if quick else 6.0
-    url = f"udpm://{_GROUP}:{random.randint(21000, 29000)}?ttl=0"
+    port = random.randint(21000, 29000)
+    url = f"udpm://{_GROUP}:{port}?ttl=0"
+    images = f"udpm://{_GROUP}:{port + 1}?ttl=0"  # the depth images' own bus
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         cli = [sys.executable, "-m", "srs_drake.tools.cli"]
-        common = ["elbow", "--lcm", url, "--duration", str(duration)]
+        common = ["elbow", "--lcm", url, "--camera-lcm", images, "--duration", str(duration)]
         robot = subprocess.Popen(
             [*cli, "robot-sim", *common, "--out", str(out / "robot")],
             stdout=subprocess.DEVNULL,

@@ -4,6 +4,7 @@ camera watchdog, the start check and the command safety layer on an in-process L
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -395,3 +396,95 @@ def test_host_steal_is_the_steal_column_over_all_cpu_time_between_two_reads(tmp_
     timing = timing_report([(k * 1e-3, k * 1e-3) for k in range(1000)], st, 0.005)
     line = format_timing({**timing, "host_steal_share": 0.25})
     assert line.endswith("the host took 25.0% of the CPU (steal)")
+
+
+class _Root:
+    def __init__(self, t=0.0):
+        self.t = t
+
+    def get_time(self):
+        return self.t
+
+
+def test_real_time_lag_counts_only_the_armed_window_against_the_on_time_offset(monkeypatch):
+    """worst is the most (wall - simulated) rose above its least since start(), counted
+    only while the window holds; being behind already when the window opens counts."""
+    import srs_drake.assembly.real_arm.runtime as runtime
+
+    wall = [0.0]
+    monkeypatch.setattr(runtime.time, "perf_counter", lambda: wall[0])
+    inside = [False]
+    lag = runtime.RealTimeLag(lambda root: inside[0])
+    root = _Root()
+
+    def step(t, w):
+        root.t, wall[0] = t, w
+        lag.observe(root)
+
+    step(0.0, 5.0)  # before start(): ignored (a set-up's 5 s)
+    lag.start()
+    for k in range(100):  # on time, 2 s ahead of the wall's zero
+        step(k * 1e-3, 2.0 + k * 1e-3)
+    step(0.1, 2.3)  # 0.2 s behind, outside the window: not counted
+    assert lag.worst == 0.0 and math.isnan(lag.at)
+    inside[0] = True
+    step(0.101, 2.301)  # still 0.2 s behind as the window opens: counted
+    assert lag.worst == pytest.approx(0.2) and lag.at == pytest.approx(0.101)
+    step(0.3, 2.3)  # caught up
+    assert lag.worst == pytest.approx(0.2)
+    assert runtime.RealTimeLag().worst == 0.0
+
+
+def test_a_device_skips_the_frames_it_is_late_for_instead_of_catching_up():
+    """A 20 ms periodic event whose handler takes 60 ms three times: advance_as_a_device
+    jumps to the present by whole periods (the phase kept), with fewer events than
+    periods; it stops on the monitor's termination."""
+    import time
+    from types import SimpleNamespace
+
+    from pydrake.systems.framework import LeafSystem
+
+    from srs_drake.assembly.real_arm import advance_as_a_device, realtime_simulator
+
+    class Frames(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.times = []
+            self.DeclarePeriodicPublishEvent(0.02, 0.0, self._frame)
+
+        def _frame(self, context):
+            self.times.append(context.get_time())
+            if 0.1 <= context.get_time() < 0.16:
+                time.sleep(0.06)
+
+    b = DiagramBuilder()
+    frames = b.AddSystem(Frames())
+    built = SimpleNamespace(diagram=b.Build())  # all realtime_simulator reads
+    sim = realtime_simulator(built, lambda root: "")
+    sim.ResetStatistics()
+    skipped = advance_as_a_device(sim, 0.4, 0.02)
+    assert skipped >= 3
+    assert sim.get_context().get_time() == pytest.approx(0.4)
+    phases = np.asarray(frames.times) / 0.02
+    assert np.allclose(phases, np.round(phases), atol=1e-6)  # every frame on the period
+    # Frames lost, not rendered late in a burst (a plain AdvanceTo makes all 21).
+    nominal = round(0.4 / 0.02) + 1
+    assert len(frames.times) < nominal and nominal - len(frames.times) <= skipped
+    stopped = realtime_simulator(built, lambda root: "done" if root.get_time() > 0.05 else "")
+    stopped.ResetStatistics()
+    advance_as_a_device(stopped, 1.0, 0.02)
+    assert stopped.get_context().get_time() < 0.1
+
+
+def test_the_images_bus_is_the_scenarios_own_unless_named_alike():
+    from srs_drake.assembly.real_arm import image_bus
+    from srs_drake.assembly.scenario import ScenarioError
+
+    s = load_scenarios(resolve_scenarios_path(None))["elbow"]
+    assert s.camera_lcm_url != s.lcm_url  # by default the frames have a bus of their own
+    lcm = DrakeLcm("memq://images")
+    same = dataclasses.replace(s, camera_lcm_url=s.lcm_url)
+    assert image_bus(same, lcm) is lcm
+    assert image_bus(dataclasses.replace(s, camera_lcm_url="memq://other"), lcm) is not lcm
+    with pytest.raises(ScenarioError, match=r"^camera_lcm_url: 'nonsense' is not an LCM URL"):
+        image_bus(dataclasses.replace(s, camera_lcm_url="nonsense"), lcm)

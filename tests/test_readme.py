@@ -44,6 +44,7 @@ FINALS = {
     1: ("final-slow", "final-fast", "final-iiwa"),
     2: ("final-2-slow", "final-2-fast", "final-2-iiwa"),
     3: ("final-3-slow", "final-3-fast", "final-3-iiwa"),
+    4: ("final-4-slow", "final-4-fast", "final-4-iiwa"),
 }
 
 

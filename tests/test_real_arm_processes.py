@@ -266,7 +266,9 @@ def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, nois
     time and one was such, it is returned, for the test to fail on. A stop while both
     loops kept time is the transport's: measured here, a status published on time and
     handled 11 ms late by a loop ticking on time (the kernel's delivery on a full
-    machine)."""
+    machine). A refusal to start (control's start-up watchdog: no experiment ran; seen
+    once here under the malformed-message flood) is run again, and fails the test when
+    every attempt was one or the code's."""
     why, evidence = [], None
     for attempt in range(attempts):
         steal = HostSteal()
@@ -275,6 +277,12 @@ def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, nois
         reasons = pair.not_real_time()
         if pair.steal > STEAL_LIMIT:
             reasons.append(f"the host took {pair.steal:.1%} of the CPU")
+        if pair.control_code == 3 and "nothing was sent" in pair.control_err:
+            # control refused to start (its start-up watchdog): no experiment ran. Run
+            # again; a refusal in every attempt is returned, for the test to fail on.
+            evidence = pair
+            why.append("control refused to start")
+            continue
         stopped = pair.control_code == 3 and pair.robot_code == 0
         if not reasons and not stopped:
             return pair

@@ -268,8 +268,8 @@ def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, nois
     handled 11 ms late by a loop ticking on time (the kernel's delivery on a full
     machine). A refusal to start (control's start-up watchdog: no experiment ran; seen
     once here under the malformed-message flood) is run again, and fails the test when
-    every attempt was one or the code's."""
-    why, evidence = [], None
+    every attempt was one."""
+    why, evidence, refused = [], None, []
     for attempt in range(attempts):
         steal = HostSteal()
         pair = Pair(tmp / f"attempt{attempt}", name, robot, control, noise=noise)
@@ -280,7 +280,7 @@ def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, nois
         if pair.control_code == 3 and "nothing was sent" in pair.control_err:
             # control refused to start (its start-up watchdog): no experiment ran. Run
             # again; a refusal in every attempt is returned, for the test to fail on.
-            evidence = pair
+            refused.append(pair)
             why.append("control refused to start")
             continue
         stopped = pair.control_code == 3 and pair.robot_code == 0
@@ -302,6 +302,8 @@ def run_pair(tmp: Path, name: str, robot=(), control=(), attempts: int = 3, nois
         why.append("; ".join(reasons))
     if evidence is not None:
         return evidence
+    if len(refused) == attempts:
+        return refused[-1]
     _no_real_time(why)
 
 

@@ -163,10 +163,9 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
         real_arm.warm_up(lambda lcm: real_arm.build_camera(s, lcm, outages))
         lcm = real_arm.make_lcm(s.lcm_url)
         built = real_arm.build_camera(s, lcm, outages, real_arm.image_bus(s, lcm))
-        clock = built.systems["experiment_clock"]
-        lag = real_arm.RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
+        lag = real_arm.RealTimeLag.from_start_of(built.systems["experiment_clock"])
         sim = real_arm.realtime_simulator(built, _end_on_sigterm(), lag)
-        real_arm.device_priority()
+        scheduling = real_arm.device_priority()
         _say_ready()
         sim.ResetStatistics()  # real time from now
         t0 = time.perf_counter()
@@ -189,7 +188,7 @@ def cmd_robot_sim(args, argv: list[str]) -> int:
                 f"robot-sim camera: {int(status[0])} frames published, {int(status[1])} "
                 f"withheld, {skipped} skipped (late); real-time rate "
                 f"{sim.get_context().get_time() / wall:.3f}, at most {lag.worst * 1e3:.0f} ms "
-                "behind real time"
+                f"behind real time; {scheduling}"
             )
             print(real_arm.format_dropped(real_arm.dropped_messages(built), line), file=sys.stderr)
         return 0

@@ -257,21 +257,19 @@ def run_perception(s: Scenario, method: str, duration: float, ready=None, stop=N
     timeout = s.driver.connect_timeout
     ended = []
 
+    def age(root):  # of the newest pose command from the command process (inf: none yet)
+        return link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0]
+
     def stop_or_orphaned(root):
         reason = stop(root) if stop is not None else ""
         if not reason and root.get_time() > timeout:
-            age = link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0]
-            reason = "" if math.isfinite(age) else "no command process"
+            reason = "" if math.isfinite(age(root)) else "no command process"
         if reason:
             ended.append(reason)
         return reason
 
-    live = LINK_TIMEOUT_PERIODS * c.period
-
-    def commanded(root):  # the command loop running: its pose command coming
-        return link.GetOutputPort("age").Eval(link.GetMyContextFromRoot(root))[0] <= live
-
-    lag = RealTimeLag(commanded)
+    live = LINK_TIMEOUT_PERIODS * c.period  # the command loop running: its commands coming
+    lag = RealTimeLag(lambda root: age(root) <= live)
     sim = realtime_simulator(built, stop_or_orphaned, lag)
     if ready is not None:
         ready()
@@ -323,7 +321,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
             return "done" if t >= start + duration - 1e-9 else ""
         return "no command" if t > wait else ""
 
-    lag = RealTimeLag(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
+    lag = RealTimeLag.from_start_of(clock)
     sim = realtime_simulator(built, stop, lag)
     scheduling = realtime_priority()
     sim.ResetStatistics()  # real time from now
@@ -348,7 +346,7 @@ def run_robot_sim(s: Scenario, duration: float, q_start=None):
     metrics["realtime_factor"] = float(ctx.get_time() / wall)
     metrics["scheduling"] = scheduling
     metrics["max_lag_behind_real_time_s"] = lag.worst
-    metrics["max_lag_at_s"] = lag.at - start
+    metrics["max_lag_at_s"] = lag.at - start if math.isfinite(lag.at) else 0.0
     metrics["host_steal_share"] = steal.share()
     metrics["dropped_messages"] = dropped_messages(built)
     return built, logs, metrics

@@ -170,6 +170,12 @@ class RealTimeLag:
         self._least = math.inf
         self.worst, self.at = 0.0, math.nan
 
+    @classmethod
+    def from_start_of(cls, clock) -> RealTimeLag:
+        """A meter whose window opens when `clock` (an ExperimentClock of the diagram)
+        has seen the first command."""
+        return cls(lambda root: clock.started(clock.GetMyContextFromRoot(root)))
+
     def start(self) -> None:
         self._armed = True
 

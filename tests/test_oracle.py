@@ -319,3 +319,28 @@ def test_the_planners_clearances_measured_only_where_needed_are_the_same_numbers
         assert smooth.mean() > 0.99
         central = 0.5 * (ahead + behind)
         np.testing.assert_allclose(J[..., i][smooth], central[smooth], rtol=0.0, atol=1e-6)
+
+
+def test_a_persons_reaches_are_banded_by_the_fingertips_drawn_speed():
+    """The speed bands of a human-reach campaign span its peak-speed range (0.5-1.5 m/s),
+    not the sphere's approach speeds, in the oracle's table and in the breakdown."""
+    config = load_campaign(resolve_campaign_path("heldout-human"))
+    lo, hi = config.human.peak_speed
+    assert config.speed_band_edges()[0] == lo and config.speed_band_edges()[-1] == hi
+    rng = np.random.default_rng(35)
+    speeds = rng.uniform(lo, hi, 3000)
+    bands = np.array([config.speed_band(v) for v in speeds])
+    expected = np.clip(((speeds - lo) / (hi - lo) * 3).astype(int), 0, 2)
+    assert np.array_equal(bands, expected)
+    assert config.speed_band(lo - 1.0) == 0 and config.speed_band(hi + 1.0) == 2
+    sphere = load_campaign(resolve_campaign_path("heldout-fast"))
+    assert sphere.speed_band_edges()[::3] == list(sphere.speed)
+    verdict = {k: math.nan for k in ORACLE_COLUMNS}
+    verdict.update(error="", guess="", baseline_collided_with="obstacle", **VERDICT)
+    oracle = {
+        i: dict(verdict, run=i, avoidable=True, speed_mps=v) for i, v in enumerate((0.6, 1.0, 1.4))
+    }
+    rows = [_row(method="rvg", run=i, error="", collided=True) for i in oracle]
+    text, summary = oracle_section(config, rows, ["rvg"], oracle, {})
+    assert [summary["bands"][n]["draws"] for n in config.speed_band_names()] == [1, 1, 1]
+    assert "0.50-0.83 m/s" in text

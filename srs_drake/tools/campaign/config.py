@@ -80,6 +80,22 @@ class CampaignConfig:
     obstacle_kind: str = "sphere"
     human: HumanReachRanges = dc.field(default_factory=HumanReachRanges)
 
+    def speed_band(self, speed: float) -> int:
+        """Which of three equal bands of the drawn speed range `speed` (the row's
+        `speed_mps`) falls in (0, 1, 2; the ends clipped): the sphere's approach speed,
+        or for a person's reach the fingertip's peak speed."""
+        return sum(speed >= e for e in self.speed_band_edges()[1:3])
+
+    def speed_band_edges(self) -> list[float]:
+        """The four edges of the three speed bands (m/s)."""
+        lo, hi = self.human.peak_speed if self.obstacle_kind == "human_arm" else self.speed
+        return [lo + (hi - lo) * i / 3 for i in range(4)]
+
+    def speed_band_names(self) -> list[str]:
+        """The three bands as a report's column heads ("0.50-0.83 m/s")."""
+        e = self.speed_band_edges()
+        return [f"{e[i]:.2f}-{e[i + 1]:.2f} m/s" for i in range(3)]
+
 
 class CampaignError(ValueError):
     """A campaign file that cannot be used; the message is one line."""

@@ -59,14 +59,6 @@ def cause(row: dict, verdict: dict) -> str:
     return "wrong direction"
 
 
-def _bands(config: CampaignConfig):
-    return np.linspace(config.speed[0], config.speed[1], 4)
-
-
-def _band(edges, speed: float) -> int:
-    return int(np.clip(np.searchsorted(edges, speed, side="right") - 1, 0, 2))
-
-
 def _frac(k: int, n: int) -> str:
     return f"{k}/{n}" + (f" ({100 * k / n:.0f} %)" if n else "")
 
@@ -75,13 +67,12 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
     """(Markdown, summary) of the oracle's verdicts against the method rows: the draws by
     speed band, every method's collisions on the avoidable draws and the others, and the
     cause of each collision on an avoidable draw."""
-    edges = _bands(config)
-    names = [f"{edges[i]:.2f}-{edges[i + 1]:.2f} m/s" for i in range(3)]
+    names = config.speed_band_names()
     verdicts = {r: v for r, v in oracle.items() if not v["error"]}
     failed = len(oracle) - len(verdicts)
     avoidable = {r for r, v in verdicts.items() if v["avoidable"] is True}
     summary = {"draws": len(verdicts), "failed": failed, "avoidable": len(avoidable)}
-    band_lines, summary["bands"] = _band_table(verdicts, edges, names)
+    band_lines, summary["bands"] = _band_table(verdicts, config, names)
     text = [
         "Draws the oracle certified avoidable, by the obstacle's speed (never seen: the "
         "extractor never reported the obstacle, so no camera-based method can react; "
@@ -89,7 +80,7 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
         "\n".join(band_lines),
     ]
     lines, summary["methods"] = _method_table(
-        rows, methods, verdicts, avoidable, edges, names, labels
+        rows, methods, verdicts, avoidable, config, names, labels
     )
     text += [
         "\nEvery method's collisions on the avoidable draws and on the others\n",
@@ -112,7 +103,7 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
     return "\n".join(text) + "\n", summary
 
 
-def _band_table(verdicts: dict, edges, names) -> tuple[list[str], dict]:
+def _band_table(verdicts: dict, config: CampaignConfig, names) -> tuple[list[str], dict]:
     """The table's lines of the verdicts, all and per speed band (avoidable, never seen,
     the median slack and the median time from first sight to the baseline's contact),
     and their summary per band."""
@@ -123,7 +114,7 @@ def _band_table(verdicts: dict, edges, names) -> tuple[list[str], dict]:
     ]
     bands = {}
     for b, name in enumerate(["all", *names]):
-        sel = [v for v in verdicts.values() if b == 0 or _band(edges, v["speed_mps"]) == b - 1]
+        sel = [v for v in verdicts.values() if b == 0 or config.speed_band(v["speed_mps"]) == b - 1]
         k = sum(v["avoidable"] is True for v in sel)
         slack = [v["slack_s"] for v in sel if v["avoidable"] is True]
         finite = [x for x in slack if math.isfinite(x)]
@@ -142,7 +133,7 @@ def _band_table(verdicts: dict, edges, names) -> tuple[list[str], dict]:
     return lines, bands
 
 
-def _method_table(rows, methods, verdicts, avoidable, edges, names, labels):
+def _method_table(rows, methods, verdicts, avoidable, config, names, labels):
     """The table's lines of every method's collisions on the avoidable draws (all and per
     speed band) and on the others, and per method their summary with the causes."""
     head = ["avoidable", "not shown avoidable"] + [f"avoidable, {n}" for n in names]
@@ -158,7 +149,7 @@ def _method_table(rows, methods, verdicts, avoidable, edges, names, labels):
             _frac(sum(bool(r["collided"]) for r in off), len(off)),
         ]
         for b in range(3):
-            sel = [r for r in on if _band(edges, verdicts[r["run"]]["speed_mps"]) == b]
+            sel = [r for r in on if config.speed_band(verdicts[r["run"]]["speed_mps"]) == b]
             cells.append(_frac(sum(bool(r["collided"]) for r in sel), len(sel)))
         lines.append(f"| {labels.get(m, m)} | " + " | ".join(cells) + " |")
         causes = {c: 0 for c in CAUSES}

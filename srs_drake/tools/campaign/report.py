@@ -173,15 +173,12 @@ def _plot_latency(rows, methods):
 
 def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
     """Collisions by where the obstacle aimed (upper arm, forearm, hand: the segments of
-    S-E-W-T at the task configuration) and by its speed (three equal bins), per method."""
+    S-E-W-T at the task configuration) and by its speed (CampaignConfig.speed_band), per
+    method."""
     pts = campaign_arm(config.scenario.arm).points(config.scenario.arm.q_task)
     L = [float(np.linalg.norm(pts[b] - pts[a])) for a, b in (("S", "E"), ("E", "W"), ("W", "T"))]
     cuts = np.cumsum(L)[:2] / sum(L)
-    v0, v1 = config.speed
-    edges = np.linspace(v0, v1, 4)
-    head = ["upper arm", "forearm", "hand"] + [
-        f"{edges[i]:.2f}-{edges[i + 1]:.2f} m/s" for i in range(3)
-    ]
+    head = ["upper arm", "forearm", "hand", *config.speed_band_names()]
     lines = [
         "| method | " + " | ".join(head) + " |",
         "|---|" + "---|" * len(head),
@@ -189,7 +186,7 @@ def breakdown(config: CampaignConfig, rows: list[dict], methods) -> str:
     for m in methods:
         ok = [r for r in rows if r["method"] == m and not r["error"]]
         part = np.searchsorted(cuts, [r["target_fraction"] for r in ok], side="right")
-        vbin = np.clip(np.searchsorted(edges, [r["speed_mps"] for r in ok], side="right") - 1, 0, 2)
+        vbin = [config.speed_band(r["speed_mps"]) for r in ok]
         cells = []
         for groups in (part, vbin):
             for g in range(3):

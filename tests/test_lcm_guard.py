@@ -195,3 +195,35 @@ def test_no_status_within_the_connect_timeout_stops_before_anything_is_sent():
     assert st.stage == STOPPED and st.status_messages == 0
     assert st.commands == 0 and not sent
     assert 0.05 <= st.silence <= 0.05 + 0.01
+
+
+@pytest.mark.parametrize("lcm_type", [lcmt_scope, lcmt_iiwa_command, lcmt_image_array])
+def test_a_handed_on_message_is_read_out_of_the_subscriber_without_a_copy(lcm_type):
+    """The subscriber's Python message copies as itself (Drake deep-copies an abstract
+    value at every read-out of the subscriber's state and every context copy), and it is
+    still the message: its type, its fields and its bytes."""
+    import copy
+
+    from srs_drake.plant.lcm_guard import frozen
+
+    data = _good(lcm_type).encode()
+    lcm = DrakeLcm("memq://frozen")
+    builder = DiagramBuilder()
+    builder.AddSystem(LcmInterfaceSystem(lcm))
+    sub, _ = guarded_subscriber("CHANNEL", lcm_type, lcm)
+    builder.AddSystem(sub)
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.Initialize()
+    lcm.Publish("CHANNEL", data, 0.0)
+    sim.AdvanceTo(0.01)
+    ctx = sub.GetMyContextFromRoot(sim.get_context())
+    msg = sub.get_output_port().Eval(ctx)
+    assert isinstance(msg, lcm_type) and type(msg).__name__ == lcm_type.__name__
+    assert msg.encode() == data and lcm_type.decode(msg.encode()).encode() == data
+    assert copy.deepcopy(msg) is msg and copy.copy(msg) is msg
+    again = sub.GetMyContextFromRoot(sim.get_mutable_context().Clone())
+    assert sub.get_output_port().Eval(again) is msg
+    fresh = lcm_type.decode(data)
+    assert copy.deepcopy(fresh) is not fresh  # only handed-on messages are frozen
+    assert frozen(frozen(fresh)) is fresh and type(fresh) is type(msg)

@@ -315,6 +315,38 @@ def test_near_filter_keeps_an_obstacle_close_to_the_arm_and_drops_isolated_noise
         np.testing.assert_array_equal(self_filter(p, d, plain, off), d > plain.self_margin)
 
 
+def test_the_near_filters_neighbour_search_is_every_pairs_test():
+    """The chain step of the near filter (core.perception._near_any, a grid of cells)
+    answers what testing every pair answers (the squared distance summed x, y, z, <= r²),
+    on 4,000 random clouds: empty ones, ties exactly at the link distance, duplicates,
+    coordinates far from the origin, and tight and loose link distances."""
+    from srs_drake.core.perception import _near_any
+
+    def every_pair(c, f, r2):
+        if len(c) == 0 or len(f) == 0:
+            return np.zeros((len(c), 1), bool)
+        d = c[:, None, :] - f[None, :, :]
+        return (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]) <= r2
+
+    rng = np.random.default_rng(281)
+    near_some = 0
+    for k in range(4000):
+        m, n = int(rng.integers(0, 50)), int(rng.integers(0, 50))
+        scale = rng.choice([0.01, 0.1, 1.0])
+        offset = rng.choice([0.0, 3.0, -250.0])
+        c = offset + rng.uniform(-1, 1, (m, 3)) * scale
+        f = offset + rng.uniform(-1, 1, (n, 3)) * scale
+        r = float(rng.choice([0.002, 0.015, 0.05, 0.4]))
+        if k % 4 == 0 and m and n:  # a pair exactly r apart along an axis
+            f[0] = c[0] + np.array([r, 0.0, 0.0])
+        if k % 7 == 0 and m and n:  # duplicates
+            c[-1] = f[-1]
+        got = _near_any(np.ascontiguousarray(c), np.ascontiguousarray(f), r * r)
+        np.testing.assert_array_equal(got, every_pair(c, f, r * r).any(axis=1))
+        near_some += bool(got.any())
+    assert near_some > 1000
+
+
 # ---------------------------------------------------------------- in the closed loop
 
 

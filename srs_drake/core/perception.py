@@ -287,16 +287,61 @@ def self_filter(
 @njit(cache=True)
 def _near_any(c, f, r2):
     """For each point of c (M, 3), whether some point of f (F, 3) is within sqrt(r2) (the
-    squared distance summed x, y, z, as numpy would); stops at the first one found."""
-    near = np.zeros(c.shape[0], np.bool_)
-    for i in range(c.shape[0]):
-        for j in range(f.shape[0]):
-            dx = c[i, 0] - f[j, 0]
-            dy = c[i, 1] - f[j, 1]
-            dz = c[i, 2] - f[j, 2]
-            if dx * dx + dy * dy + dz * dz <= r2:
-                near[i] = True
+    squared distance summed x, y, z, as numpy would). The points of f are binned in a
+    grid of cells a little larger than sqrt(r2), so each point of c is tested only
+    against the points of its own and the 26 neighbouring cells: O((M + F) log F), where
+    testing every pair took O(M F), tens of milliseconds of a frame once the obstacle is
+    beside the arm (thousands of shell points against thousands of obstacle points)."""
+    m, nf = c.shape[0], f.shape[0]
+    near = np.zeros(m, np.bool_)
+    if m == 0 or nf == 0 or not r2 >= 0.0:
+        return near
+    # Cells of side h > sqrt(r2): two points within sqrt(r2) are at most one cell apart
+    # along each axis, also after the rounding of (x - lo) / h.
+    h = max(np.sqrt(r2) * (1.0 + 1e-6), 1e-9)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = min(c[:, k].min(), f[:, k].min())
+        hi[k] = max(c[:, k].max(), f[:, k].max())
+    # Cell indices from 1 (0 and n + 1 are the empty border the neighbours reach into).
+    dims = np.empty(3, np.int64)
+    for k in range(3):
+        dims[k] = np.int64((hi[k] - lo[k]) / h) + 3
+    keys = np.empty(nf, np.int64)
+    for j in range(nf):
+        ix = np.int64((f[j, 0] - lo[0]) / h) + 1
+        iy = np.int64((f[j, 1] - lo[1]) / h) + 1
+        iz = np.int64((f[j, 2] - lo[2]) / h) + 1
+        keys[j] = (ix * dims[1] + iy) * dims[2] + iz
+    order = np.argsort(keys, kind="mergesort")
+    sorted_keys = keys[order]
+    for i in range(m):
+        ix = np.int64((c[i, 0] - lo[0]) / h) + 1
+        iy = np.int64((c[i, 1] - lo[1]) / h) + 1
+        iz = np.int64((c[i, 2] - lo[2]) / h) + 1
+        found = False
+        for ax in range(ix - 1, ix + 2):
+            for ay in range(iy - 1, iy + 2):
+                for az in range(iz - 1, iz + 2):
+                    key = (ax * dims[1] + ay) * dims[2] + az
+                    j = np.searchsorted(sorted_keys, key)
+                    while j < nf and sorted_keys[j] == key:
+                        q = order[j]
+                        dx = c[i, 0] - f[q, 0]
+                        dy = c[i, 1] - f[q, 1]
+                        dz = c[i, 2] - f[q, 2]
+                        if dx * dx + dy * dy + dz * dz <= r2:
+                            found = True
+                            break
+                        j += 1
+                    if found:
+                        break
+                if found:
+                    break
+            if found:
                 break
+        near[i] = found
     return near
 
 

@@ -19,6 +19,12 @@ processes decodes through a `MessageGuard`:
 hands good messages on as Python objects or, for Drake's C++ systems (IiwaStatusReceiver,
 IiwaCommandReceiver), through Drake's C++ serializer, which then never sees bad bytes.
 The guard's count is a diagnostic of the wire read after a run, not state of any system.
+
+A Python message handed on is `frozen`: it copies as itself. Drake copies an abstract
+value (a Python object) with copy.deepcopy each time the subscriber's state is read out
+or a context is copied; for a 1 kHz stream of messages that nobody changes after decoding
+(the pose command in the perception process, the command in the camera's) those copies
+were a fifth of the perception process's time.
 """
 
 from __future__ import annotations
@@ -128,6 +134,34 @@ class MessageGuard:
         return msg
 
 
+# Per message class, its subclass whose instances copy (and deep-copy) as themselves.
+_FROZEN: dict[type, type] = {}
+
+
+def frozen(msg):
+    """msg, made a message that copy.copy and copy.deepcopy return as itself (its class
+    becomes a subclass of its own with no other change: isinstance, its fields and
+    encode() are as before). For a decoded message that is read and never changed."""
+    cls = type(msg)
+    if cls in _FROZEN.values():
+        return msg
+    sub = _FROZEN.get(cls)
+    if sub is None:
+        sub = type(
+            cls.__name__,
+            (cls,),
+            {
+                "__slots__": (),
+                "__copy__": lambda self: self,
+                "__deepcopy__": lambda self, memo: self,
+                "__module__": cls.__module__,
+            },
+        )
+        _FROZEN[cls] = sub
+    msg.__class__ = sub
+    return msg
+
+
 class GuardedSerializer(SerializerInterface):
     """A serializer for LcmSubscriberSystem that passes only a guard's good messages: as
     Python objects, or with cpp=True through Drake's C++ serializer (for C++ systems)."""
@@ -143,7 +177,7 @@ class GuardedSerializer(SerializerInterface):
     def CreateDefaultValue(self):
         if self._cpp is not None:
             return self._cpp.CreateDefaultValue()
-        return AbstractValue.Make(self._guard.lcm_type())
+        return AbstractValue.Make(frozen(self._guard.lcm_type()))
 
     def Deserialize(self, buffer, abstract_value):
         msg = self._guard.decode(buffer)
@@ -152,7 +186,7 @@ class GuardedSerializer(SerializerInterface):
         if self._cpp is not None:
             self._cpp.Deserialize(buffer, abstract_value)
         else:
-            abstract_value.set_value(msg)
+            abstract_value.set_value(frozen(msg))
 
     def Serialize(self, abstract_value):
         if self._cpp is not None:

@@ -290,8 +290,9 @@ def _near_any(c, f, r2):
     squared distance summed x, y, z, as numpy would). The points of f are binned in a
     grid of cells a little larger than sqrt(r2), so each point of c is tested only
     against the points of its own and the 26 neighbouring cells: O((M + F) log F), where
-    testing every pair took O(M F), tens of milliseconds of a frame once the obstacle is
-    beside the arm (thousands of shell points against thousands of obstacle points)."""
+    testing every pair took O(M F), the largest single cost of the perception process's
+    frames once the obstacle is beside the arm (thousands of shell points against
+    thousands of kept points)."""
     m, nf = c.shape[0], f.shape[0]
     near = np.zeros(m, np.bool_)
     if m == 0 or nf == 0 or not r2 >= 0.0:

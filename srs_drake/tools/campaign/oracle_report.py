@@ -67,21 +67,18 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
     """(Markdown, summary) of the oracle's verdicts against the method rows: the draws by
     speed band, every method's collisions on the avoidable draws and the others, and the
     cause of each collision on an avoidable draw."""
-    names = config.speed_band_names()
     verdicts = {r: v for r, v in oracle.items() if not v["error"]}
     failed = len(oracle) - len(verdicts)
     avoidable = {r for r, v in verdicts.items() if v["avoidable"] is True}
     summary = {"draws": len(verdicts), "failed": failed, "avoidable": len(avoidable)}
-    band_lines, summary["bands"] = _band_table(verdicts, config, names)
+    band_lines, summary["bands"] = _band_table(verdicts, config)
     text = [
         "Draws the oracle certified avoidable, by the obstacle's speed (never seen: the "
         "extractor never reported the obstacle, so no camera-based method can react; "
         "slack: the extra reaction delay a certificate still tolerates)\n",
         "\n".join(band_lines),
     ]
-    lines, summary["methods"] = _method_table(
-        rows, methods, verdicts, avoidable, config, names, labels
-    )
+    lines, summary["methods"] = _method_table(rows, methods, verdicts, avoidable, config, labels)
     text += [
         "\nEvery method's collisions on the avoidable draws and on the others\n",
         "\n".join(lines),
@@ -103,7 +100,7 @@ def oracle_section(config: CampaignConfig, rows: list[dict], methods, oracle: di
     return "\n".join(text) + "\n", summary
 
 
-def _band_table(verdicts: dict, config: CampaignConfig, names) -> tuple[list[str], dict]:
+def _band_table(verdicts: dict, config: CampaignConfig) -> tuple[list[str], dict]:
     """The table's lines of the verdicts, all and per speed band (avoidable, never seen,
     the median slack and the median time from first sight to the baseline's contact),
     and their summary per band."""
@@ -113,7 +110,7 @@ def _band_table(verdicts: dict, config: CampaignConfig, names) -> tuple[list[str
         "|---|---|---|---|---|---|",
     ]
     bands = {}
-    for b, name in enumerate(["all", *names]):
+    for b, name in enumerate(["all", *config.speed_band_names()]):
         sel = [v for v in verdicts.values() if b == 0 or config.speed_band(v["speed_mps"]) == b - 1]
         k = sum(v["avoidable"] is True for v in sel)
         slack = [v["slack_s"] for v in sel if v["avoidable"] is True]
@@ -133,9 +130,10 @@ def _band_table(verdicts: dict, config: CampaignConfig, names) -> tuple[list[str
     return lines, bands
 
 
-def _method_table(rows, methods, verdicts, avoidable, config, names, labels):
+def _method_table(rows, methods, verdicts, avoidable, config, labels):
     """The table's lines of every method's collisions on the avoidable draws (all and per
     speed band) and on the others, and per method their summary with the causes."""
+    names = config.speed_band_names()
     head = ["avoidable", "not shown avoidable"] + [f"avoidable, {n}" for n in names]
     lines = ["| method | " + " | ".join(head) + " |", "|---|" + "---|" * len(head)]
     summary = {}
